@@ -1,0 +1,41 @@
+cmake_minimum_required(VERSION 3.20)
+project(scape VERSION 0.1.0 LANGUAGES C CXX)
+
+# C++20, Release by default, warnings on. Every module is one library whose link list shows the layer
+# it sits on (DESIGN.md): core <- render, proto <- server, client <- tools.
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_FLAGS_RELEASE "-O3 -DNDEBUG")
+
+option(SCAPE_NATIVE "Tune the code for the building CPU (-march=native); off for portable images" ON)
+if(SCAPE_NATIVE)
+  add_compile_options(-march=native)
+endif()
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+# GCC 12 reports false maybe-uninitialized and array-bounds warnings inside its AVX-512 intrinsics
+# when inlining Eigen 3.4 fixed-size code.
+add_compile_options(-Wno-maybe-uninitialized -Wno-array-bounds)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(absl REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(Protobuf REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(GTest REQUIRED)
+find_package(benchmark REQUIRED)
+find_package(Threads REQUIRED)
+
+enable_testing()
+include(GoogleTest)
+
+add_subdirectory(core)
+add_subdirectory(proto)
+add_subdirectory(tools)
+add_subdirectory(bench)
+add_subdirectory(tests)

@@ -1,0 +1,2 @@
+add_executable(synthesis_bench synthesis_bench.cc)
+target_link_libraries(synthesis_bench PRIVATE scape_core benchmark::benchmark)

@@ -1,0 +1,19 @@
+# core: geometry, body model, synthesis, learning, fitting. Eigen, spdlog and absl only: never gRPC,
+# protobuf or GL (checked by tests/layering).
+find_library(METIS_LIBRARY metis REQUIRED)
+
+add_library(scape_core
+  body/human_skeleton.cc
+  body/rotation.cc
+  body/scape_model.cc
+  body/skeleton.cc
+  body/synthesizer.cc
+  databases/tube_model.cc
+  geometry/mesh_io.cc
+  geometry/mesh_ops.cc)
+target_include_directories(scape_core PUBLIC ${PROJECT_SOURCE_DIR})
+# `#pragma omp simd` lets reductions in the hot loops vectorize without -ffast-math (no OpenMP runtime).
+target_compile_options(scape_core PRIVATE -fopenmp-simd)
+target_link_libraries(scape_core
+  PUBLIC Eigen3::Eigen absl::status absl::statusor absl::strings spdlog::spdlog
+  PRIVATE ${METIS_LIBRARY})

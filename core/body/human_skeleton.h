@@ -1,0 +1,40 @@
+#pragma once
+
+#include <vector>
+
+#include "core/body/skeleton.h"
+
+namespace scape {
+
+// The project's human kinematic tree: 15 rigid parts, each moved by the joint of the same name.
+//   pelvis (root) ─ chest ─ head
+//                 │       ├ l_upper_arm ─ l_forearm ─ l_hand   (and r_…)
+//                 ├ l_thigh ─ l_shin ─ l_foot                  (and r_…)
+// DOFs (Euler, in this order, about the body axes +X right, +Y forward, +Z up; rest pose a T-pose
+// with the arms along ±X): chest x,y,z; head x,y,z; shoulders x,y,z; elbows z (flexion) and x
+// (forearm twist); wrists y, z; hips x,y,z; knees x; ankles x, z: 32 body_pose values in all.
+// Limits are those of a flexible adult. Rest positions are those of an average adult of `height`
+// metres standing on z = 0, centred on the Z axis.
+std::vector<Joint> HumanJoints(double height = 1.75);
+
+// The named indices of HumanJoints().
+enum HumanPart {
+  kPelvis = 0,
+  kChest,
+  kHead,
+  kLeftUpperArm,
+  kLeftForearm,
+  kLeftHand,
+  kRightUpperArm,
+  kRightForearm,
+  kRightHand,
+  kLeftThigh,
+  kLeftShin,
+  kLeftFoot,
+  kRightThigh,
+  kRightShin,
+  kRightFoot,
+  kNumHumanParts
+};
+
+}  // namespace scape

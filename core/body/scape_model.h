@@ -1,0 +1,88 @@
+#pragma once
+
+// The SCAPE body model's data (seed: scape-shape-and-pose-from-images §3; Anguelov et al. 2005):
+// instance triangle edges y_{k,j} = R_{p[k]} · D_k · Q_k · x_{k,j}, j = 2, 3, with
+//   R_p  the rigid rotation of part p (forward kinematics of the joint angles),
+//   Q_k  the pose-dependent deformation, linear in the twists of the joints adjacent to the part,
+//   D_k  the shape deformation, stacked over triangles and approximated by PCA: U·β + μ.
+// The data is loaded once and read-only; synthesis (core/body/synthesizer.h) is a function of it.
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/SparseCore>
+
+#include "absl/status/status.h"
+#include "core/body/skeleton.h"
+#include "core/geometry/mesh.h"
+
+namespace scape {
+
+// Most joints one triangle's pose deformation may depend on.
+inline constexpr int kMaxPoseJointsPerFace = 8;
+
+struct ScapeModel {
+  // Template mesh in the canonical rest pose, body frame, metres (#V by 3, #F by 3). Must be
+  // connected.
+  TriMesh template_mesh;
+  // #F rigid part of each triangle; parts share the skeleton's joint indices.
+  std::vector<int> face_part;
+  // Kinematic tree with rest joint positions in the template's frame.
+  Skeleton skeleton;
+
+  // Pose regressors. Face k depends on the joints pose_joints[pose_joint_offsets[k] ..
+  // pose_joint_offsets[k+1]) (a subset of Skeleton::AdjacentJoints of its part) and has a 9 × n_k
+  // row-major block W_k, n_k = 1 + 3·(number of those joints), at PoseCoeffOffset(k) in
+  // pose_coeffs:
+  //   vec(Q_k) (row-major) = W_k · [1, r_{a}, r_{b}, …]
+  // where r_j is the axis-angle vector (radians) of joint j's parent_from_part rotation.
+  std::vector<int> pose_joint_offsets;  // #F + 1, non-decreasing, starting at 0
+  std::vector<int> pose_joints;         // pose_joint_offsets.back() joint indices
+  std::vector<double> pose_coeffs;      // Σ_k 9·n_k
+
+  // Shape PCA: vec(D) (9 values per face, row-major, faces in order) = mean + basis · (stddev ∘ β).
+  Eigen::VectorXd shape_mean;    // 9·#F
+  Eigen::MatrixXd shape_basis;   // 9·#F by K, orthonormal columns
+  Eigen::VectorXd shape_stddev;  // K, positive, non-increasing
+
+  // Joint positions of a synthesized mesh: joints (#J by 3) = joint_regressor (#J by #V) ·
+  // vertices. Each row's weights sum to 1 so that the regressor follows rigid motions.
+  Eigen::SparseMatrix<double, Eigen::RowMajor> joint_regressor;
+
+  // Length unit of all positions (only "m" is accepted) and the body's up axis (unit vector).
+  std::string units = "m";
+  Eigen::Vector3d up = Eigen::Vector3d::UnitZ();
+  // Free-form provenance: source, date, how it was learned.
+  std::map<std::string, std::string> metadata;
+
+  int NumVertices() const { return template_mesh.NumVertices(); }
+  int NumFaces() const { return template_mesh.NumFaces(); }
+  int NumBetas() const { return static_cast<int>(shape_stddev.size()); }
+  int NumPoseJoints(int k) const { return pose_joint_offsets[k + 1] - pose_joint_offsets[k]; }
+  // Offset of face k's W_k in pose_coeffs: 9·(k + 3·pose_joint_offsets[k]).
+  size_t PoseCoeffOffset(int k) const {
+    return 9 * (static_cast<size_t>(k) + 3 * static_cast<size_t>(pose_joint_offsets[k]));
+  }
+
+  // Checks every field: consistent sizes, finite numbers, indices in range, a valid skeleton, a
+  // connected template, pose joints adjacent to each face's part. The error names the first
+  // problem.
+  absl::Status Validate() const;
+};
+
+// Pose regressors that make every Q_k the identity (no pose-dependent deformation), with each face
+// depending on the given number of its part's adjacent joints (0 leaves only the constant term).
+void SetIdentityPoseRegressors(ScapeModel* model, int joints_per_face);
+
+// The minimum-norm affine combination of `vertices` that reproduces `target` exactly when the
+// vertices are not all coplanar with it (else the least-squares one): weights summing to 1.
+Eigen::VectorXd AffineWeights(const Vertices& template_vertices, const std::vector<int>& vertices,
+                              const Eigen::Vector3d& target);
+
+// Joint regressor whose row j is AffineWeights over the vertices of the triangles where joint j's
+// part meets its parent's (the root uses its part's vertices), reproducing the rest joints exactly.
+absl::Status BuildJointRegressor(ScapeModel* model);
+
+}  // namespace scape

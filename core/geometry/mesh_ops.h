@@ -1,0 +1,46 @@
+#pragma once
+
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/SparseCore>
+
+#include "absl/status/status.h"
+#include "core/geometry/mesh.h"
+
+namespace scape {
+
+// Undirected edges, one row per edge (#E by 2, first index < second), sorted lexicographically.
+Eigen::Matrix<int, Eigen::Dynamic, 2, Eigen::RowMajor> UniqueEdges(const Faces& faces);
+
+// For each of the `num_vertices` vertices, its neighbours along edges, sorted ascending.
+std::vector<std::vector<int>> VertexAdjacency(const Faces& faces, int num_vertices);
+
+// Per-face unit normals (#F by 3), counter-clockwise winding points outward. Degenerate faces get
+// 0.
+Vertices FaceNormals(const TriMesh& mesh);
+
+// Per-vertex unit normals (#V by 3): the area-weighted mean of the incident faces' normals.
+Vertices VertexNormals(const TriMesh& mesh);
+
+// Total surface area (m²) and signed enclosed volume (m³, positive for outward winding).
+double SurfaceArea(const TriMesh& mesh);
+double SignedVolume(const TriMesh& mesh);
+
+// Combinatorial graph Laplacian L = D − A (#V by #V): L(i,i) = degree, L(i,j) = −1 for edges.
+// Laplacian coordinates of the seeds are δ = D⁻¹·L·V (vertex minus the mean of its neighbours).
+Eigen::SparseMatrix<double> CombinatorialLaplacian(const Faces& faces, int num_vertices);
+
+// Connected parts over edges: per-vertex label in [0, count), labels in order of the lowest vertex.
+struct Components {
+  std::vector<int> label;
+  int count = 0;
+};
+Components ConnectedComponents(const Faces& faces, int num_vertices);
+
+// Checks that the mesh is a closed, consistently oriented 2-manifold: every edge borders exactly
+// two faces that traverse it in opposite directions, and no vertex is used by a fan that is not a
+// disk. The error names the first offending edge or vertex.
+absl::Status CheckClosedManifold(const TriMesh& mesh);
+
+}  // namespace scape

@@ -1,0 +1,25 @@
+# proto: the wire and file formats and their conversion to core types. Depends on core and protobuf.
+set(SCAPE_PROTO_FILES ${CMAKE_CURRENT_SOURCE_DIR}/scape/v1/model.proto)
+set(SCAPE_PROTO_OUT ${CMAKE_CURRENT_BINARY_DIR}/gen)
+file(MAKE_DIRECTORY ${SCAPE_PROTO_OUT})
+set(SCAPE_PROTO_SRCS)
+set(SCAPE_PROTO_HDRS)
+foreach(proto ${SCAPE_PROTO_FILES})
+  file(RELATIVE_PATH rel ${CMAKE_CURRENT_SOURCE_DIR} ${proto})
+  string(REGEX REPLACE "\\.proto$" "" stem ${rel})
+  list(APPEND SCAPE_PROTO_SRCS ${SCAPE_PROTO_OUT}/${stem}.pb.cc)
+  list(APPEND SCAPE_PROTO_HDRS ${SCAPE_PROTO_OUT}/${stem}.pb.h)
+  add_custom_command(
+    OUTPUT ${SCAPE_PROTO_OUT}/${stem}.pb.cc ${SCAPE_PROTO_OUT}/${stem}.pb.h
+    COMMAND protobuf::protoc --cpp_out=${SCAPE_PROTO_OUT} -I ${CMAKE_CURRENT_SOURCE_DIR} ${proto}
+    DEPENDS ${proto}
+    COMMENT "protoc ${rel}")
+endforeach()
+
+add_library(scape_proto
+  ${SCAPE_PROTO_SRCS}
+  model_io.cc)
+target_include_directories(scape_proto PUBLIC ${SCAPE_PROTO_OUT} ${PROJECT_SOURCE_DIR})
+target_link_libraries(scape_proto PUBLIC scape_core protobuf::libprotobuf)
+# Generated code is not ours to warn about.
+set_source_files_properties(${SCAPE_PROTO_SRCS} PROPERTIES COMPILE_OPTIONS "-w")

@@ -1,0 +1,59 @@
+#!/usr/bin/env bash
+# Installs what scape needs from Debian's packages, configures and builds it (Release, -j2), then runs
+# the main job on the embedded default model. Idempotent: a second run only rebuilds what changed.
+#   scripts/setup.sh            install, build, run the main job
+#   scripts/setup.sh --no-run   install and build only (what scripts/test.sh uses)
+# Environment: SCAPE_BUILD_DIR (default build), SCAPE_CMAKE_ARGS (extra -D options).
+#
+# Libraries beyond the fixed set, each replacing code we would otherwise write by hand:
+#   libcli11-dev        command-line parsing for scape, scaped and scape-client
+#   nlohmann-json3-dev  JSON manifests, reports and results
+#   libmetis-dev        METIS nested-dissection ordering: least fill for the synthesis factorization
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+run_main_job=1
+for arg in "$@"; do
+  case "$arg" in
+    --no-run) run_main_job=0 ;;
+    *) echo "setup.sh: unknown argument '$arg' (expected --no-run)" >&2; exit 2 ;;
+  esac
+done
+
+fail() { echo "setup.sh: FAILED: $*" >&2; exit 1; }
+
+PACKAGES=(
+  build-essential cmake pkg-config git
+  libeigen3-dev libopencv-dev libosmesa6-dev
+  libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
+  libspdlog-dev libabsl-dev
+  libgtest-dev libgmock-dev libbenchmark-dev
+  nlohmann-json3-dev libcli11-dev libmetis-dev
+)
+
+missing=()
+for p in "${PACKAGES[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "setup.sh: installing ${missing[*]}"
+  SUDO=""
+  if [ "$(id -u)" -ne 0 ]; then
+    command -v sudo >/dev/null || fail "need root (or sudo) to install: ${missing[*]}"
+    SUDO=sudo
+  fi
+  $SUDO apt-get update -qq || fail "apt-get update"
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}" \
+    || fail "apt-get install ${missing[*]}"
+fi
+
+BUILD_DIR=${SCAPE_BUILD_DIR:-build}
+# shellcheck disable=SC2086  # SCAPE_CMAKE_ARGS is a list of -D options
+cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=Release ${SCAPE_CMAKE_ARGS:-} > "$BUILD_DIR.configure.log" 2>&1 \
+  || { cat "$BUILD_DIR.configure.log" >&2; fail "cmake configure (log: $BUILD_DIR.configure.log)"; }
+cmake --build "$BUILD_DIR" -j2 || fail "build"
+echo "setup.sh: built into $BUILD_DIR/"
+
+if [ "$run_main_job" -eq 1 ]; then
+  scripts/main_job.sh || fail "main job"
+fi

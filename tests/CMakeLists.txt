@@ -1,0 +1,12 @@
+function(scape_test name)
+  add_executable(${name} ${ARGN})
+  target_link_libraries(${name} PRIVATE scape_core scape_proto GTest::gtest_main GTest::gmock)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+endfunction()
+
+scape_test(geometry_test core/mesh_io_test.cc core/mesh_ops_test.cc)
+scape_test(body_test core/skeleton_test.cc core/synthesizer_test.cc core/scape_model_test.cc)
+scape_test(proto_test proto/model_io_test.cc)
+
+add_test(NAME layering COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/layering/check_layering.sh ${PROJECT_SOURCE_DIR})
+add_test(NAME scape_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/scape_cli_test.sh $<TARGET_FILE:scape>)
