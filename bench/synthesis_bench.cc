@@ -1,6 +1,7 @@
 // Synthesis of a 12,502-vertex / 25,000-triangle tube model (issue: foundation §5).
 //   build/bench/synthesis_bench --benchmark_out=synthesis.json --benchmark_out_format=json
-// Arguments: precision (0 double, 1 float), ordering (0 AMD, 1 METIS), new betas per call.
+// Arguments: precision (0 double, 1 float), ordering (0 AMD, 1 METIS). Every call has a new pose
+// and new betas (16 bodies in turn).
 #include <memory>
 #include <random>
 
@@ -26,7 +27,6 @@ void BM_Synthesize(benchmark::State& state) {
   opts.precision =
       state.range(0) == 0 ? scape::SynthesisPrecision::kDouble : scape::SynthesisPrecision::kFloat;
   opts.ordering = static_cast<scape::FillOrdering>(state.range(1));
-  const bool new_betas = state.range(2) != 0;
   auto model = BenchModel();
   auto synth = scape::Synthesizer::Create(model, opts).value();
   std::mt19937_64 rng(7);
@@ -39,9 +39,6 @@ void BM_Synthesize(benchmark::State& state) {
     p.betas.resize(model->NumBetas());
     for (int i = 0; i < p.betas.size(); ++i) p.betas[i] = n01(rng);
     p.global_orient = Eigen::Vector3d(0.1 * n01(rng), 0.1 * n01(rng), n01(rng));
-  }
-  if (!new_betas) {
-    for (auto& p : params) p.betas = params[0].betas;
   }
   scape::BodyMesh out;
   int i = 0;
@@ -59,8 +56,8 @@ void BM_Synthesize(benchmark::State& state) {
 }  // namespace
 
 BENCHMARK(BM_Synthesize)
-    ->ArgNames({"float", "ordering", "new_betas"})
-    ->ArgsProduct({{0, 1}, {0, 1}, {0, 1}})
+    ->ArgNames({"float", "ordering"})
+    ->ArgsProduct({{0, 1}, {0, 1}})
     ->Unit(benchmark::kMicrosecond);
 
 BENCHMARK_MAIN();

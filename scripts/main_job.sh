@@ -7,6 +7,6 @@ BUILD_DIR=${SCAPE_BUILD_DIR:-build}
 OUT=${SCAPE_OUT:-out}
 mkdir -p "$OUT"
 "$BUILD_DIR/tools/scape" tube-model --out "$OUT/default.scape" --parts 5
-"$BUILD_DIR/tools/scape" synthesize --model "$OUT/default.scape" --random-pose 1 --betas 1.5,-0.5 \
+"$BUILD_DIR/tools/scape" synthesize --model "$OUT/default.scape" --body-pose 0.9,0,0,0,0.5,0,-0.7,0,0,0,0,0 --betas 1.5,-0.5 \
   --out "$OUT/body.ply"
 echo "main_job.sh: wrote $OUT/default.scape and $OUT/body.ply"
