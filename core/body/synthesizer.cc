@@ -69,6 +69,9 @@ struct Scratch {
       edges;  // 6 × #F target edges e_{k,2}, e_{k,3}, structure of arrays, internal face order
   std::vector<S> rhs;  // (n + 1) × 3 interleaved, permuted order; slot n collects the pinned vertex
   std::vector<S> gather;  // 3 × (largest supernode's rows below its diagonal block)
+  std::vector<Eigen::Matrix<S, 3, 3, Eigen::RowMajor>> part_rot;  // #J world_from_part rotations
+  std::vector<S> twist;                                           // 3 × #J joint twists
+  std::vector<S> betas;                                           // K, zero-padded
 };
 
 // Faces with the same part and the same pose joints: within a run R_p and the twist features are
@@ -491,13 +494,17 @@ void KernelImpl<S>::Run(const ScapeModel& model, const BodyParams& params, BodyM
     scratch.edges.resize(6 * static_cast<size_t>(num_faces_));
     scratch.rhs.resize(3 * static_cast<size_t>(n_ + 1));
     scratch.gather.resize(3 * static_cast<size_t>(max_below_ + 1));
+    scratch.part_rot.resize(model.skeleton.NumJoints());
+    scratch.twist.resize(3 * static_cast<size_t>(model.skeleton.NumJoints()));
+    scratch.betas.resize(num_betas_);
   }
 
   const Skeleton& skel = model.skeleton;
   const SkeletonPose pose = skel.Pose(params);
   const int nj = skel.NumJoints();
-  std::vector<Eigen::Matrix<S, 3, 3, Eigen::RowMajor>> part_rot(nj);
-  std::vector<S> twist(3 * static_cast<size_t>(nj), S(0));
+  auto& part_rot = scratch.part_rot;
+  S* twist = scratch.twist.data();
+  std::fill(scratch.twist.begin(), scratch.twist.end(), S(0));
   for (int j = 0; j < nj; ++j) {
     part_rot[j] = pose.world_rotations[j].cast<S>();
     if (j > 0) {
@@ -505,12 +512,13 @@ void KernelImpl<S>::Run(const ScapeModel& model, const BodyParams& params, BodyM
       for (int c = 0; c < 3; ++c) twist[3 * j + c] = static_cast<S>(r[c]);
     }
   }
-  std::vector<S> betas(num_betas_, S(0));
+  std::vector<S>& betas = scratch.betas;
+  std::fill(betas.begin(), betas.end(), S(0));
   for (int b = 0; b < params.betas.size(); ++b) betas[b] = static_cast<S>(params.betas[b]);
 
   // Target edges, then their scatter Gᵀe into the permuted right-hand side.
   S* edges = scratch.edges.data();
-  FaceEdges(part_rot, twist.data(), betas.data(), edges);
+  FaceEdges(part_rot, twist, betas.data(), edges);
   S* rhs = scratch.rhs.data();
   std::fill(scratch.rhs.begin(), scratch.rhs.end(), S(0));
   const size_t nf = static_cast<size_t>(num_faces_);
