@@ -1,0 +1,34 @@
+#pragma once
+
+// Quick looks at meshes: flat-shaded orthographic views painted back to front (no GPU, no GL),
+// for checking generated bodies, poses and fits by eye.
+
+#include <string>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "absl/status/status.h"
+#include "core/geometry/mesh.h"
+
+namespace scape {
+
+struct PreviewOptions {
+  int view_width = 300;   // pixels per view
+  int view_height = 450;  // pixels
+  // Views about the +Z (up) axis, degrees: 0 looks at the front (along −Y onto a body facing +Y).
+  std::vector<double> view_angles_deg = {0, 90, 180, 35};
+};
+
+// Paints each mesh (one row per mesh) in each view (one column per view), all at one scale, into a
+// BGR image. `face_colors`, when non-empty for a mesh, gives a part label per face to colour by.
+cv::Mat RenderMeshPreview(const std::vector<TriMesh>& meshes,
+                          const std::vector<std::vector<int>>& face_labels = {},
+                          const PreviewOptions& options = {});
+
+// RenderMeshPreview written to a PNG.
+absl::Status WriteMeshPreview(const std::string& path, const std::vector<TriMesh>& meshes,
+                              const std::vector<std::vector<int>>& face_labels = {},
+                              const PreviewOptions& options = {});
+
+}  // namespace scape
