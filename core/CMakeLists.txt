@@ -1,4 +1,4 @@
-# core: geometry, body model, synthesis, learning, fitting. Eigen, spdlog and absl only: never gRPC,
+# core: geometry, body model, synthesis, learning, fitting. Eigen, OpenCV, spdlog and absl only: never gRPC,
 # protobuf or GL (checked by tests/layering).
 find_library(METIS_LIBRARY metis REQUIRED)
 
@@ -8,12 +8,20 @@ add_library(scape_core
   body/scape_model.cc
   body/skeleton.cc
   body/synthesizer.cc
+  databases/database.cc
+  databases/makehuman.cc
+  databases/procedural_body.cc
   databases/tube_model.cc
+  geometry/implicit_mesh.cc
   geometry/mesh_io.cc
-  geometry/mesh_ops.cc)
-target_include_directories(scape_core PUBLIC ${PROJECT_SOURCE_DIR})
+  geometry/mesh_ops.cc
+  geometry/mesh_preview.cc
+  geometry/remesh.cc
+  learn/scape_learner.cc)
+target_include_directories(scape_core PUBLIC ${PROJECT_SOURCE_DIR} ${OpenCV_INCLUDE_DIRS})
 # `#pragma omp simd` lets reductions in the hot loops vectorize without -ffast-math (no OpenMP runtime).
 target_compile_options(scape_core PRIVATE -fopenmp-simd)
 target_link_libraries(scape_core
-  PUBLIC Eigen3::Eigen absl::status absl::statusor absl::strings spdlog::spdlog
-  PRIVATE ${METIS_LIBRARY})
+  PUBLIC Eigen3::Eigen absl::status absl::statusor absl::strings absl::str_format spdlog::spdlog
+         opencv_core opencv_imgproc opencv_imgcodecs
+  PRIVATE ${METIS_LIBRARY} nlohmann_json::nlohmann_json)

@@ -1,12 +1,20 @@
 #!/usr/bin/env bash
-# The main job on the embedded default model: writes the model, synthesizes a posed body and prints it.
-# (Until the procedural body and the daemon land, the default model is the built-in tube model.)
+# The main job on the embedded default model: learns the default SCAPE model from the procedural body
+# databases (no outside data), then synthesizes a posed, reshaped body from it and draws it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD_DIR=${SCAPE_BUILD_DIR:-build}
 OUT=${SCAPE_OUT:-out}
+SCAPE="$BUILD_DIR/tools/scape"
 mkdir -p "$OUT"
-"$BUILD_DIR/tools/scape" tube-model --out "$OUT/default.scape" --parts 5
-"$BUILD_DIR/tools/scape" synthesize --model "$OUT/default.scape" --body-pose 0.9,0,0,0,0.5,0,-0.7,0,0,0,0,0 --betas 1.5,-0.5 \
+if [[ ! -s "$OUT/default.scape" || "$SCAPE" -nt "$OUT/default.scape" ]]; then
+  "$SCAPE" learn --source procedural --out "$OUT/default.scape" --report "$OUT/default_report.json" \
+    > /dev/null
+fi
+# Left elbow bent, right arm lowered, left knee bent; a taller, heavier body than the mean.
+"$SCAPE" synthesize --model "$OUT/default.scape" --betas 1.5,-0.8,0.5 \
+  --body-pose 0,0,0,0,0,0,0,0,0,-1.2,0,0,0,0,0.9,0,0,0,0,0,0,0,0,-1.0,0,0,0,0,0,0,0,0 \
   --out "$OUT/body.ply"
-echo "main_job.sh: wrote $OUT/default.scape and $OUT/body.ply"
+"$SCAPE" preview --mesh "$OUT/body.ply" --parts "$OUT/default.scape" --out "$OUT/body.png" > /dev/null
+echo "main_job.sh: learned $OUT/default.scape (report $OUT/default_report.json);" \
+  "wrote $OUT/body.ply and $OUT/body.png"

@@ -1,11 +1,16 @@
 function(scape_test name)
   add_executable(${name} ${ARGN})
   target_link_libraries(${name} PRIVATE scape_core scape_proto GTest::gtest_main GTest::gmock)
+  # Tests that read ../shared (MakeHuman, the real capture) find it here unless SCAPE_SHARED_DIR is set.
+  target_compile_definitions(${name} PRIVATE SCAPE_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
 endfunction()
 
-scape_test(geometry_test core/mesh_io_test.cc core/mesh_ops_test.cc)
+scape_test(geometry_test core/mesh_io_test.cc core/mesh_ops_test.cc core/implicit_mesh_test.cc
+  core/remesh_test.cc)
 scape_test(body_test core/skeleton_test.cc core/synthesizer_test.cc core/scape_model_test.cc)
+scape_test(databases_test core/database_test.cc core/makehuman_test.cc core/procedural_body_test.cc)
+scape_test(learn_test core/scape_learner_test.cc)
 scape_test(proto_test proto/model_io_test.cc)
 
 add_test(NAME layering COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/layering/check_layering.sh ${PROJECT_SOURCE_DIR})

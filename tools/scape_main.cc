@@ -2,8 +2,15 @@
 //   scape tube-model --out M.scape        writes a tube test model (any mesh size)
 //   scape info --model M.scape            prints the model's sizes, skeleton and metadata as JSON
 //   scape synthesize --model M.scape ...  synthesizes one body, writes the mesh, prints JSON
+//   scape database --source S --out DIR   writes a procedural or MakeHuman body database
+//   scape learn --out M.scape ...         learns a SCAPE model from a database, writes a JSON
+//   report scape preview --mesh F ... --out P.png  flat-shaded views of meshes, for looking at them
+#include <unistd.h>
+
 #include <chrono>
 #include <cstdio>
+#include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <random>
 #include <string>
@@ -13,9 +20,17 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "absl/time/clock.h"
+#include "absl/time/time.h"
 #include "core/body/synthesizer.h"
+#include "core/databases/database.h"
+#include "core/databases/makehuman.h"
+#include "core/databases/procedural_body.h"
 #include "core/databases/tube_model.h"
 #include "core/geometry/mesh_io.h"
+#include "core/geometry/mesh_preview.h"
+#include "core/learn/scape_learner.h"
+#include "core/util/status_macros.h"
 #include "proto/model_io.h"
 
 namespace {
@@ -32,6 +47,124 @@ json JointsJson(const scape::Skeleton& skel,
   json out = json::object();
   for (int j = 0; j < skel.NumJoints(); ++j)
     out[skel.joint(j).name] = {joints(j, 0), joints(j, 1), joints(j, 2)};
+  return out;
+}
+
+// Where a database comes from: a folder, the procedural generator or a MakeHuman data folder.
+struct DatabaseSource {
+  std::string folder;                 // --database
+  std::string source = "procedural";  // --source procedural | makehuman
+  std::string makehuman;              // --makehuman-data
+  int poses = 80;
+  int subjects = 0;  // 0: the generator's default
+  uint64_t seed = 1;
+
+  void AddOptions(CLI::App* app) {
+    app->add_option("--database", folder, "database folder (database.json and meshes)");
+    app->add_option("--source", source, "generator when no --database: procedural or makehuman")
+        ->capture_default_str();
+    app->add_option("--makehuman-data", makehuman,
+                    "MakeHuman data folder (3dobjs, targets, rigs, poses), for --source makehuman")
+        ->capture_default_str();
+    app->add_option("--poses", poses, "pose-set size of a generated database")
+        ->capture_default_str();
+    app->add_option("--subjects", subjects, "shape-set size of a generated database (0: default)");
+    app->add_option("--seed", seed, "random seed of a generated database")->capture_default_str();
+  }
+
+  absl::StatusOr<scape::Database> Load() const {
+    if (!folder.empty()) return scape::ReadDatabase(folder);
+    if (source == "procedural") {
+      scape::ProceduralBodyOptions o;
+      o.pose_count = poses;
+      if (subjects > 0) o.shape_subjects = subjects;
+      o.seed = seed;
+      return scape::MakeProceduralDatabase(o);
+    }
+    if (source == "makehuman") {
+      if (makehuman.empty())
+        return absl::InvalidArgumentError("--source makehuman needs --makehuman-data DIR");
+      scape::MakeHumanOptions o;
+      o.data_dir = makehuman;
+      o.pose_count = poses;
+      if (subjects > 0) o.shape_subjects = subjects;
+      o.seed = seed;
+      return scape::MakeMakeHumanDatabase(o);
+    }
+    return absl::InvalidArgumentError(
+        absl::StrCat("--source: \"", source, "\" is not a generator (procedural or makehuman)"));
+  }
+};
+
+json ReportJson(const scape::LearnReport& r, const std::string& model_path) {
+  json steps = json::object();
+  for (const auto& [name, s] : r.step_seconds) steps[name] = s;
+  json by_k = json::array();
+  for (size_t k = 0; k < r.shape_error_by_components_mm.size(); ++k)
+    by_k.push_back({{"components", k + 1}, {"vertex_error_mm", r.shape_error_by_components_mm[k]}});
+  return json{
+      {"model", model_path},
+      {"components", r.components},
+      {"explained_variance", r.explained_variance},
+      {"heldout_pose_vertex_error_mm", r.heldout_pose_vertex_error_mm},
+      {"baseline_pose_vertex_error_mm", r.baseline_pose_vertex_error_mm},
+      {"skinning_pose_vertex_error_mm",
+       r.skinning_pose_vertex_error_mm < 0 ? json(nullptr) : json(r.skinning_pose_vertex_error_mm)},
+      {"max_pose_vertex_error_mm", r.max_pose_vertex_error_mm},
+      {"heldout_shape_vertex_error_mm", r.heldout_shape_vertex_error_mm},
+      {"shape_error_by_components", by_k},
+      {"pose_meshes", {{"train", r.pose_meshes_train}, {"heldout", r.pose_meshes_heldout}}},
+      {"shape_meshes", {{"train", r.shape_meshes_train}, {"heldout", r.shape_meshes_heldout}}},
+      {"rotation_source", r.rotation_source},
+      {"seconds", r.seconds},
+      {"step_seconds", steps}};
+}
+
+absl::Status WriteJson(const std::string& path, const json& j) {
+  std::ofstream f(path);
+  f << j.dump(2) << "\n";
+  if (!f) return absl::InternalError(path + ": cannot write");
+  return absl::OkStatus();
+}
+
+// Loads or generates the database, learns, writes the model; the report as JSON.
+absl::StatusOr<json> RunLearn(const DatabaseSource& source, const scape::LearnOptions& options,
+                              const std::string& model_path) {
+  const auto t0 = std::chrono::steady_clock::now();
+  auto db = source.Load();
+  if (!db.ok()) return db.status();
+  const double load_seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  spdlog::info("learn: database '{}' ready: {} vertices, {} pose and {} shape meshes ({:.1f} s)",
+               db->name, db->template_mesh.NumVertices(),
+               db->MeshesOf(scape::DatabaseSet::kPose).size(),
+               db->MeshesOf(scape::DatabaseSet::kShape).size(), load_seconds);
+  std::string last_step;
+  int last_percent = -1;
+  const bool tty = isatty(fileno(stderr));
+  const auto progress = [&](const std::string& step, double f) {
+    const int percent = static_cast<int>(100 * f);
+    if (step == last_step && percent / 10 == last_percent / 10 && percent != 100) return;
+    last_step = step;
+    last_percent = percent;
+    if (tty) {
+      std::fprintf(stderr, "\r  %s: %3d%%%s", step.c_str(), percent, percent == 100 ? "\n" : "");
+      std::fflush(stderr);
+    } else if (percent == 100) {
+      std::fprintf(stderr, "  %s: done\n", step.c_str());
+    }
+  };
+  scape::LearnReport report;
+  auto model = scape::LearnScapeModel(*db, options, &report, progress);
+  if (!model.ok()) return model.status();
+  model->metadata["date"] =
+      absl::FormatTime("%Y-%m-%dT%H:%M:%SZ", absl::Now(), absl::UTCTimeZone());
+  SCAPE_RETURN_IF_ERROR(scape::SaveModel(*model, model_path));
+  json out = ReportJson(report, model_path);
+  out["database"] = db->name;
+  out["database_seconds"] = load_seconds;
+  out["vertices"] = model->NumVertices();
+  out["faces"] = model->NumFaces();
   return out;
 }
 
@@ -81,6 +214,74 @@ int main(int argc, char** argv) {
                     "sample body_pose uniformly within the joint limits");
   synth->add_flag("--float", use_float, "synthesize in single precision");
 
+  // database
+  auto* database = app.add_subcommand("database", "write a generated body database to a folder");
+  DatabaseSource db_source;
+  std::string db_out;
+  db_source.AddOptions(database);
+  database->add_option("--out", db_out, "folder to write")->required();
+
+  // learn
+  auto* learn = app.add_subcommand("learn", "learn a SCAPE model from a body database");
+  DatabaseSource learn_source;
+  learn_source.AddOptions(learn);
+  scape::LearnOptions learn_opts;
+  std::string learn_out, learn_report;
+  learn->add_option("--out", learn_out, "model file to write (.scape)")->required();
+  learn->add_option("--report", learn_report, "JSON report to write (also printed)");
+  learn
+      ->add_option("--components", learn_opts.components,
+                   "shape components (0: by explained variance)")
+      ->capture_default_str();
+  learn
+      ->add_option("--explained-variance", learn_opts.explained_variance,
+                   "variance the chosen components explain")
+      ->capture_default_str();
+  learn->add_option("--max-components", learn_opts.max_components, "most shape components")
+      ->capture_default_str();
+  learn
+      ->add_option("--joints-per-face", learn_opts.joints_per_face,
+                   "adjacent joints each triangle's pose deformation depends on")
+      ->capture_default_str();
+  learn
+      ->add_option("--pose-smoothness", learn_opts.pose_smoothness,
+                   "smoothness of Q between adjacent triangles of a part")
+      ->capture_default_str();
+  learn
+      ->add_option("--shape-smoothness", learn_opts.shape_smoothness,
+                   "smoothness of D between adjacent triangles")
+      ->capture_default_str();
+  learn->add_option("--pose-ridge", learn_opts.pose_ridge, "ridge weight of the pose regressors")
+      ->capture_default_str();
+  learn
+      ->add_option("--holdout-every", learn_opts.holdout_every,
+                   "hold out every N-th mesh of each set for evaluation (0: none)")
+      ->capture_default_str();
+
+  // bench
+  auto* bench = app.add_subcommand("bench", "benchmarks that print figures and write JSON");
+  bench->require_subcommand(1);
+  auto* bench_learn = bench->add_subcommand(
+      "learn", "learn from the procedural and MakeHuman databases; held-out errors and time");
+  DatabaseSource bench_source;
+  bench_source.makehuman = "../shared/makehuman";
+  scape::LearnOptions bench_learn_opts;
+  std::string bench_learn_dir = "out/bench";
+  bench_learn->add_option("--makehuman-data", bench_source.makehuman, "MakeHuman data folder")
+      ->capture_default_str();
+  bench_learn
+      ->add_option("--out-dir", bench_learn_dir, "folder for the models and bench_learn.json")
+      ->capture_default_str();
+  bench_learn->add_option("--seed", bench_source.seed, "database seed")->capture_default_str();
+
+  // preview
+  auto* preview = app.add_subcommand("preview", "paint flat-shaded views of meshes to a PNG");
+  std::vector<std::string> preview_meshes;
+  std::string preview_out, preview_parts;
+  preview->add_option("--mesh", preview_meshes, "meshes (.ply, .obj), one row each")->required();
+  preview->add_option("--parts", preview_parts, "model whose face parts colour the meshes");
+  preview->add_option("--out", preview_out, "PNG to write")->required();
+
   CLI11_PARSE(app, argc, argv);
   spdlog::set_level(spdlog::level::from_str(log_level));
 
@@ -95,6 +296,84 @@ int main(int argc, char** argv) {
                       {"betas", model->NumBetas()}}
                      .dump(2)
               << "\n";
+    return 0;
+  }
+
+  if (*database) {
+    auto db = db_source.Load();
+    if (!db.ok()) return Fail(db.status());
+    if (auto s = scape::WriteDatabase(db_out, *db); !s.ok()) return Fail(s);
+    std::cout << json{{"database", db_out},
+                      {"name", db->name},
+                      {"vertices", db->template_mesh.NumVertices()},
+                      {"faces", db->template_mesh.NumFaces()},
+                      {"pose_meshes", db->MeshesOf(scape::DatabaseSet::kPose).size()},
+                      {"shape_meshes", db->MeshesOf(scape::DatabaseSet::kShape).size()}}
+                     .dump(2)
+              << "\n";
+    return 0;
+  }
+
+  if (*learn) {
+    auto out = RunLearn(learn_source, learn_opts, learn_out);
+    if (!out.ok()) return Fail(out.status());
+    if (!learn_report.empty()) {
+      if (auto st = WriteJson(learn_report, *out); !st.ok()) return Fail(st);
+    }
+    std::cout << out->dump(2) << "\n";
+    return 0;
+  }
+
+  if (*bench_learn) {
+    // Both database sources; MakeHuman only where its data folder exists.
+    json results = json::array();
+    std::error_code ec;
+    std::filesystem::create_directories(bench_learn_dir, ec);
+    for (const std::string& source : {std::string("procedural"), std::string("makehuman")}) {
+      DatabaseSource src = bench_source;
+      src.source = source;
+      if (source == "makehuman" && !std::filesystem::exists(src.makehuman + "/3dobjs/base.obj")) {
+        spdlog::warn("bench learn: no MakeHuman data at '{}': skipping that source", src.makehuman);
+        continue;
+      }
+      auto out = RunLearn(src, bench_learn_opts, bench_learn_dir + "/" + source + ".scape");
+      if (!out.ok()) return Fail(out.status());
+      (*out)["source"] = source;
+      results.push_back(*out);
+      std::fprintf(stderr,
+                   "%-10s  pose %.2f mm (rigid %.2f, skinning %s)  shape %.2f mm at k=%d  %.1f s\n",
+                   source.c_str(), (*out)["heldout_pose_vertex_error_mm"].get<double>(),
+                   (*out)["baseline_pose_vertex_error_mm"].get<double>(),
+                   (*out)["skinning_pose_vertex_error_mm"].dump().c_str(),
+                   (*out)["heldout_shape_vertex_error_mm"].get<double>(),
+                   (*out)["components"].get<int>(), (*out)["seconds"].get<double>());
+    }
+    const json out = {{"benchmark", "learn"}, {"results", results}};
+    if (auto st = WriteJson(bench_learn_dir + "/bench_learn.json", out); !st.ok()) return Fail(st);
+    std::cout << out.dump(2) << "\n";
+    return 0;
+  }
+
+  if (*preview) {
+    std::vector<scape::TriMesh> meshes;
+    for (const std::string& p : preview_meshes) {
+      auto m = scape::ReadMesh(p);
+      if (!m.ok()) return Fail(m.status());
+      meshes.push_back(std::move(*m));
+    }
+    std::vector<std::vector<int>> labels;
+    if (!preview_parts.empty()) {
+      auto model = scape::LoadModel(preview_parts);
+      if (!model.ok()) return Fail(model.status());
+      for (const auto& m : meshes) {
+        if (m.NumFaces() != model->NumFaces())
+          return Fail(
+              absl::InvalidArgumentError("--parts: the model's face count differs from a mesh's"));
+        labels.push_back(model->face_part);
+      }
+    }
+    if (auto s = scape::WriteMeshPreview(preview_out, meshes, labels); !s.ok()) return Fail(s);
+    std::cout << json{{"preview", preview_out}, {"meshes", meshes.size()}}.dump(2) << "\n";
     return 0;
   }
 

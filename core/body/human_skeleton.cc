@@ -27,12 +27,12 @@ std::vector<Joint> HumanJoints(double height) {
                kPelvis,
                {0, 0, chest_z},
                Eigen::Matrix3d::Identity(),
-               {Dof(0, -30, 60), Dof(1, -35, 35), Dof(2, -45, 45)}};
+               {Dof(0, -60, 30), Dof(1, -35, 35), Dof(2, -45, 45)}};
   j[kHead] = {"head",
               kChest,
               {0, 0.01 * h, neck_z},
               Eigen::Matrix3d::Identity(),
-              {Dof(0, -45, 60), Dof(1, -40, 40), Dof(2, -70, 70)}};
+              {Dof(0, -60, 45), Dof(1, -40, 40), Dof(2, -70, 70)}};
   for (int s = 0; s < 2; ++s) {
     const double x = sign[s];
     const int upper = s == 0 ? kLeftUpperArm : kRightUpperArm;

@@ -13,8 +13,9 @@ namespace scape {
 // DOFs (Euler, in this order, about the body axes +X right, +Y forward, +Z up; rest pose a T-pose
 // with the arms along ±X): chest x,y,z; head x,y,z; shoulders x,y,z; elbows z (flexion) and x
 // (forearm twist); wrists y, z; hips x,y,z; knees x; ankles x, z: 32 body_pose values in all.
-// Limits are those of a flexible adult. Rest positions are those of an average adult of `height`
-// metres standing on z = 0, centred on the Z axis.
+// Limits are those of a flexible adult; a positive x angle of the chest or head bends it backwards
+// (the top turns towards −Y), a positive hip x angle swings the thigh forward. Rest positions are
+// those of an average adult of `height` metres standing on z = 0, centred on the Z axis.
 std::vector<Joint> HumanJoints(double height = 1.75);
 
 // The named indices of HumanJoints().

@@ -29,7 +29,8 @@ absl::Status SynthesizerOptions::Validate() const {
 class Synthesizer::Kernel {
  public:
   virtual ~Kernel() = default;
-  virtual void Run(const ScapeModel& model, const BodyParams& params, BodyMesh* out) const = 0;
+  virtual void Run(const ScapeModel& model, const SkeletonPose& pose, const Eigen::VectorXd& betas,
+                   const Eigen::Vector3d& transl, BodyMesh* out) const = 0;
   virtual int64_t FactorNonZeros() const = 0;
 };
 
@@ -99,7 +100,8 @@ class KernelImpl final : public Synthesizer::Kernel {
   static absl::StatusOr<std::unique_ptr<KernelImpl>> Create(const ScapeModel& model,
                                                             FillOrdering ordering);
 
-  void Run(const ScapeModel& model, const BodyParams& params, BodyMesh* out) const override;
+  void Run(const ScapeModel& model, const SkeletonPose& pose, const Eigen::VectorXd& betas,
+           const Eigen::Vector3d& transl, BodyMesh* out) const override;
   int64_t FactorNonZeros() const override { return factor_nnz_; }
 
  private:
@@ -486,7 +488,9 @@ void KernelImpl<S>::Solve(S* x, S* g) const {
 }
 
 template <typename S>
-void KernelImpl<S>::Run(const ScapeModel& model, const BodyParams& params, BodyMesh* out) const {
+void KernelImpl<S>::Run(const ScapeModel& model, const SkeletonPose& pose,
+                        const Eigen::VectorXd& params_betas, const Eigen::Vector3d& transl,
+                        BodyMesh* out) const {
   thread_local Scratch<S> scratch;
   if (scratch.owner != id_) {
     scratch = Scratch<S>();
@@ -500,7 +504,6 @@ void KernelImpl<S>::Run(const ScapeModel& model, const BodyParams& params, BodyM
   }
 
   const Skeleton& skel = model.skeleton;
-  const SkeletonPose pose = skel.Pose(params);
   const int nj = skel.NumJoints();
   auto& part_rot = scratch.part_rot;
   S* twist = scratch.twist.data();
@@ -514,7 +517,7 @@ void KernelImpl<S>::Run(const ScapeModel& model, const BodyParams& params, BodyM
   }
   std::vector<S>& betas = scratch.betas;
   std::fill(betas.begin(), betas.end(), S(0));
-  for (int b = 0; b < params.betas.size(); ++b) betas[b] = static_cast<S>(params.betas[b]);
+  for (int b = 0; b < params_betas.size(); ++b) betas[b] = static_cast<S>(params_betas[b]);
 
   // Target edges, then their scatter Gᵀe into the permuted right-hand side.
   S* edges = scratch.edges.data();
@@ -549,7 +552,7 @@ void KernelImpl<S>::Run(const ScapeModel& model, const BodyParams& params, BodyM
   centroid /= static_cast<double>(root_vertices_.size());
   const Eigen::Vector3d root_rest = skel.joint(0).rest_position;
   const Eigen::Vector3d target =
-      pose.world_rotations[0] * (root_centroid_ - root_rest) + root_rest + params.transl;
+      pose.world_rotations[0] * (root_centroid_ - root_rest) + root_rest + transl;
   out->vertices.rowwise() += (target - centroid).transpose();
   out->joints = model.joint_regressor * out->vertices;
 }
@@ -577,7 +580,25 @@ absl::StatusOr<std::unique_ptr<Synthesizer>> Synthesizer::Create(
 
 absl::Status Synthesizer::Synthesize(const BodyParams& params, BodyMesh* out) const {
   SCAPE_RETURN_IF_ERROR(model_->skeleton.CheckParams(params, model_->NumBetas()));
-  kernel_->Run(*model_, params, out);
+  kernel_->Run(*model_, model_->skeleton.Pose(params), params.betas, params.transl, out);
+  return absl::OkStatus();
+}
+
+absl::Status Synthesizer::SynthesizeFromPose(const SkeletonPose& pose, const Eigen::VectorXd& betas,
+                                             const Eigen::Vector3d& transl, BodyMesh* out) const {
+  const int nj = model_->skeleton.NumJoints();
+  if (static_cast<int>(pose.world_rotations.size()) != nj ||
+      static_cast<int>(pose.local_rotations.size()) != nj)
+    return absl::InvalidArgumentError(absl::StrCat("pose: expected rotations of ", nj, " parts"));
+  if (betas.size() > model_->NumBetas())
+    return absl::InvalidArgumentError(
+        absl::StrCat("betas: ", betas.size(), " values, the model has ", model_->NumBetas()));
+  if (!betas.allFinite() || !transl.allFinite())
+    return absl::InvalidArgumentError("betas or transl: not finite");
+  for (int j = 0; j < nj; ++j)
+    if (!pose.world_rotations[j].allFinite() || !pose.local_rotations[j].allFinite())
+      return absl::InvalidArgumentError(absl::StrCat("pose: rotation of part ", j, " not finite"));
+  kernel_->Run(*model_, pose, betas, transl, out);
   return absl::OkStatus();
 }
 

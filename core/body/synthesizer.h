@@ -55,6 +55,13 @@ class Synthesizer {
   // be shorter than the model's components (missing ones are 0). InvalidArgument names a bad field.
   absl::Status Synthesize(const BodyParams& params, BodyMesh* out) const;
 
+  // Synthesizes from part rotations given directly (world_from_part per part and parent_from_part
+  // per joint, e.g. estimated from a registered scan by Procrustes alignment) instead of joint
+  // angles; the twists are the axis-angle vectors of the local rotations. The root part's rest
+  // joint moves by `transl`. Joints are regressed from the mesh.
+  absl::Status SynthesizeFromPose(const SkeletonPose& pose, const Eigen::VectorXd& betas,
+                                  const Eigen::Vector3d& transl, BodyMesh* out) const;
+
   const ScapeModel& model() const { return *model_; }
   const SynthesizerOptions& options() const { return options_; }
   // Non-zeros of the Cholesky factor (off-diagonal), a measure of the solve's cost.

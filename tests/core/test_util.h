@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -23,6 +24,17 @@ class TempDir {
  private:
   std::filesystem::path path_;
 };
+
+// The shared data folder (MakeHuman, the real capture): $SCAPE_SHARED_DIR, else ../shared next to
+// the repository. Tests that need it call GTEST_SKIP() with a message when it is absent.
+inline std::string SharedDir() {
+  if (const char* env = std::getenv("SCAPE_SHARED_DIR"); env != nullptr && *env != 0) return env;
+#ifdef SCAPE_SHARED_DIR
+  return SCAPE_SHARED_DIR;
+#else
+  return "../shared";
+#endif
+}
 
 inline void WriteText(const std::string& path, const std::string& text) {
   std::ofstream out(path, std::ios::binary);

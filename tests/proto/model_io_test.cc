@@ -79,7 +79,9 @@ TEST(ModelIo, TruncatedAndCorruptFilesAreErrorsNotCrashes) {
     flipped[rng() % flipped.size()] ^= static_cast<char>(1 + rng() % 255);
     testing::WriteText(dir.File("f.scape"), flipped);
     auto m = LoadModel(dir.File("f.scape"));  // may be OK when a value byte changed; must not crash
-    if (m.ok()) EXPECT_TRUE(m->Validate().ok());
+    if (m.ok()) {
+      EXPECT_TRUE(m->Validate().ok());
+    }
   }
   testing::WriteText(dir.File("junk.scape"), "this is not a model at all");
   EXPECT_FALSE(LoadModel(dir.File("junk.scape")).ok());

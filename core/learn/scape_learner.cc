@@ -1,0 +1,488 @@
+#include "core/learn/scape_learner.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <unordered_map>
+
+#include <spdlog/spdlog.h>
+#include <Eigen/Dense>
+#include <Eigen/SparseCholesky>
+
+#include "absl/strings/str_cat.h"
+#include "core/body/rotation.h"
+#include "core/body/synthesizer.h"
+#include "core/util/status_macros.h"
+
+namespace scape {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+using SpMat = Eigen::SparseMatrix<double>;
+using Mat39 = Eigen::Matrix<double, 3, 3, Eigen::RowMajor>;
+// Per-face pairs of 3-vectors (the two edges of each triangle), #F by 6.
+using FaceEdges = Eigen::Matrix<double, Eigen::Dynamic, 6, Eigen::RowMajor>;
+// Per-face 3×3 matrices stored row-major, #F by 9.
+using FaceMatrices = Eigen::Matrix<double, Eigen::Dynamic, 9, Eigen::RowMajor>;
+
+double Seconds(Clock::time_point since) {
+  return std::chrono::duration<double>(Clock::now() - since).count();
+}
+
+FaceEdges Edges(const Faces& faces, const Vertices& v) {
+  FaceEdges e(faces.rows(), 6);
+  for (int k = 0; k < faces.rows(); ++k) {
+    e.block<1, 3>(k, 0) = v.row(faces(k, 1)) - v.row(faces(k, 0));
+    e.block<1, 3>(k, 3) = v.row(faces(k, 2)) - v.row(faces(k, 0));
+  }
+  return e;
+}
+
+// Pairs of faces sharing an edge (each pair once).
+std::vector<std::pair<int, int>> AdjacentFacePairs(const Faces& faces) {
+  std::unordered_map<uint64_t, int> first;
+  first.reserve(faces.rows() * 3);
+  std::vector<std::pair<int, int>> pairs;
+  for (int k = 0; k < faces.rows(); ++k) {
+    for (int c = 0; c < 3; ++c) {
+      const uint64_t a = faces(k, c), b = faces(k, (c + 1) % 3);
+      const uint64_t key = std::min(a, b) << 32 | std::max(a, b);
+      auto [it, inserted] = first.emplace(key, k);
+      if (!inserted) pairs.emplace_back(it->second, k);
+    }
+  }
+  return pairs;
+}
+
+// Solves for one 3×3 matrix M_k per triangle:
+//   min Σ_k Σ_j ‖M_k a_{k,j} − b_{k,j}‖² + w_s Σ_{(k,k')} ‖M_k − M_k'‖²_F + w_r Σ_k ‖M_k − I‖²_F.
+// The rows of M separate into three problems with the same 3F×3F matrix, factored once.
+class TriangleMatrixSolver {
+ public:
+  absl::Status Factor(const FaceEdges& a, const std::vector<std::pair<int, int>>& pairs, double w_s,
+                      double w_r) {
+    a_ = a;
+    w_r_ = w_r;
+    const int nf = static_cast<int>(a.rows());
+    std::vector<Eigen::Triplet<double>> trip;
+    trip.reserve(9 * nf + 12 * pairs.size());
+    for (int k = 0; k < nf; ++k) {
+      const Eigen::Vector3d a1 = a.block<1, 3>(k, 0).transpose(),
+                            a2 = a.block<1, 3>(k, 3).transpose();
+      const Eigen::Matrix3d m =
+          a1 * a1.transpose() + a2 * a2.transpose() + w_r * Eigen::Matrix3d::Identity();
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) trip.emplace_back(3 * k + r, 3 * k + c, m(r, c));
+    }
+    for (auto [k, l] : pairs) {
+      for (int c = 0; c < 3; ++c) {
+        trip.emplace_back(3 * k + c, 3 * k + c, w_s);
+        trip.emplace_back(3 * l + c, 3 * l + c, w_s);
+        trip.emplace_back(3 * k + c, 3 * l + c, -w_s);
+        trip.emplace_back(3 * l + c, 3 * k + c, -w_s);
+      }
+    }
+    SpMat m(3 * nf, 3 * nf);
+    m.setFromTriplets(trip.begin(), trip.end());
+    solver_.compute(m);
+    if (solver_.info() != Eigen::Success)
+      return absl::InternalError("learning: the per-triangle system could not be factored");
+    return absl::OkStatus();
+  }
+
+  // b: #F by 6 target edges; returns #F by 9 matrices (row-major).
+  FaceMatrices Solve(const FaceEdges& b) const {
+    const int nf = static_cast<int>(a_.rows());
+    Eigen::MatrixXd rhs(3 * nf, 3);
+    for (int k = 0; k < nf; ++k) {
+      for (int l = 0; l < 3; ++l) {
+        const Eigen::Vector3d r = a_.block<1, 3>(k, 0).transpose() * b(k, l) +
+                                  a_.block<1, 3>(k, 3).transpose() * b(k, 3 + l) +
+                                  w_r_ * Eigen::Vector3d::Unit(l);
+        rhs.block<3, 1>(3 * k, l) = r;
+      }
+    }
+    const Eigen::MatrixXd x = solver_.solve(rhs);
+    FaceMatrices out(nf, 9);
+    for (int k = 0; k < nf; ++k)
+      for (int l = 0; l < 3; ++l)
+        for (int c = 0; c < 3; ++c) out(k, 3 * l + c) = x(3 * k + c, l);
+    return out;
+  }
+
+ private:
+  FaceEdges a_;
+  double w_r_ = 0;
+  Eigen::SimplicialLDLT<SpMat> solver_;
+};
+
+// Vertices of the faces of each part.
+std::vector<std::vector<int>> PartVertices(const Database& db) {
+  const int nj = static_cast<int>(db.joints.size());
+  std::vector<std::vector<char>> used(nj, std::vector<char>(db.template_mesh.NumVertices(), 0));
+  for (int k = 0; k < db.template_mesh.NumFaces(); ++k)
+    for (int c = 0; c < 3; ++c) used[db.face_part[k]][db.template_mesh.faces(k, c)] = 1;
+  std::vector<std::vector<int>> out(nj);
+  for (int j = 0; j < nj; ++j)
+    for (int v = 0; v < db.template_mesh.NumVertices(); ++v)
+      if (used[j][v]) out[j].push_back(v);
+  return out;
+}
+
+// Kabsch: rotation R and translation t with R·x + t ≈ y over the listed vertices.
+void Align(const Vertices& x, const Vertices& y, const std::vector<int>& vs, Eigen::Matrix3d* r,
+           Eigen::Vector3d* t) {
+  Eigen::Vector3d cx = Eigen::Vector3d::Zero(), cy = Eigen::Vector3d::Zero();
+  for (int v : vs) {
+    cx += x.row(v).transpose();
+    cy += y.row(v).transpose();
+  }
+  cx /= vs.size();
+  cy /= vs.size();
+  Eigen::Matrix3d h = Eigen::Matrix3d::Zero();
+  for (int v : vs) h += (x.row(v).transpose() - cx) * (y.row(v).transpose() - cy).transpose();
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
+  d(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0 ? -1.0 : 1.0;
+  *r = svd.matrixV() * d * svd.matrixU().transpose();
+  *t = cy - *r * cx;
+}
+
+SkeletonPose PoseFromRotations(const Skeleton& skel, const std::vector<Eigen::Matrix3d>& world) {
+  SkeletonPose pose;
+  const int nj = skel.NumJoints();
+  pose.world_rotations = world;
+  pose.local_rotations.resize(nj);
+  pose.joint_positions.setZero(nj, 3);
+  pose.local_rotations[0] = world[0];
+  for (int j = 1; j < nj; ++j)
+    pose.local_rotations[j] = world[skel.joint(j).parent].transpose() * world[j];
+  return pose;
+}
+
+// Mean vertex distance (m) after removing the mean offset, and the worst vertex.
+std::pair<double, double> VertexError(const Vertices& a, const Vertices& b) {
+  const Eigen::RowVector3d offset = (b - a).colwise().mean();
+  const Eigen::VectorXd d = ((a.rowwise() + offset) - b).rowwise().norm();
+  return {d.mean(), d.maxCoeff()};
+}
+
+bool HeldOut(int i, int every) { return every > 0 && i % every == 1; }
+
+}  // namespace
+
+absl::Status LearnOptions::Validate() const {
+  if (components < 0) return absl::InvalidArgumentError("LearnOptions.components must be >= 0");
+  if (!(explained_variance > 0 && explained_variance <= 1))
+    return absl::InvalidArgumentError("LearnOptions.explained_variance must be in (0, 1]");
+  if (max_components < 1)
+    return absl::InvalidArgumentError("LearnOptions.max_components must be >= 1");
+  if (joints_per_face < 1 || joints_per_face > kMaxPoseJointsPerFace)
+    return absl::InvalidArgumentError(
+        absl::StrCat("LearnOptions.joints_per_face must be in [1, ", kMaxPoseJointsPerFace, "]"));
+  if (!(pose_smoothness >= 0) || !(shape_smoothness >= 0) || !(identity_pull > 0) ||
+      !(pose_ridge > 0))
+    return absl::InvalidArgumentError(
+        "LearnOptions: smoothness weights must be >= 0, identity_pull and pose_ridge > 0");
+  if (holdout_every < 0 || holdout_every == 1)
+    return absl::InvalidArgumentError("LearnOptions.holdout_every must be 0 or >= 2");
+  return absl::OkStatus();
+}
+
+std::vector<Eigen::Matrix3d> PartRotations(const Database& db, const Vertices& vertices) {
+  const auto parts = PartVertices(db);
+  std::vector<Eigen::Matrix3d> out(parts.size(), Eigen::Matrix3d::Identity());
+  Eigen::Vector3d t;
+  for (size_t j = 0; j < parts.size(); ++j)
+    if (!parts[j].empty()) Align(db.template_mesh.vertices, vertices, parts[j], &out[j], &t);
+  return out;
+}
+
+absl::StatusOr<ScapeModel> LearnScapeModel(const Database& db, const LearnOptions& options,
+                                           LearnReport* report_out, const LearnProgress& progress) {
+  const auto start = Clock::now();
+  SCAPE_RETURN_IF_ERROR(options.Validate());
+  SCAPE_RETURN_IF_ERROR(db.Validate());
+  LearnReport report;
+  const auto step_done = [&](const std::string& name, Clock::time_point t0) {
+    report.step_seconds.emplace_back(name, Seconds(t0));
+    spdlog::info("learn: {} ({:.2f} s)", name, Seconds(t0));
+  };
+  const auto tick = [&](const std::string& step, double f) {
+    if (progress) progress(step, f);
+  };
+
+  ScapeModel model;
+  model.template_mesh = db.template_mesh;
+  model.face_part = db.face_part;
+  SCAPE_ASSIGN_OR_RETURN(model.skeleton, Skeleton::Create(db.joints));
+  const Skeleton& skel = model.skeleton;
+  const int nf = db.template_mesh.NumFaces(), nj = skel.NumJoints();
+  const Faces& faces = db.template_mesh.faces;
+
+  std::vector<int> pose_train, pose_test, shape_train, shape_test;
+  {
+    const auto pose = db.MeshesOf(DatabaseSet::kPose), shape = db.MeshesOf(DatabaseSet::kShape);
+    for (size_t i = 0; i < pose.size(); ++i)
+      (HeldOut(i, options.holdout_every) ? pose_test : pose_train).push_back(pose[i]);
+    for (size_t i = 0; i < shape.size(); ++i)
+      (HeldOut(i, options.holdout_every) ? shape_test : shape_train).push_back(shape[i]);
+  }
+  if (pose_train.empty())
+    return absl::InvalidArgumentError(
+        absl::StrCat("database '", db.name, "': no pose-set meshes to learn from"));
+  if (shape_train.size() < 2)
+    return absl::InvalidArgumentError(absl::StrCat(
+        "database '", db.name, "': at least 2 shape-set meshes are needed to learn from"));
+  report.pose_meshes_train = static_cast<int>(pose_train.size());
+  report.pose_meshes_heldout = static_cast<int>(pose_test.size());
+  report.shape_meshes_train = static_cast<int>(shape_train.size());
+  report.shape_meshes_heldout = static_cast<int>(shape_test.size());
+
+  // 1. Part rotations of every pose mesh.
+  auto t0 = Clock::now();
+  bool gt = options.use_ground_truth_pose;
+  for (int i : db.MeshesOf(DatabaseSet::kPose)) gt = gt && db.meshes[i].params.has_value();
+  report.rotation_source = gt ? "ground truth" : "procrustes";
+  const auto mesh_pose = [&](int i) {
+    if (gt) return skel.Pose(*db.meshes[i].params);
+    return PoseFromRotations(skel, PartRotations(db, db.meshes[i].vertices));
+  };
+  std::vector<SkeletonPose> poses(db.meshes.size());
+  for (int i : db.MeshesOf(DatabaseSet::kPose)) poses[i] = mesh_pose(i);
+  step_done(absl::StrCat("part rotations (", report.rotation_source, ")"), t0);
+
+  // Pose joints of each face: the nearest `joints_per_face` adjacent joints of its part.
+  t0 = Clock::now();
+  model.pose_joint_offsets.assign(nf + 1, 0);
+  model.pose_joints.clear();
+  for (int k = 0; k < nf; ++k) {
+    std::vector<int> adj = skel.AdjacentJoints(db.face_part[k]);
+    const Eigen::Vector3d c =
+        (db.template_mesh.vertices.row(faces(k, 0)) + db.template_mesh.vertices.row(faces(k, 1)) +
+         db.template_mesh.vertices.row(faces(k, 2)))
+            .transpose() /
+        3.0;
+    std::sort(adj.begin(), adj.end(), [&](int a, int b) {
+      return (skel.joint(a).rest_position - c).squaredNorm() <
+             (skel.joint(b).rest_position - c).squaredNorm();
+    });
+    adj.resize(std::min<size_t>(adj.size(), options.joints_per_face));
+    std::sort(adj.begin(), adj.end());
+    model.pose_joints.insert(model.pose_joints.end(), adj.begin(), adj.end());
+    model.pose_joint_offsets[k + 1] = static_cast<int>(model.pose_joints.size());
+  }
+
+  // 2–3. Q per triangle and pose, accumulated into per-face regression normal equations.
+  const FaceEdges x = Edges(faces, db.template_mesh.vertices);
+  const double edge2 = x.rowwise().squaredNorm().mean() / 2.0;
+  const auto all_pairs = AdjacentFacePairs(faces);
+  std::vector<std::pair<int, int>> part_pairs;
+  for (auto [a, b] : all_pairs)
+    if (db.face_part[a] == db.face_part[b]) part_pairs.emplace_back(a, b);
+  TriangleMatrixSolver q_solver;
+  SCAPE_RETURN_IF_ERROR(q_solver.Factor(x, part_pairs, options.pose_smoothness * edge2,
+                                        options.identity_pull * edge2));
+  const int max_n = 1 + 3 * options.joints_per_face;
+  std::vector<Eigen::MatrixXd> tt(nf, Eigen::MatrixXd::Zero(max_n, max_n));
+  std::vector<Eigen::MatrixXd> tq(nf, Eigen::MatrixXd::Zero(max_n, 9));
+  std::vector<Eigen::Vector3d> twist(nj);
+  for (size_t n = 0; n < pose_train.size(); ++n) {
+    const int i = pose_train[n];
+    const SkeletonPose& pose = poses[i];
+    for (int j = 1; j < nj; ++j) twist[j] = MatrixToAxisAngle(pose.local_rotations[j]);
+    const FaceEdges y = Edges(faces, db.meshes[i].vertices);
+    FaceEdges b(nf, 6);
+    for (int k = 0; k < nf; ++k) {
+      const Eigen::Matrix3d rt = pose.world_rotations[db.face_part[k]].transpose();
+      b.block<1, 3>(k, 0) = (rt * y.block<1, 3>(k, 0).transpose()).transpose();
+      b.block<1, 3>(k, 3) = (rt * y.block<1, 3>(k, 3).transpose()).transpose();
+    }
+    const FaceMatrices q = q_solver.Solve(b);
+    for (int k = 0; k < nf; ++k) {
+      const int nk = 1 + 3 * model.NumPoseJoints(k);
+      Eigen::VectorXd t(nk);
+      t[0] = 1.0;
+      for (int a = 0; a < model.NumPoseJoints(k); ++a)
+        t.segment<3>(1 + 3 * a) = twist[model.pose_joints[model.pose_joint_offsets[k] + a]];
+      tt[k].topLeftCorner(nk, nk) += t * t.transpose();
+      tq[k].topRows(nk) += t * q.row(k);
+    }
+    tick("pose deformations", (n + 1.0) / pose_train.size());
+  }
+  model.pose_coeffs.assign(9 * (static_cast<size_t>(nf) + 3 * model.pose_joints.size()), 0.0);
+  const double ridge = options.pose_ridge * pose_train.size();
+  for (int k = 0; k < nf; ++k) {
+    const int nk = 1 + 3 * model.NumPoseJoints(k);
+    Eigen::MatrixXd a = tt[k].topLeftCorner(nk, nk);
+    Eigen::MatrixXd rhs = tq[k].topRows(nk);
+    for (int c = 1; c < nk; ++c) a(c, c) += ridge;
+    a(0, 0) += 1e-9;
+    const Eigen::MatrixXd w = a.ldlt().solve(rhs);  // nk by 9: W_kᵀ
+    const size_t base = model.PoseCoeffOffset(k);
+    for (int r = 0; r < 9; ++r)
+      for (int c = 0; c < nk; ++c) model.pose_coeffs[base + r * nk + c] = w(c, r);
+  }
+  tt.clear();
+  tq.clear();
+  step_done(absl::StrCat("pose regressors from ", pose_train.size(), " poses"), t0);
+
+  // 4. Shape deformations D per shape-set mesh, in the standard pose (R = I, Q = Q(0)).
+  t0 = Clock::now();
+  FaceEdges qx(nf, 6);
+  for (int k = 0; k < nf; ++k) {
+    const size_t base = model.PoseCoeffOffset(k);
+    const int nk = 1 + 3 * model.NumPoseJoints(k);
+    Mat39 q0;
+    for (int r = 0; r < 9; ++r) q0(r / 3, r % 3) = model.pose_coeffs[base + r * nk];
+    qx.block<1, 3>(k, 0) = (q0 * x.block<1, 3>(k, 0).transpose()).transpose();
+    qx.block<1, 3>(k, 3) = (q0 * x.block<1, 3>(k, 3).transpose()).transpose();
+  }
+  TriangleMatrixSolver d_solver;
+  SCAPE_RETURN_IF_ERROR(d_solver.Factor(qx, all_pairs, options.shape_smoothness * edge2,
+                                        options.identity_pull * edge2));
+  const auto shape_vector = [&](int i) {
+    const FaceMatrices d = d_solver.Solve(Edges(faces, db.meshes[i].vertices));
+    return Eigen::Map<const Eigen::VectorXd>(d.data(), 9 * static_cast<Eigen::Index>(nf)).eval();
+  };
+  const int ns = static_cast<int>(shape_train.size());
+  Eigen::MatrixXd dmat(9 * static_cast<Eigen::Index>(nf), ns);
+  for (int s = 0; s < ns; ++s) {
+    dmat.col(s) = shape_vector(shape_train[s]);
+    tick("shape deformations", (s + 1.0) / ns);
+  }
+  step_done(absl::StrCat("shape deformations of ", ns, " subjects"), t0);
+
+  // 5. PCA through the Gram matrix of the centred deformations.
+  t0 = Clock::now();
+  model.shape_mean = dmat.rowwise().mean();
+  dmat.colwise() -= model.shape_mean;
+  const Eigen::MatrixXd gram = dmat.transpose() * dmat;
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(gram);
+  const Eigen::VectorXd lambda = eig.eigenvalues().reverse().cwiseMax(0.0);
+  const Eigen::MatrixXd vecs = eig.eigenvectors().rowwise().reverse();
+  const double total = lambda.sum();
+  int available = 0;
+  while (available < std::min(ns - 1, options.max_components) && lambda[available] > 1e-12 * total)
+    ++available;
+  int k_chosen = options.components;
+  if (k_chosen == 0) {
+    double acc = 0;
+    while (k_chosen < available && acc < options.explained_variance * total)
+      acc += lambda[k_chosen++];
+  }
+  k_chosen = std::max(1, std::min(k_chosen, available));
+  Eigen::MatrixXd basis(dmat.rows(), available);
+  Eigen::VectorXd stddev(available);
+  for (int c = 0; c < available; ++c) {
+    basis.col(c) = dmat * vecs.col(c) / std::sqrt(lambda[c]);
+    basis.col(c).normalize();
+    stddev[c] = std::sqrt(lambda[c] / std::max(1, ns - 1));
+  }
+  dmat.resize(0, 0);
+  report.components = k_chosen;
+  report.explained_variance = total > 0 ? lambda.head(k_chosen).sum() / total : 1.0;
+  step_done(absl::StrCat("shape PCA: ", k_chosen, " of ", available, " components explain ",
+                         100 * report.explained_variance, "%"),
+            t0);
+
+  model.shape_basis = basis;
+  model.shape_stddev = stddev;
+  model.metadata["source"] = db.source;
+  model.metadata["database"] = db.name;
+  model.metadata["learned_by"] = "scape learn (SCAPE, Anguelov et al. 2005)";
+  model.metadata["pose_meshes"] = std::to_string(pose_train.size());
+  model.metadata["shape_meshes"] = std::to_string(ns);
+  model.metadata["rotation_source"] = report.rotation_source;
+  SCAPE_RETURN_IF_ERROR(BuildJointRegressor(&model));
+
+  // Evaluation on the held-out meshes.
+  t0 = Clock::now();
+  {
+    // Pose: the pose subject's own shape (D = I: the template is the pose subject), learned Q
+    // against Q = I; rotations from the same source as learning.
+    auto pose_model = std::make_shared<ScapeModel>(model);
+    pose_model->shape_mean = Eigen::VectorXd::Zero(9 * static_cast<Eigen::Index>(nf));
+    for (int k = 0; k < nf; ++k)
+      for (int d = 0; d < 3; ++d) pose_model->shape_mean[9 * k + 4 * d] = 1.0;
+    pose_model->shape_basis.resize(9 * static_cast<Eigen::Index>(nf), 0);
+    pose_model->shape_stddev.resize(0);
+    auto rigid_model = std::make_shared<ScapeModel>(*pose_model);
+    SetIdentityPoseRegressors(rigid_model.get(), options.joints_per_face);
+    SCAPE_ASSIGN_OR_RETURN(auto pose_synth, Synthesizer::Create(pose_model));
+    SCAPE_ASSIGN_OR_RETURN(auto rigid_synth, Synthesizer::Create(rigid_model));
+    const auto parts = PartVertices(db);
+    double err = 0, base = 0, skin = 0, worst = 0;
+    BodyMesh out;
+    for (int i : pose_test) {
+      const DatabaseMesh& m = db.meshes[i];
+      const SkeletonPose pose = mesh_pose(i);
+      SCAPE_RETURN_IF_ERROR(
+          pose_synth->SynthesizeFromPose(pose, {}, Eigen::Vector3d::Zero(), &out));
+      auto [e, w] = VertexError(out.vertices, m.vertices);
+      err += e;
+      worst = std::max(worst, w);
+      SCAPE_RETURN_IF_ERROR(
+          rigid_synth->SynthesizeFromPose(pose, {}, Eigen::Vector3d::Zero(), &out));
+      base += VertexError(out.vertices, m.vertices).first;
+      if (db.skin_weights.size() > 0) {
+        // Plain skinning with per-part rigid transforms fitted to the mesh.
+        std::vector<Eigen::Matrix3d> r(nj, Eigen::Matrix3d::Identity());
+        std::vector<Eigen::Vector3d> t(nj, Eigen::Vector3d::Zero());
+        for (int j = 0; j < nj; ++j)
+          if (!parts[j].empty())
+            Align(db.template_mesh.vertices, m.vertices, parts[j], &r[j], &t[j]);
+        Vertices lbs = Vertices::Zero(db.template_mesh.NumVertices(), 3);
+        for (int v = 0; v < lbs.rows(); ++v) {
+          const Eigen::Vector3d p = db.template_mesh.vertices.row(v).transpose();
+          for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(db.skin_weights, v);
+               it; ++it)
+            lbs.row(v) += it.value() * (r[it.col()] * p + t[it.col()]).transpose();
+        }
+        skin += VertexError(lbs, m.vertices).first;
+      }
+    }
+    if (!pose_test.empty()) {
+      const double n = static_cast<double>(pose_test.size());
+      report.heldout_pose_vertex_error_mm = 1000 * err / n;
+      report.baseline_pose_vertex_error_mm = 1000 * base / n;
+      report.max_pose_vertex_error_mm = 1000 * worst;
+      if (db.skin_weights.size() > 0) report.skinning_pose_vertex_error_mm = 1000 * skin / n;
+    }
+
+    // Shape: held-out subjects projected onto the first k components, synthesized in the
+    // standard pose.
+    auto shape_model = std::make_shared<ScapeModel>(model);
+    SCAPE_ASSIGN_OR_RETURN(auto shape_synth, Synthesizer::Create(shape_model));
+    std::vector<double> by_k(available, 0.0);
+    BodyParams params;
+    params.body_pose = Eigen::VectorXd::Zero(skel.NumPoseDofs());
+    for (int i : shape_test) {
+      const Eigen::VectorXd coeff =
+          (model.shape_basis.transpose() * (shape_vector(i) - model.shape_mean))
+              .cwiseQuotient(model.shape_stddev);
+      for (int k = 1; k <= available; ++k) {
+        params.betas = Eigen::VectorXd::Zero(available);
+        params.betas.head(k) = coeff.head(k);
+        SCAPE_RETURN_IF_ERROR(shape_synth->Synthesize(params, &out));
+        by_k[k - 1] += VertexError(out.vertices, db.meshes[i].vertices).first;
+      }
+    }
+    if (!shape_test.empty()) {
+      for (double& e : by_k) e *= 1000.0 / shape_test.size();
+      report.shape_error_by_components_mm = by_k;
+      report.heldout_shape_vertex_error_mm = by_k[k_chosen - 1];
+    }
+  }
+  step_done("evaluation on held-out meshes", t0);
+
+  // The saved model keeps the chosen components.
+  model.shape_basis = model.shape_basis.leftCols(k_chosen).eval();
+  model.shape_stddev = model.shape_stddev.head(k_chosen).eval();
+  SCAPE_RETURN_IF_ERROR(model.Validate());
+  report.seconds = Seconds(start);
+  if (report_out != nullptr) *report_out = report;
+  return model;
+}
+
+}  // namespace scape

@@ -1,0 +1,81 @@
+#pragma once
+
+// Learning a SCAPE model from a body database (seed: scape-shape-and-pose-from-images §3, after
+// Anguelov et al. 2005):
+//   1. rigid part rotations R_p of every mesh, from the ground-truth pose when the database has it,
+//      else by closed-form (Kabsch) alignment of each part's vertices to the template's;
+//   2. per pose-set mesh, the pose deformations Q_k of every triangle:
+//        min Σ_k Σ_j ‖R_{p[k]} Q_k x_{k,j} − y_{k,j}‖² + ρ_Q Σ_{k~k', same part} ‖Q_k − Q_k'‖²
+//      (plus a small pull towards I for the direction no edge constrains): one sparse system
+//      per row of Q, the same matrix for every pose and row, factored once;
+//   3. per triangle, ridge regression of vec(Q_k) on [1, twists of its nearest adjacent joints];
+//   4. per shape-set mesh (standard pose), the shape deformations D_k with the smoothness term
+//      ρ_D Σ_{k~k'} ‖D_k − D_k'‖² between all adjacent triangles;
+//   5. PCA of the stacked D over subjects (Gram-matrix eigendecomposition), components chosen by
+//      explained variance or given; the joint regressor from the template.
+// Held-out meshes of both sets measure the model (vertex errors in mm) against a rigid-parts
+// baseline (Q = I) and, when the database has skin weights, linear blend skinning.
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "core/body/scape_model.h"
+#include "core/databases/database.h"
+
+namespace scape {
+
+struct LearnOptions {
+  // Shape components: 0 chooses the fewest that explain `explained_variance` of the training
+  // subjects' shape variance, at most max_components.
+  int components = 0;
+  double explained_variance = 0.99;
+  int max_components = 64;
+  // Each triangle's Q depends on its part's nearest adjacent joints, at most this many (1..8).
+  int joints_per_face = 2;
+  // Smoothness weights ρ_Q, ρ_D relative to the mean squared template edge length, and the pull
+  // towards the identity for unconstrained directions.
+  double pose_smoothness = 0.05;
+  double shape_smoothness = 0.05;
+  double identity_pull = 1e-3;
+  // Ridge weight on the twist slopes of the pose regressors, relative to the number of poses.
+  double pose_ridge = 1e-3;
+  // Every holdout_every-th mesh of each set (offset 1) is held out for evaluation; 0 holds out
+  // none.
+  int holdout_every = 8;
+  // Use the database's ground-truth joint angles for R_p when every pose mesh has them.
+  bool use_ground_truth_pose = true;
+  absl::Status Validate() const;
+};
+
+// What learning measured; vertex errors are means over vertices and held-out meshes, in mm, after
+// removing the best translation.
+struct LearnReport {
+  int pose_meshes_train = 0, pose_meshes_heldout = 0;
+  int shape_meshes_train = 0, shape_meshes_heldout = 0;
+  int components = 0;
+  double explained_variance = 0;              // of the chosen components, training subjects
+  double heldout_pose_vertex_error_mm = 0;    // SCAPE pose deformation, held-out poses
+  double baseline_pose_vertex_error_mm = 0;   // rigid parts (Q = I), same poses
+  double skinning_pose_vertex_error_mm = -1;  // linear blend skinning, when weights exist; else −1
+  double max_pose_vertex_error_mm = 0;        // worst vertex over held-out poses (SCAPE)
+  double heldout_shape_vertex_error_mm = 0;   // held-out subjects with the chosen components
+  std::vector<double> shape_error_by_components_mm;  // k = 1 .. max_components (as available)
+  std::string rotation_source;                       // "ground truth" or "procrustes"
+  double seconds = 0;                                // total learning time
+  std::vector<std::pair<std::string, double>> step_seconds;  // per step
+};
+
+// Called with a step's name and its fraction done in [0, 1], for progress displays.
+using LearnProgress = std::function<void(const std::string& step, double fraction)>;
+
+absl::StatusOr<ScapeModel> LearnScapeModel(const Database& db, const LearnOptions& options,
+                                           LearnReport* report = nullptr,
+                                           const LearnProgress& progress = nullptr);
+
+// Rigid rotation (world_from_template) of each part, by Kabsch alignment of the part's vertices
+// (those of its faces) in `vertices` to the template's; #J rotations.
+std::vector<Eigen::Matrix3d> PartRotations(const Database& db, const Vertices& vertices);
+
+}  // namespace scape
