@@ -340,13 +340,16 @@ int main(int argc, char** argv) {
       if (!out.ok()) return Fail(out.status());
       (*out)["source"] = source;
       results.push_back(*out);
-      std::fprintf(stderr,
-                   "%-10s  pose %.2f mm (rigid %.2f, skinning %s)  shape %.2f mm at k=%d  %.1f s\n",
-                   source.c_str(), (*out)["heldout_pose_vertex_error_mm"].get<double>(),
-                   (*out)["baseline_pose_vertex_error_mm"].get<double>(),
-                   (*out)["skinning_pose_vertex_error_mm"].dump().c_str(),
-                   (*out)["heldout_shape_vertex_error_mm"].get<double>(),
-                   (*out)["components"].get<int>(), (*out)["seconds"].get<double>());
+      std::fprintf(
+          stderr,
+          "%-10s  pose %.2f mm (rigid %.2f, skinning %.2f)  shape %.2f mm at k=%d  %.1f s\n",
+          source.c_str(), (*out)["heldout_pose_vertex_error_mm"].get<double>(),
+          (*out)["baseline_pose_vertex_error_mm"].get<double>(),
+          (*out)["skinning_pose_vertex_error_mm"].is_null()
+              ? -1.0
+              : (*out)["skinning_pose_vertex_error_mm"].get<double>(),
+          (*out)["heldout_shape_vertex_error_mm"].get<double>(), (*out)["components"].get<int>(),
+          (*out)["seconds"].get<double>());
     }
     const json out = {{"benchmark", "learn"}, {"results", results}};
     if (auto st = WriteJson(bench_learn_dir + "/bench_learn.json", out); !st.ok()) return Fail(st);

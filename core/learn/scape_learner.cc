@@ -241,11 +241,19 @@ absl::StatusOr<ScapeModel> LearnScapeModel(const Database& db, const LearnOption
 
   // 1. Part rotations of every pose mesh.
   auto t0 = Clock::now();
-  bool gt = options.use_ground_truth_pose;
-  for (int i : db.MeshesOf(DatabaseSet::kPose)) gt = gt && db.meshes[i].params.has_value();
-  report.rotation_source = gt ? "ground truth" : "procrustes";
+  // Ground truth where a mesh has it (and the options allow), Kabsch alignment elsewhere.
+  const auto has_gt = [&](int i) {
+    return options.use_ground_truth_pose && db.meshes[i].params.has_value();
+  };
+  int num_gt = 0;
+  const auto pose_set = db.MeshesOf(DatabaseSet::kPose);
+  for (int i : pose_set) num_gt += has_gt(i) ? 1 : 0;
+  report.rotation_source = num_gt == static_cast<int>(pose_set.size()) ? "ground truth"
+                           : num_gt == 0                               ? "procrustes"
+                                         : absl::StrCat("ground truth for ", num_gt, " of ",
+                                                        pose_set.size(), " poses, else procrustes");
   const auto mesh_pose = [&](int i) {
-    if (gt) return skel.Pose(*db.meshes[i].params);
+    if (has_gt(i)) return skel.Pose(*db.meshes[i].params);
     return PoseFromRotations(skel, PartRotations(db, db.meshes[i].vertices));
   };
   std::vector<SkeletonPose> poses(db.meshes.size());

@@ -2,7 +2,8 @@
 
 // Learning a SCAPE model from a body database (seed: scape-shape-and-pose-from-images §3, after
 // Anguelov et al. 2005):
-//   1. rigid part rotations R_p of every mesh, from the ground-truth pose when the database has it,
+//   1. rigid part rotations R_p of every mesh, from its ground-truth pose when the database has
+//   one,
 //      else by closed-form (Kabsch) alignment of each part's vertices to the template's;
 //   2. per pose-set mesh, the pose deformations Q_k of every triangle:
 //        min Σ_k Σ_j ‖R_{p[k]} Q_k x_{k,j} − y_{k,j}‖² + ρ_Q Σ_{k~k', same part} ‖Q_k − Q_k'‖²
@@ -44,7 +45,7 @@ struct LearnOptions {
   // Every holdout_every-th mesh of each set (offset 1) is held out for evaluation; 0 holds out
   // none.
   int holdout_every = 8;
-  // Use the database's ground-truth joint angles for R_p when every pose mesh has them.
+  // Use the database's ground-truth joint angles for R_p of the meshes that have them.
   bool use_ground_truth_pose = true;
   absl::Status Validate() const;
 };

@@ -19,4 +19,23 @@ fi
 grep -q 'body_pose has 2 values' "$dir/err.txt"
 if "$scape" info --model "$dir/nothing.scape" 2> "$dir/err2.txt"; then echo "expected failure"; exit 1; fi
 grep -q 'nothing.scape: cannot open' "$dir/err2.txt"
+# Databases, learning and previews: a small procedural database through a folder.
+"$scape" database --source procedural --poses 12 --subjects 10 --out "$dir/db" > "$dir/db.json"
+grep -q '"pose_meshes": 12' "$dir/db.json"
+test -s "$dir/db/database.json" && test -s "$dir/db/shape/0009.ply"
+"$scape" learn --database "$dir/db" --out "$dir/learned.scape" --report "$dir/report.json" \
+  --holdout-every 4 > /dev/null 2> "$dir/learn.log"
+for key in heldout_pose_vertex_error_mm heldout_shape_vertex_error_mm baseline_pose_vertex_error_mm \
+  components seconds; do
+  grep -q "\"$key\"" "$dir/report.json" || { echo "report lacks $key"; exit 1; }
+done
+grep -q 'shape deformations' "$dir/learn.log"  # progress on the terminal
+"$scape" info --model "$dir/learned.scape" | grep -q '"pose_dofs": 32'
+"$scape" synthesize --model "$dir/learned.scape" --betas 1 --out "$dir/learned.ply" > /dev/null
+"$scape" preview --mesh "$dir/learned.ply" --parts "$dir/learned.scape" --out "$dir/p.png" > /dev/null
+head -c 4 "$dir/p.png" | grep -q PNG
+if "$scape" learn --source nothing --out "$dir/x.scape" 2> "$dir/err3.txt"; then echo "expected failure"; exit 1; fi
+grep -q 'not a generator' "$dir/err3.txt"
+if "$scape" learn --database "$dir/none" --out "$dir/x.scape" 2> "$dir/err4.txt"; then echo "expected failure"; exit 1; fi
+grep -q 'database.json' "$dir/err4.txt"
 echo "scape_cli: ok"
