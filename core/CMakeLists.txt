@@ -12,7 +12,9 @@ add_library(scape_core
   databases/makehuman.cc
   databases/procedural_body.cc
   databases/tube_model.cc
+  fit/silhouette.cc
   geometry/implicit_mesh.cc
+  geometry/level_of_detail.cc
   geometry/mesh_io.cc
   geometry/mesh_ops.cc
   geometry/mesh_preview.cc
@@ -23,5 +25,5 @@ target_include_directories(scape_core PUBLIC ${PROJECT_SOURCE_DIR} ${OpenCV_INCL
 target_compile_options(scape_core PRIVATE -fopenmp-simd)
 target_link_libraries(scape_core
   PUBLIC Eigen3::Eigen absl::status absl::statusor absl::strings absl::str_format spdlog::spdlog
-         opencv_core opencv_imgproc opencv_imgcodecs
+         opencv_core opencv_imgproc opencv_imgcodecs opencv_calib3d
   PRIVATE ${METIS_LIBRARY} nlohmann_json::nlohmann_json)

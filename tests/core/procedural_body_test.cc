@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 
 #include "core/body/human_skeleton.h"
+#include "core/geometry/level_of_detail.h"
 #include "core/geometry/mesh_ops.h"
 #include "core/geometry/remesh.h"
 
@@ -57,6 +58,19 @@ TEST_F(ProceduralBody, TemplateIsAClosedGenusZeroBodyOfTheScapeSize) {
   EXPECT_LT(m.vertices.col(0).minCoeff(), -0.9);
   EXPECT_GT(SignedVolume(m), 0.055);  // an adult of ~60–80 kg
   EXPECT_LT(SignedVolume(m), 0.09);
+}
+
+TEST_F(ProceduralBody, LowDetailBodyKeepsTheTopology) {
+  const TriMesh& m = tmpl().template_mesh;
+  auto lod = MakeLevelOfDetail(m, 4000);
+  ASSERT_TRUE(lod.ok()) << lod.status();
+  Vertices v;
+  lod->Apply(m.vertices, &v);
+  const TriMesh c{v, lod->faces};
+  EXPECT_TRUE(CheckClosedManifold(c).ok());
+  EXPECT_EQ(c.NumVertices() - static_cast<int>(UniqueEdges(c.faces).rows()) + c.NumFaces(), 2);
+  EXPECT_NEAR(c.NumFaces(), 4000, 600);
+  EXPECT_NEAR(SignedVolume(c), SignedVolume(m), 0.05 * SignedVolume(m));
 }
 
 TEST_F(ProceduralBody, PartsAreAnatomicalAndWeightsSmooth) {
