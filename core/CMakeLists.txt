@@ -12,6 +12,8 @@ add_library(scape_core
   databases/makehuman.cc
   databases/procedural_body.cc
   databases/tube_model.cc
+  fit/camera.cc
+  fit/camera_io.cc
   fit/silhouette.cc
   geometry/implicit_mesh.cc
   geometry/level_of_detail.cc

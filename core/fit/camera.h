@@ -22,7 +22,7 @@ namespace scape {
 
 struct Camera {
   std::string name;
-  int width = 0;   // image size, pixels
+  int width = 0;  // image size, pixels
   int height = 0;
   // Intrinsics: K = [fx s cx; 0 fy cy; 0 0 1] (pixels) and distortion (k1 k2 p1 p2 k3).
   Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
