@@ -21,7 +21,8 @@ add_library(scape_core
   geometry/mesh_ops.cc
   geometry/mesh_preview.cc
   geometry/remesh.cc
-  learn/scape_learner.cc)
+  learn/scape_learner.cc
+  util/file_io.cc)
 target_include_directories(scape_core PUBLIC ${PROJECT_SOURCE_DIR} ${OpenCV_INCLUDE_DIRS})
 # `#pragma omp simd` lets reductions in the hot loops vectorize without -ffast-math (no OpenMP runtime).
 target_compile_options(scape_core PRIVATE -fopenmp-simd)

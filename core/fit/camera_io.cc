@@ -25,6 +25,7 @@
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
 #include "absl/strings/string_view.h"
+#include "core/util/file_io.h"
 #include "core/util/status_macros.h"
 
 namespace scape {
@@ -36,27 +37,6 @@ using nlohmann::json;
 constexpr double kSnapTolerance = 1e-4;
 // R_ and Rot_ of one camera must agree to this angle, radians.
 constexpr double kRotationAgreement = 1e-5;
-
-absl::StatusOr<std::string> ReadFileBytes(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return absl::NotFoundError(absl::StrCat(path, ": cannot open: ", std::strerror(errno)));
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  if (in.bad()) return absl::DataLossError(absl::StrCat(path, ": read failed"));
-  return std::move(ss).str();
-}
-
-absl::Status WriteFileBytes(const std::string& path, const std::string& bytes) {
-  std::ofstream out(path, std::ios::binary | std::ios::trunc);
-  if (!out) {
-    return absl::PermissionDeniedError(
-        absl::StrCat(path, ": cannot open for writing: ", std::strerror(errno)));
-  }
-  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-  out.close();
-  if (!out) return absl::DataLossError(absl::StrCat(path, ": write failed"));
-  return absl::OkStatus();
-}
 
 // The same status with `prefix: ` in front of its message.
 absl::Status Prefixed(absl::string_view prefix, const absl::Status& status) {

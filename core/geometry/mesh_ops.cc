@@ -187,4 +187,9 @@ absl::Status CheckClosedManifold(const TriMesh& mesh) {
   return absl::OkStatus();
 }
 
+int EulerCharacteristic(const Faces& faces, int num_vertices) {
+  return num_vertices - static_cast<int>(UniqueEdges(faces).rows()) +
+         static_cast<int>(faces.rows());
+}
+
 }  // namespace scape

@@ -38,6 +38,12 @@ struct Components {
 };
 Components ConnectedComponents(const Faces& faces, int num_vertices);
 
+// V − E + F: 2 for a closed surface of a sphere's topology, 0 for a torus, 2 − 2g for genus g.
+int EulerCharacteristic(const Faces& faces, int num_vertices);
+inline int EulerCharacteristic(const TriMesh& mesh) {
+  return EulerCharacteristic(mesh.faces, mesh.NumVertices());
+}
+
 // Checks that the mesh is a closed, consistently oriented 2-manifold: every edge borders exactly
 // two faces that traverse it in opposite directions, and no vertex is used by a fan that is not a
 // disk. The error names the first offending edge or vertex.

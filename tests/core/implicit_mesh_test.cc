@@ -16,10 +16,6 @@ using ::testing::HasSubstr;
 
 constexpr double kPi = 3.14159265358979323846;
 
-int EulerCharacteristic(const TriMesh& mesh) {
-  return mesh.NumVertices() - static_cast<int>(UniqueEdges(mesh.faces).rows()) + mesh.NumFaces();
-}
-
 Eigen::AlignedBox3d Box(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) {
   return Eigen::AlignedBox3d(lo, hi);
 }

@@ -11,10 +11,6 @@ namespace {
 
 using ::testing::HasSubstr;
 
-int Euler(const TriMesh& m) {
-  return m.NumVertices() - static_cast<int>(UniqueEdges(m.faces).rows()) + m.NumFaces();
-}
-
 TEST(LevelOfDetail, CoarseMeshFollowsTheFullMesh) {
   TubeModelOptions o;
   o.rings = 80;
@@ -26,7 +22,7 @@ TEST(LevelOfDetail, CoarseMeshFollowsTheFullMesh) {
   lod->Apply(full.vertices, &coarse);
   const TriMesh c{coarse, lod->faces};
   EXPECT_TRUE(CheckClosedManifold(c).ok()) << CheckClosedManifold(c);
-  EXPECT_EQ(Euler(c), Euler(full));
+  EXPECT_EQ(EulerCharacteristic(c), EulerCharacteristic(full));
   EXPECT_NEAR(c.NumFaces(), 1500, 0.2 * 1500);
   EXPECT_NEAR(SignedVolume(c), SignedVolume(full), 0.03 * SignedVolume(full));
   for (int v = 0; v < lod->NumVertices(); ++v) {

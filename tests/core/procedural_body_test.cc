@@ -44,8 +44,7 @@ TEST_F(ProceduralBody, TemplateIsAClosedGenusZeroBodyOfTheScapeSize) {
   const TriMesh& m = tmpl().template_mesh;
   EXPECT_TRUE(CheckClosedManifold(m).ok()) << CheckClosedManifold(m);
   EXPECT_EQ(ConnectedComponents(m.faces, m.NumVertices()).count, 1);
-  const int euler = m.NumVertices() - static_cast<int>(UniqueEdges(m.faces).rows()) + m.NumFaces();
-  EXPECT_EQ(euler, 2);  // a sphere's topology: no handles between limbs and torso
+  EXPECT_EQ(EulerCharacteristic(m), 2);  // a sphere's topology: no handles between limbs and torso
   EXPECT_NEAR(m.NumVertices(), 12500, 0.05 * 12500);
   const MeshQuality q = MeasureMeshQuality(m);
   EXPECT_GT(q.mean_min_angle_deg, 40.0);
@@ -68,7 +67,7 @@ TEST_F(ProceduralBody, LowDetailBodyKeepsTheTopology) {
   lod->Apply(m.vertices, &v);
   const TriMesh c{v, lod->faces};
   EXPECT_TRUE(CheckClosedManifold(c).ok());
-  EXPECT_EQ(c.NumVertices() - static_cast<int>(UniqueEdges(c.faces).rows()) + c.NumFaces(), 2);
+  EXPECT_EQ(EulerCharacteristic(c), 2);
   EXPECT_NEAR(c.NumFaces(), 4000, 600);
   EXPECT_NEAR(SignedVolume(c), SignedVolume(m), 0.05 * SignedVolume(m));
 }

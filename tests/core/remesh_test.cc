@@ -17,10 +17,6 @@ using ::testing::HasSubstr;
 
 constexpr double kPi = 3.14159265358979323846;
 
-int EulerCharacteristic(const TriMesh& mesh) {
-  return mesh.NumVertices() - static_cast<int>(UniqueEdges(mesh.faces).rows()) + mesh.NumFaces();
-}
-
 // Marching-tetrahedra mesh of the unit sphere around `centre` (cell 0.05): thin triangles included.
 TriMesh PolygonizedSphere(const Eigen::Vector3d& centre) {
   auto mesh =
