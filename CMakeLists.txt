@@ -36,6 +36,7 @@ enable_testing()
 include(GoogleTest)
 
 add_subdirectory(core)
+add_subdirectory(render)
 add_subdirectory(proto)
 add_subdirectory(tools)
 add_subdirectory(bench)

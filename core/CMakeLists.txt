@@ -14,12 +14,15 @@ add_library(scape_core
   databases/tube_model.cc
   fit/camera.cc
   fit/camera_io.cc
+  fit/cpu_rasterizer.cc
   fit/silhouette.cc
+  fit/silhouette_renderer.cc
   geometry/implicit_mesh.cc
   geometry/level_of_detail.cc
   geometry/mesh_io.cc
   geometry/mesh_ops.cc
   geometry/mesh_preview.cc
+  geometry/primitives.cc
   geometry/remesh.cc
   learn/scape_learner.cc
   util/file_io.cc)

@@ -179,4 +179,20 @@ absl::Status CameraRig::CheckInFront(const std::vector<Eigen::Vector3d>& world_p
   return absl::OkStatus();
 }
 
+Camera LookAtCamera(const Eigen::Vector3d& position, const Eigen::Vector3d& target, int width,
+                    int height, double f) {
+  Camera c;
+  c.width = width;
+  c.height = height;
+  c.K << f, 0, (width - 1) / 2.0, 0, f, (height - 1) / 2.0, 0, 0, 1;
+  const Eigen::Vector3d forward = (target - position).normalized();
+  const Eigen::Vector3d right = forward.cross(Eigen::Vector3d::UnitZ()).normalized();
+  const Eigen::Vector3d down = forward.cross(right);
+  c.R.row(0) = right.transpose();
+  c.R.row(1) = down.transpose();
+  c.R.row(2) = forward.transpose();
+  c.t = -c.R * position;
+  return c;
+}
+
 }  // namespace scape

@@ -68,4 +68,10 @@ using Pixels = Eigen::Matrix<double, Eigen::Dynamic, 2, Eigen::RowMajor>;
 void ProjectPoints(const Camera& camera, const Vertices& world, Pixels* pixels,
                    Eigen::VectorXd* depths = nullptr);
 
+// A distortion-free camera at `position` (world, metres) looking at `target` with the world's +Z
+// up in the image (image y down, no roll), focal length `f` pixels, principal point at the image
+// centre. `position` must not lie straight above or below `target`.
+Camera LookAtCamera(const Eigen::Vector3d& position, const Eigen::Vector3d& target, int width,
+                    int height, double f);
+
 }  // namespace scape
