@@ -63,13 +63,30 @@ SparseD EdgeNormalMatrix(const Faces& faces, int num_vertices, int pin) {
   return a;
 }
 
+// One vertex of the three interleaved right-hand sides: x, y, z and a zero pad in one SIMD register
+// (a GCC/Clang vector: building one from three scalars stays in registers).
+template <typename S>
+struct Row4Of;
+template <>
+struct Row4Of<float> {
+  typedef float type __attribute__((vector_size(16)));
+};
+template <>
+struct Row4Of<double> {
+  typedef double type __attribute__((vector_size(32)));
+};
+template <typename S>
+using Row4 = typename Row4Of<S>::type;
+
+// Rows of a supernode handled together by the dense kernels: one 64-byte vector.
+template <typename S>
+inline constexpr int kLanes = 64 / static_cast<int>(sizeof(S));
+
 template <typename S>
 struct Scratch {
   uint64_t owner = 0;
-  std::vector<S>
-      edges;  // 6 × #F target edges e_{k,2}, e_{k,3}, structure of arrays, internal face order
-  std::vector<S> rhs;  // (n + 1) × 3 interleaved, permuted order; slot n collects the pinned vertex
-  std::vector<S> gather;  // 3 × (largest supernode's rows below its diagonal block)
+  std::vector<Row4<S>> x;  // n + 1 rows, permuted order; row n: the pinned vertex, then 0 (pads)
+  std::vector<S> soa;  // 3 × (the tallest supernode's rows, at least kMaxWidth): x, y, z planes
   std::vector<Eigen::Matrix<S, 3, 3, Eigen::RowMajor>> part_rot;  // #J world_from_part rotations
   std::vector<S> twist;                                           // 3 × #J joint twists
   std::vector<S> betas;                                           // K, zero-padded
@@ -85,14 +102,22 @@ struct FaceRun {
   size_t m_offset = 0;  // start of the run's regressor block in m_
 };
 
-// A supernode of the Cholesky factor: columns [c0, c1) sharing the rows `rows` below the diagonal
-// block, stored dense: the (w + nb) × w block column-major at `offset` (diagonal block upper part
-// 0).
+// A (relaxed) supernode of the Cholesky factor L: columns D = [c0, c1) and the rows B below them,
+// with L_D its lower-triangular diagonal block and L_B the block below. It is stored as the
+// h × w column-major block  [I − L_D⁻¹; L_B L_D⁻¹]  (w = |D|, h = w + |B|, explicit zeros where a
+// relaxed supernode's columns lack a row), so that both triangular solves are plain matrix-vector
+// products: forward  x_D ← L_D⁻¹ x_D,  x_B ← x_B − L_B L_D⁻¹ x_D  is  x_R −= block · x_D  over
+// R = D ∪ B;  backward  x_D ← L_D⁻ᵀ (x_D − L_Bᵀ x_B)  is  x_D −= blockᵀ · x_R.
 struct Supernode {
   int c0 = 0, c1 = 0;
-  int row_begin = 0, row_end = 0;  // into below_rows_
-  size_t offset = 0;
+  int row_begin = 0, row_end = 0;  // R in rows_: c0 … c1 − 1, then B (padded when dense)
+  size_t offset = 0;               // of the block in blocks_
 };
+
+// Supernodes at least this wide go through the dense kernels on x, y, z planes (rows padded to
+// kLanes); narrower ones go row by row on Row4s. No supernode is wider than kMaxWidth.
+constexpr int kDenseWidth = 4;
+constexpr int kMaxWidth = 96;
 
 template <typename S>
 class KernelImpl final : public Synthesizer::Kernel {
@@ -105,11 +130,14 @@ class KernelImpl final : public Synthesizer::Kernel {
   int64_t FactorNonZeros() const override { return factor_nnz_; }
 
  private:
+  using Lanes = Eigen::Array<S, kLanes<S>, 1>;
+
   template <typename Ordering>
   absl::Status Factor(const SparseD& a);
-  void FaceEdges(const std::vector<Eigen::Matrix<S, 3, 3, Eigen::RowMajor>>& part_rot,
-                 const S* twist, const S* betas, S* edges) const;
-  void Solve(S* x, S* gather) const;
+  // Adds Gᵀe, the scatter of the target edges of every face, to x.
+  void AccumulateEdges(const std::vector<Eigen::Matrix<S, 3, 3, Eigen::RowMajor>>& part_rot,
+                       const S* twist, const S* betas, Row4<S>* x) const;
+  void Solve(Row4<S>* x, S* soa) const;
 
   uint64_t id_ = next_kernel_id++;
   int num_vertices_ = 0;
@@ -123,17 +151,20 @@ class KernelImpl final : public Synthesizer::Kernel {
   // the run's faces. Edge q_{k,e} = M_{k,e} · [1, r_a, r_b, …].
   std::vector<S> m_;
   std::vector<S> shape_mean_;  // 9 × #F, entry c of face f at c·#F + f
-  std::vector<S>
-      shape_basis_;  // K × 9 × #F, basis·diag(σ), component b entry c of f at (9b + c)·#F + f
+  // K × 9 × #F, basis·diag(σ), component b entry c of f at (9b + c)·#F + f.
+  std::vector<S> shape_basis_;
   // Supernodal Cholesky factor.
   std::vector<Supernode> supernodes_;
-  std::vector<int> below_rows_;
+  std::vector<int> rows_;  // dense supernodes' lists are padded to kLanes with row n_
   std::vector<S> blocks_;
-  int max_below_ = 0;
+  int max_height_ = 0;
   int64_t factor_nnz_ = 0;
   // Placement.
-  std::vector<int> root_vertices_;
+  std::vector<int> root_slots_;
   Eigen::Vector3d root_centroid_ = Eigen::Vector3d::Zero();
+  // The joint regressor by slot: joint j's weights at [offsets[j], offsets[j + 1]), their sum.
+  std::vector<int> regressor_offsets_, regressor_slots_;
+  std::vector<double> regressor_weights_, regressor_sums_;
 };
 
 template <typename S>
@@ -227,49 +258,96 @@ absl::StatusOr<std::unique_ptr<KernelImpl<S>>> KernelImpl<S>::Create(const Scape
   }
   for (int v = 0; v < k->num_vertices_; ++v) {
     if (is_root[v]) {
-      k->root_vertices_.push_back(v);
+      k->root_slots_.push_back(k->slot_[v]);
       k->root_centroid_ += tm.vertices.row(v).transpose();
     }
   }
-  if (k->root_vertices_.empty()) {
+  if (k->root_slots_.empty()) {
     return absl::InvalidArgumentError("face_part: the root part has no triangles");
   }
-  k->root_centroid_ /= static_cast<double>(k->root_vertices_.size());
+  k->root_centroid_ /= static_cast<double>(k->root_slots_.size());
+  const Eigen::SparseMatrix<double, Eigen::RowMajor>& jr = model.joint_regressor;
+  k->regressor_offsets_.push_back(0);
+  for (Eigen::Index j = 0; j < jr.outerSize(); ++j) {
+    double sum = 0;
+    for (Eigen::SparseMatrix<double, Eigen::RowMajor>::InnerIterator it(jr, j); it; ++it) {
+      k->regressor_slots_.push_back(k->slot_[it.col()]);
+      k->regressor_weights_.push_back(it.value());
+      sum += it.value();
+    }
+    k->regressor_offsets_.push_back(static_cast<int>(k->regressor_slots_.size()));
+    k->regressor_sums_.push_back(sum);
+  }
   return k;
 }
 
 template <typename S>
 template <typename Ordering>
 absl::Status KernelImpl<S>::Factor(const SparseD& a) {
-  Eigen::SimplicialLLT<SparseD, Eigen::Lower, Ordering> llt;
-  llt.compute(a);
-  if (llt.info() != Eigen::Success) {
-    return absl::InvalidArgumentError(
-        "template_mesh: the synthesis system is singular (is the mesh connected?)");
+  const absl::Status singular = absl::InvalidArgumentError(
+      "template_mesh: the synthesis system is singular (is the mesh connected?)");
+  // The fill-reducing ordering, then a postorder of its elimination tree: a supernode's last child
+  // comes right before it, so relaxed supernodes are contiguous column ranges.
+  std::vector<int> order(n_);  // unknown i (vertex i + 1) goes to column order[i]
+  {
+    Eigen::SimplicialLLT<SparseD, Eigen::Lower, Ordering> llt(a);
+    if (llt.info() != Eigen::Success) return singular;
+    const SparseD l = llt.matrixL();
+    const auto& perm = llt.permutationP().indices();
+    std::vector<int> parent(n_, -1);
+    std::vector<std::vector<int>> children(n_);
+    for (int j = 0; j < n_; ++j) {
+      SparseD::InnerIterator it(l, j);
+      if (it && ++it) {
+        parent[j] = static_cast<int>(it.row());
+        children[parent[j]].push_back(j);
+      }
+    }
+    std::vector<int> post_index(n_);
+    int next = 0;
+    std::vector<std::pair<int, size_t>> stack;
+    for (int root = 0; root < n_; ++root) {
+      if (parent[root] != -1) continue;
+      stack.emplace_back(root, 0);
+      while (!stack.empty()) {
+        auto& [j, c] = stack.back();
+        if (c < children[j].size()) {
+          const int child = children[j][c++];
+          stack.emplace_back(child, 0);
+        } else {
+          post_index[j] = next++;
+          stack.pop_back();
+        }
+      }
+    }
+    for (int i = 0; i < n_; ++i) order[i] = post_index[perm.size() > 0 ? perm[i] : i];
   }
+  Eigen::PermutationMatrix<Eigen::Dynamic, Eigen::Dynamic, int> p(n_);
+  for (int i = 0; i < n_; ++i) p.indices()[i] = order[i];
+  SparseD ap;
+  ap = a.template selfadjointView<Eigen::Lower>().twistedBy(p);
+  Eigen::SimplicialLLT<SparseD, Eigen::Lower, Eigen::NaturalOrdering<int>> llt(ap);
+  if (llt.info() != Eigen::Success) return singular;
   const SparseD l = llt.matrixL();
-  const auto& perm = llt.permutationP().indices();
   slot_.assign(num_vertices_, n_);
-  for (int v = 1; v < num_vertices_; ++v) slot_[v] = perm.size() > 0 ? perm[v - 1] : v - 1;
+  for (int v = 1; v < num_vertices_; ++v) slot_[v] = order[v - 1];
   factor_nnz_ = l.nonZeros() - n_;
 
   // Rows of each column (ascending; the diagonal first).
   std::vector<std::vector<int>> rows(n_);
-  std::vector<std::vector<double>> vals(n_);
   for (int j = 0; j < n_; ++j) {
-    for (SparseD::InnerIterator it(l, j); it; ++it) {
-      rows[j].push_back(static_cast<int>(it.row()));
-      vals[j].push_back(it.value());
-    }
+    for (SparseD::InnerIterator it(l, j); it; ++it) rows[j].push_back(static_cast<int>(it.row()));
     if (rows[j].empty() || rows[j][0] != j)
       return absl::InternalError("Cholesky factor lacks a diagonal");
   }
-  // Fundamental supernodes: column j + 1 joins j's when j's pattern is {j} ∪ pattern(j + 1).
-  constexpr int kMaxWidth = 96;
-  supernodes_.clear();
-  below_rows_.clear();
-  blocks_.clear();
-  max_below_ = 0;
+  // Fundamental supernodes (column j + 1 joins j's when j's pattern is {j} ∪ pattern(j + 1)), each
+  // merged into its parent when that is the next one and the explicit zeros stay few (the relaxed
+  // amalgamation of CHOLMOD, with its default thresholds).
+  struct Group {
+    int c0, c1;
+    int64_t nnz;  // true non-zeros, diagonal included
+  };
+  std::vector<Group> groups;
   for (int c0 = 0; c0 < n_;) {
     int c1 = c0 + 1;
     while (c1 < n_ && c1 - c0 < kMaxWidth && rows[c1 - 1].size() == rows[c1].size() + 1 &&
@@ -277,40 +355,83 @@ absl::Status KernelImpl<S>::Factor(const SparseD& a) {
            std::equal(rows[c1].begin(), rows[c1].end(), rows[c1 - 1].begin() + 1)) {
       ++c1;
     }
-    const int w = c1 - c0;
+    Group g{c0, c1, 0};
+    for (int j = c0; j < c1; ++j) g.nnz += static_cast<int64_t>(rows[j].size());
+    const int64_t nb = static_cast<int64_t>(rows[c1 - 1].size()) - 1;
+    while (!groups.empty()) {
+      const Group& s = groups.back();
+      const std::vector<int>& last = rows[s.c1 - 1];
+      if (s.c1 != g.c0 || last.size() < 2 || last[1] != g.c0) break;  // not g's child
+      const int64_t w = g.c1 - s.c0;
+      const int64_t stored = w * (w + 1) / 2 + w * nb;
+      const double zeros = 1.0 - static_cast<double>(s.nnz + g.nnz) / static_cast<double>(stored);
+      if (w > kMaxWidth ||
+          !(w <= 4 || (w <= 16 && zeros < 0.8) || (w <= 48 && zeros < 0.1) || zeros < 0.05))
+        break;
+      g.c0 = s.c0;
+      g.nnz += s.nnz;
+      groups.pop_back();
+    }
+    groups.push_back(g);
+    c0 = c1;
+  }
+
+  supernodes_.clear();
+  rows_.clear();
+  blocks_.clear();
+  max_height_ = 0;
+  std::vector<int> local(n_, -1);
+  for (const Group& g : groups) {
+    const int w = g.c1 - g.c0;
     Supernode sn;
-    sn.c0 = c0;
-    sn.c1 = c1;
-    sn.row_begin = static_cast<int>(below_rows_.size());
+    sn.c0 = g.c0;
+    sn.c1 = g.c1;
+    sn.row_begin = static_cast<int>(rows_.size());
+    for (int r = g.c0; r < g.c1; ++r) rows_.push_back(r);
     // Rows below the diagonal block: those of the last column after its diagonal.
-    below_rows_.insert(below_rows_.end(), rows[c1 - 1].begin() + 1, rows[c1 - 1].end());
-    sn.row_end = static_cast<int>(below_rows_.size());
-    const int nb = sn.row_end - sn.row_begin;
-    max_below_ = std::max(max_below_, nb);
-    sn.offset = blocks_.size();
-    const int height = w + nb;
-    blocks_.resize(blocks_.size() + static_cast<size_t>(height) * w, S(0));
+    rows_.insert(rows_.end(), rows[g.c1 - 1].begin() + 1, rows[g.c1 - 1].end());
+    if (w >= kDenseWidth) {
+      while ((rows_.size() - sn.row_begin) % kLanes<S> != 0) rows_.push_back(n_);
+    }
+    sn.row_end = static_cast<int>(rows_.size());
+    const int h = sn.row_end - sn.row_begin;
+    max_height_ = std::max(max_height_, h);
+    for (int r = 0; r < h; ++r) {
+      if (rows_[sn.row_begin + r] < n_) local[rows_[sn.row_begin + r]] = r;
+    }
+    Eigen::MatrixXd lj = Eigen::MatrixXd::Zero(h, w);
     for (int jj = 0; jj < w; ++jj) {
-      const int j = c0 + jj;
-      // Column j holds rows j..c1-1 (diagonal block) then the below rows, in order.
-      for (size_t p = 0; p < rows[j].size(); ++p) {
-        const int r = rows[j][p];
-        const int local = r < c1 ? r - c0 : w + static_cast<int>(p) - (c1 - j);
-        blocks_[sn.offset + static_cast<size_t>(jj) * height + local] = static_cast<S>(vals[j][p]);
+      for (SparseD::InnerIterator it(l, g.c0 + jj); it; ++it) {
+        const int at = local[it.row()];
+        if (at < jj) return absl::InternalError("Cholesky factor row outside its supernode");
+        lj(at, jj) = it.value();
       }
     }
+    for (int r = 0; r < h; ++r) {
+      if (rows_[sn.row_begin + r] < n_) local[rows_[sn.row_begin + r]] = -1;
+    }
+    const Eigen::MatrixXd inv =
+        lj.topRows(w).triangularView<Eigen::Lower>().solve(Eigen::MatrixXd::Identity(w, w));
+    Eigen::MatrixXd block(h, w);
+    block.topRows(w) = Eigen::MatrixXd::Identity(w, w) - inv;
+    block.bottomRows(h - w) = lj.bottomRows(h - w) * inv;
+    sn.offset = blocks_.size();
+    blocks_.resize(blocks_.size() + static_cast<size_t>(h) * w);
+    Eigen::Map<Eigen::Matrix<S, Eigen::Dynamic, Eigen::Dynamic>>(&blocks_[sn.offset], h, w) =
+        block.cast<S>();
     supernodes_.push_back(sn);
-    c0 = c1;
   }
   return absl::OkStatus();
 }
 
 template <typename S>
-void KernelImpl<S>::FaceEdges(const std::vector<Eigen::Matrix<S, 3, 3, Eigen::RowMajor>>& part_rot,
-                              const S* twist, const S* betas, S* edges) const {
+void KernelImpl<S>::AccumulateEdges(
+    const std::vector<Eigen::Matrix<S, 3, 3, Eigen::RowMajor>>& part_rot, const S* twist,
+    const S* betas, Row4<S>* x) const {
   constexpr int kChunk = 128;
   alignas(64) S d[9][kChunk];
   alignas(64) S q[6][kChunk];
+  alignas(64) S e[6][kChunk];
   const size_t nf = static_cast<size_t>(num_faces_);
   for (const FaceRun& run : runs_) {
     const int len = run.end - run.begin;
@@ -348,141 +469,104 @@ void KernelImpl<S>::FaceEdges(const std::vector<Eigen::Matrix<S, 3, 3, Eigen::Ro
         }
       }
       // e_e = R_p · (D · q_e).
-      S* out = edges + c0;
       for (int f = 0; f < n; ++f) {
-        for (int e = 0; e < 2; ++e) {
+        for (int k = 0; k < 2; ++k) {
           const S dq0 =
-              d[0][f] * q[3 * e][f] + d[1][f] * q[3 * e + 1][f] + d[2][f] * q[3 * e + 2][f];
+              d[0][f] * q[3 * k][f] + d[1][f] * q[3 * k + 1][f] + d[2][f] * q[3 * k + 2][f];
           const S dq1 =
-              d[3][f] * q[3 * e][f] + d[4][f] * q[3 * e + 1][f] + d[5][f] * q[3 * e + 2][f];
+              d[3][f] * q[3 * k][f] + d[4][f] * q[3 * k + 1][f] + d[5][f] * q[3 * k + 2][f];
           const S dq2 =
-              d[6][f] * q[3 * e][f] + d[7][f] * q[3 * e + 1][f] + d[8][f] * q[3 * e + 2][f];
-          out[(3 * e + 0) * nf + f] = r(0, 0) * dq0 + r(0, 1) * dq1 + r(0, 2) * dq2;
-          out[(3 * e + 1) * nf + f] = r(1, 0) * dq0 + r(1, 1) * dq1 + r(1, 2) * dq2;
-          out[(3 * e + 2) * nf + f] = r(2, 0) * dq0 + r(2, 1) * dq1 + r(2, 2) * dq2;
+              d[6][f] * q[3 * k][f] + d[7][f] * q[3 * k + 1][f] + d[8][f] * q[3 * k + 2][f];
+          e[3 * k + 0][f] = r(0, 0) * dq0 + r(0, 1) * dq1 + r(0, 2) * dq2;
+          e[3 * k + 1][f] = r(1, 0) * dq0 + r(1, 1) * dq1 + r(1, 2) * dq2;
+          e[3 * k + 2][f] = r(2, 0) * dq0 + r(2, 1) * dq1 + r(2, 2) * dq2;
         }
+      }
+      // Gᵀe: edge e_{k,j} = y_j − y_1 adds to corner j and subtracts from corner 1.
+      const int* slots = &face_slot_[3 * static_cast<size_t>(c0)];
+      for (int f = 0; f < n; ++f) {
+        const Row4<S> e1{e[0][f], e[1][f], e[2][f], S(0)};
+        const Row4<S> e2{e[3][f], e[4][f], e[5][f], S(0)};
+        x[slots[3 * f + 1]] += e1;
+        x[slots[3 * f + 2]] += e2;
+        x[slots[3 * f]] -= e1 + e2;
       }
     }
   }
 }
 
 template <typename S>
-void KernelImpl<S>::Solve(S* x, S* g) const {
-  // Supernodes narrower than this update their rows in place; wider ones go through dense blocks.
-  constexpr int kDenseWidth = 4;
-  // Forward: L z = b, supernode by supernode.
+void KernelImpl<S>::Solve(Row4<S>* x, S* soa) const {
+  constexpr int kL = kLanes<S>;
+  // Forward: L z = b, supernode by supernode: x_R −= block · x_D.
   for (const Supernode& sn : supernodes_) {
-    const int w = sn.c1 - sn.c0, nb = sn.row_end - sn.row_begin, h = w + nb;
+    const int w = sn.c1 - sn.c0, h = sn.row_end - sn.row_begin;
     const S* blk = &blocks_[sn.offset];
-    S* xb = x + 3 * sn.c0;
-    for (int jj = 0; jj < w; ++jj) {
-      const S* col = blk + static_cast<size_t>(jj) * h;
-      const S inv = S(1) / col[jj];
-      const S z0 = xb[3 * jj] * inv, z1 = xb[3 * jj + 1] * inv, z2 = xb[3 * jj + 2] * inv;
-      xb[3 * jj] = z0;
-      xb[3 * jj + 1] = z1;
-      xb[3 * jj + 2] = z2;
-      for (int ii = jj + 1; ii < w; ++ii) {
-        xb[3 * ii] -= col[ii] * z0;
-        xb[3 * ii + 1] -= col[ii] * z1;
-        xb[3 * ii + 2] -= col[ii] * z2;
-      }
-    }
-    if (nb == 0) continue;
-    const int* rows = &below_rows_[sn.row_begin];
+    const int* rows = &rows_[sn.row_begin];
     if (w < kDenseWidth) {
-      // Narrow supernode: update the rows below directly, column by column.
-      for (int jj = 0; jj < w; ++jj) {
-        const S* col = blk + static_cast<size_t>(jj) * h + w;
-        const S z0 = xb[3 * jj], z1 = xb[3 * jj + 1], z2 = xb[3 * jj + 2];
-        for (int r = 0; r < nb; ++r) {
-          S* xr = x + 3 * rows[r];
-          xr[0] -= col[r] * z0;
-          xr[1] -= col[r] * z1;
-          xr[2] -= col[r] * z2;
-        }
+      Row4<S> z[kDenseWidth];
+      for (int jj = 0; jj < w; ++jj) z[jj] = x[sn.c0 + jj];
+      for (int r = 0; r < h; ++r) {
+        Row4<S> a = blk[r] * z[0];
+        for (int jj = 1; jj < w; ++jj) a += blk[static_cast<size_t>(jj) * h + r] * z[jj];
+        x[rows[r]] -= a;
       }
       continue;
     }
-    S* g0 = g;
-    S* g1 = g + nb;
-    S* g2 = g + 2 * nb;
-    std::fill(g, g + 3 * nb, S(0));
+    S* z0 = soa;
+    S* z1 = soa + w;
+    S* z2 = soa + 2 * w;
     for (int jj = 0; jj < w; ++jj) {
-      const S* col = blk + static_cast<size_t>(jj) * h + w;
-      const S z0 = xb[3 * jj], z1 = xb[3 * jj + 1], z2 = xb[3 * jj + 2];
-      for (int r = 0; r < nb; ++r) {
-        g0[r] += col[r] * z0;
-        g1[r] += col[r] * z1;
-        g2[r] += col[r] * z2;
-      }
+      const Row4<S> xj = x[sn.c0 + jj];
+      z0[jj] = xj[0];
+      z1[jj] = xj[1];
+      z2[jj] = xj[2];
     }
-    for (int r = 0; r < nb; ++r) {
-      S* xr = x + 3 * rows[r];
-      xr[0] -= g0[r];
-      xr[1] -= g1[r];
-      xr[2] -= g2[r];
+    for (int r = 0; r < h; r += kL) {
+      Lanes a0 = Lanes::Zero(), a1 = Lanes::Zero(), a2 = Lanes::Zero();
+      for (int jj = 0; jj < w; ++jj) {
+        const Lanes c = Eigen::Map<const Lanes>(blk + static_cast<size_t>(jj) * h + r);
+        a0 += c * z0[jj];
+        a1 += c * z1[jj];
+        a2 += c * z2[jj];
+      }
+      for (int i = 0; i < kL; ++i) x[rows[r + i]] -= Row4<S>{a0[i], a1[i], a2[i], S(0)};
     }
   }
-  // Backward: Lᵀ y = z, supernodes in reverse.
+  // Backward: Lᵀ y = z, supernodes in reverse: x_D −= blockᵀ · x_R.
   for (auto it = supernodes_.rbegin(); it != supernodes_.rend(); ++it) {
     const Supernode& sn = *it;
-    const int w = sn.c1 - sn.c0, nb = sn.row_end - sn.row_begin, h = w + nb;
+    const int w = sn.c1 - sn.c0, h = sn.row_end - sn.row_begin;
     const S* blk = &blocks_[sn.offset];
-    S* xb = x + 3 * sn.c0;
-    if (nb > 0 && w < kDenseWidth) {
-      const int* rows = &below_rows_[sn.row_begin];
-      for (int jj = 0; jj < w; ++jj) {
-        const S* col = blk + static_cast<size_t>(jj) * h + w;
-        S s0 = 0, s1 = 0, s2 = 0;
-        for (int r = 0; r < nb; ++r) {
-          const S* xr = x + 3 * rows[r];
-          s0 += col[r] * xr[0];
-          s1 += col[r] * xr[1];
-          s2 += col[r] * xr[2];
-        }
-        xb[3 * jj] -= s0;
-        xb[3 * jj + 1] -= s1;
-        xb[3 * jj + 2] -= s2;
+    const int* rows = &rows_[sn.row_begin];
+    if (w < kDenseWidth) {
+      Row4<S> s[kDenseWidth] = {};
+      for (int r = 0; r < h; ++r) {
+        const Row4<S> xr = x[rows[r]];
+        for (int jj = 0; jj < w; ++jj) s[jj] += blk[static_cast<size_t>(jj) * h + r] * xr;
       }
-    } else if (nb > 0) {
-      S* g0 = g;
-      S* g1 = g + nb;
-      S* g2 = g + 2 * nb;
-      const int* rows = &below_rows_[sn.row_begin];
-      for (int r = 0; r < nb; ++r) {
-        const S* xr = x + 3 * rows[r];
-        g0[r] = xr[0];
-        g1[r] = xr[1];
-        g2[r] = xr[2];
-      }
-      for (int jj = 0; jj < w; ++jj) {
-        const S* col = blk + static_cast<size_t>(jj) * h + w;
-        S s0 = 0, s1 = 0, s2 = 0;
-#pragma omp simd reduction(+ : s0, s1, s2)
-        for (int r = 0; r < nb; ++r) {
-          s0 += col[r] * g0[r];
-          s1 += col[r] * g1[r];
-          s2 += col[r] * g2[r];
-        }
-        xb[3 * jj] -= s0;
-        xb[3 * jj + 1] -= s1;
-        xb[3 * jj + 2] -= s2;
-      }
+      for (int jj = 0; jj < w; ++jj) x[sn.c0 + jj] -= s[jj];
+      continue;
     }
-    for (int jj = w - 1; jj >= 0; --jj) {
+    S* g0 = soa;
+    S* g1 = soa + h;
+    S* g2 = soa + 2 * h;
+    for (int r = 0; r < h; ++r) {
+      const Row4<S> xr = x[rows[r]];
+      g0[r] = xr[0];
+      g1[r] = xr[1];
+      g2[r] = xr[2];
+    }
+    for (int jj = 0; jj < w; ++jj) {
       const S* col = blk + static_cast<size_t>(jj) * h;
-      S s0 = 0, s1 = 0, s2 = 0;
-#pragma omp simd reduction(+ : s0, s1, s2)
-      for (int ii = jj + 1; ii < w; ++ii) {
-        s0 += col[ii] * xb[3 * ii];
-        s1 += col[ii] * xb[3 * ii + 1];
-        s2 += col[ii] * xb[3 * ii + 2];
+      Lanes s0 = Lanes::Zero(), s1 = Lanes::Zero(), s2 = Lanes::Zero();
+      for (int r = 0; r < h; r += kL) {
+        const Lanes c = Eigen::Map<const Lanes>(col + r);
+        s0 += c * Eigen::Map<const Lanes>(g0 + r);
+        s1 += c * Eigen::Map<const Lanes>(g1 + r);
+        s2 += c * Eigen::Map<const Lanes>(g2 + r);
       }
-      const S inv = S(1) / col[jj];
-      xb[3 * jj] = (xb[3 * jj] - s0) * inv;
-      xb[3 * jj + 1] = (xb[3 * jj + 1] - s1) * inv;
-      xb[3 * jj + 2] = (xb[3 * jj + 2] - s2) * inv;
+      x[sn.c0 + jj] -= Row4<S>{s0.sum(), s1.sum(), s2.sum(), S(0)};
     }
   }
 }
@@ -495,9 +579,8 @@ void KernelImpl<S>::Run(const ScapeModel& model, const SkeletonPose& pose,
   if (scratch.owner != id_) {
     scratch = Scratch<S>();
     scratch.owner = id_;
-    scratch.edges.resize(6 * static_cast<size_t>(num_faces_));
-    scratch.rhs.resize(3 * static_cast<size_t>(n_ + 1));
-    scratch.gather.resize(3 * static_cast<size_t>(max_below_ + 1));
+    scratch.x.resize(static_cast<size_t>(n_ + 1));
+    scratch.soa.resize(3 * static_cast<size_t>(std::max(max_height_, kMaxWidth)));
     scratch.part_rot.resize(model.skeleton.NumJoints());
     scratch.twist.resize(3 * static_cast<size_t>(model.skeleton.NumJoints()));
     scratch.betas.resize(num_betas_);
@@ -519,42 +602,40 @@ void KernelImpl<S>::Run(const ScapeModel& model, const SkeletonPose& pose,
   std::fill(betas.begin(), betas.end(), S(0));
   for (int b = 0; b < params_betas.size(); ++b) betas[b] = static_cast<S>(params_betas[b]);
 
-  // Target edges, then their scatter Gᵀe into the permuted right-hand side.
-  S* edges = scratch.edges.data();
-  FaceEdges(part_rot, twist, betas.data(), edges);
-  S* rhs = scratch.rhs.data();
-  std::fill(scratch.rhs.begin(), scratch.rhs.end(), S(0));
-  const size_t nf = static_cast<size_t>(num_faces_);
-  for (size_t f = 0; f < nf; ++f) {
-    S* r0 = rhs + 3 * face_slot_[3 * f];
-    S* r1 = rhs + 3 * face_slot_[3 * f + 1];
-    S* r2 = rhs + 3 * face_slot_[3 * f + 2];
-    for (int c = 0; c < 3; ++c) {
-      const S e1 = edges[c * nf + f], e2 = edges[(3 + c) * nf + f];
-      r1[c] += e1;
-      r2[c] += e2;
-      r0[c] -= e1 + e2;
-    }
-  }
-  Solve(rhs, scratch.gather.data());
-  rhs[3 * n_] = rhs[3 * n_ + 1] = rhs[3 * n_ + 2] = S(0);  // the pinned vertex
+  // Target edges scattered into the permuted right-hand side, then the two triangular solves.
+  Row4<S>* x = scratch.x.data();
+  std::fill(scratch.x.begin(), scratch.x.end(), Row4<S>{});
+  AccumulateEdges(part_rot, twist, betas.data(), x);
+  x[n_] = Row4<S>{};  // the pinned vertex stays at the origin; its row pads the dense supernodes
+  Solve(x, scratch.soa.data());
 
   // Place: the root part's centroid goes to world_from_body · (template root centroid).
-  out->vertices.resize(num_vertices_, 3);
-  for (int v = 0; v < num_vertices_; ++v) {
-    const S* y = rhs + 3 * slot_[v];
-    out->vertices(v, 0) = y[0];
-    out->vertices(v, 1) = y[1];
-    out->vertices(v, 2) = y[2];
-  }
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-  for (int v : root_vertices_) centroid += out->vertices.row(v).transpose();
-  centroid /= static_cast<double>(root_vertices_.size());
+  for (int s : root_slots_) {
+    for (int c = 0; c < 3; ++c) centroid[c] += static_cast<double>(x[s][c]);
+  }
+  centroid /= static_cast<double>(root_slots_.size());
   const Eigen::Vector3d root_rest = skel.joint(0).rest_position;
-  const Eigen::Vector3d target =
-      pose.world_rotations[0] * (root_centroid_ - root_rest) + root_rest + transl;
-  out->vertices.rowwise() += (target - centroid).transpose();
-  out->joints = model.joint_regressor * out->vertices;
+  const Eigen::Vector3d shift =
+      pose.world_rotations[0] * (root_centroid_ - root_rest) + root_rest + transl - centroid;
+  out->vertices.resize(num_vertices_, 3);
+  double* o = out->vertices.data();
+  for (int v = 0; v < num_vertices_; ++v) {
+    const Row4<S>& y = x[slot_[v]];
+    o[3 * v] = static_cast<double>(y[0]) + shift[0];
+    o[3 * v + 1] = static_cast<double>(y[1]) + shift[1];
+    o[3 * v + 2] = static_cast<double>(y[2]) + shift[2];
+  }
+  const int num_joints = static_cast<int>(regressor_sums_.size());
+  out->joints.resize(num_joints, 3);
+  for (int j = 0; j < num_joints; ++j) {
+    double acc[3] = {0, 0, 0};
+    for (int i = regressor_offsets_[j]; i < regressor_offsets_[j + 1]; ++i) {
+      const Row4<S>& y = x[regressor_slots_[i]];
+      for (int c = 0; c < 3; ++c) acc[c] += regressor_weights_[i] * static_cast<double>(y[c]);
+    }
+    for (int c = 0; c < 3; ++c) out->joints(j, c) = acc[c] + regressor_sums_[j] * shift[c];
+  }
 }
 
 }  // namespace

@@ -221,6 +221,28 @@ TEST(Synthesizer, FloatAgreesWithDouble) {
   }
 }
 
+// At the benchmark's size (12,502 vertices) the factor has wide relaxed supernodes, explicit zeros
+// and padded dense blocks: the solves must stay exact in double and within float rounding in float.
+TEST(Synthesizer, LargeMeshIsExactInDoubleAndCloseInFloat) {
+  auto model = Tube(125, 100, 15);
+  auto d = Make(model, SynthesisPrecision::kDouble);
+  auto f = Make(model, SynthesisPrecision::kFloat);
+  BodyMesh rest;
+  ASSERT_TRUE(d->Synthesize(Zero(*model), &rest).ok());
+  const double extent = Extent(model->template_mesh.vertices);
+  EXPECT_LE((rest.vertices - model->template_mesh.vertices).cwiseAbs().maxCoeff() / extent, 1e-9);
+  std::mt19937_64 rng(11);
+  for (int i = 0; i < 3; ++i) {
+    const BodyParams p = Random(*model, rng);
+    BodyMesh a, b;
+    ASSERT_TRUE(d->Synthesize(p, &a).ok());
+    ASSERT_TRUE(f->Synthesize(p, &b).ok());
+    const double err = (a.vertices - b.vertices).rowwise().norm().maxCoeff();
+    EXPECT_LE(err, 2e-6 * extent) << "float vs double: " << err * 1e6 << " um";
+    EXPECT_LE((a.joints - b.joints).cwiseAbs().maxCoeff(), 2e-6 * extent);
+  }
+}
+
 TEST(Synthesizer, ConcurrentCallsGiveTheSameResults) {
   auto model = Tube();
   auto synth = Make(model);
