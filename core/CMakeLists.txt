@@ -15,6 +15,7 @@ add_library(scape_core
   fit/camera.cc
   fit/camera_io.cc
   fit/cpu_rasterizer.cc
+  fit/hypothesis_evaluator.cc
   fit/silhouette.cc
   fit/silhouette_renderer.cc
   geometry/implicit_mesh.cc

@@ -160,6 +160,7 @@ ObservedSilhouette ObservedSilhouette::FromMask(cv::Mat mask) {
   o.mask = std::move(mask);
   o.distance = ChamferDistance(o.mask);
   o.foreground = cv::countNonZero(o.mask);
+  o.bounds = o.foreground > 0 ? cv::boundingRect(o.mask) : cv::Rect();
   return o;
 }
 
@@ -169,31 +170,47 @@ absl::Status SilhouetteCostOptions::Validate() const {
   return absl::OkStatus();
 }
 
-SilhouetteScore ScoreSilhouette(const cv::Mat& hypothesis, const ObservedSilhouette& observed,
-                                const SilhouetteCostOptions& options, cv::Mat* scratch) {
-  // C_H: distance to the hypothesis (3×3 mask: per-evaluation speed; the image side is precise).
-  cv::Mat& c_h = *scratch;
-  int hyp_count = cv::countNonZero(hypothesis);
-  if (hyp_count == 0) {
-    c_h.create(hypothesis.size(), CV_32F);
-    c_h.setTo(std::hypot(hypothesis.cols, hypothesis.rows));
-  } else {
-    thread_local cv::Mat background;
-    cv::bitwise_not(hypothesis, background);
-    cv::distanceTransform(background, c_h, cv::DIST_L2, cv::DIST_MASK_3, CV_32F);
+cv::Rect ScoringRegion(const cv::Mat& hypothesis, const ObservedSilhouette& observed) {
+  cv::Rect r = cv::boundingRect(hypothesis);
+  if (r.area() == 0) r = observed.bounds;
+  if (observed.bounds.area() > 0) r |= observed.bounds;
+  if (r.area() == 0) return cv::Rect(0, 0, hypothesis.cols, hypothesis.rows);
+  r.x -= 1;
+  r.y -= 1;
+  r.width += 2;
+  r.height += 2;
+  return r & cv::Rect(0, 0, hypothesis.cols, hypothesis.rows);
+}
+
+void HypothesisDistance(const cv::Mat& hypothesis, const cv::Rect& region, cv::Mat* distance) {
+  const cv::Mat h = hypothesis(region);
+  if (cv::countNonZero(h) == 0) {
+    distance->create(h.size(), CV_32F);
+    distance->setTo(std::hypot(hypothesis.cols, hypothesis.rows));
+    return;
   }
+  thread_local cv::Mat background;
+  cv::bitwise_not(h, background);
+  cv::distanceTransform(background, *distance, cv::DIST_L2, cv::DIST_MASK_3, CV_32F);
+}
+
+SilhouetteScore ScoreWithDistance(const cv::Mat& hypothesis, const cv::Rect& region,
+                                  const cv::Mat& hypothesis_distance,
+                                  const ObservedSilhouette& observed,
+                                  const SilhouetteCostOptions& options) {
   double sum_h = 0, sum_i = 0;
-  int overlap = 0;
-  for (int r = 0; r < hypothesis.rows; ++r) {
-    const uint8_t* fh = hypothesis.ptr<uint8_t>(r);
-    const uint8_t* fi = observed.mask.ptr<uint8_t>(r);
-    const float* ci = observed.distance.ptr<float>(r);
-    const float* ch = c_h.ptr<float>(r);
-    for (int c = 0; c < hypothesis.cols; ++c) {
+  int overlap = 0, hyp_count = 0;
+  for (int r = 0; r < region.height; ++r) {
+    const uint8_t* fh = hypothesis.ptr<uint8_t>(region.y + r) + region.x;
+    const uint8_t* fi = observed.mask.ptr<uint8_t>(region.y + r) + region.x;
+    const float* ci = observed.distance.ptr<float>(region.y + r) + region.x;
+    const float* ch = hypothesis_distance.ptr<float>(r);
+    for (int c = 0; c < region.width; ++c) {
       const bool h = fh[c] != 0, i = fi[c] != 0;
-      if (h) sum_h += ci[c];
-      if (i) sum_i += ch[c];
-      overlap += h && i;
+      sum_h += h ? ci[c] : 0.0f;
+      sum_i += i ? ch[c] : 0.0f;
+      overlap += h & i;
+      hyp_count += h;
     }
   }
   SilhouetteScore s;
@@ -202,6 +219,13 @@ SilhouetteScore ScoreSilhouette(const cv::Mat& hypothesis, const ObservedSilhoue
   s.precision = hyp_count > 0 ? static_cast<double>(overlap) / hyp_count : 0.0;
   s.recall = observed.foreground > 0 ? static_cast<double>(overlap) / observed.foreground : 0.0;
   return s;
+}
+
+SilhouetteScore ScoreSilhouette(const cv::Mat& hypothesis, const ObservedSilhouette& observed,
+                                const SilhouetteCostOptions& options, cv::Mat* scratch) {
+  const cv::Rect region = ScoringRegion(hypothesis, observed);
+  HypothesisDistance(hypothesis, region, scratch);
+  return ScoreWithDistance(hypothesis, region, *scratch, observed, options);
 }
 
 double ScoreViews(const std::vector<cv::Mat>& hypotheses,

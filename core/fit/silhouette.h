@@ -58,6 +58,7 @@ struct ObservedSilhouette {
   cv::Mat mask;      // CV_8UC1
   cv::Mat distance;  // CV_32F, C_I
   int foreground = 0;
+  cv::Rect bounds;  // bounding box of the foreground (empty when there is none)
   static ObservedSilhouette FromMask(cv::Mat mask);
 };
 
@@ -72,6 +73,21 @@ struct SilhouetteCostOptions {
   double a = 0.75;  // weight of the hypothesis-outside-image term, in (0, 1)
   absl::Status Validate() const;
 };
+
+// The pixels Eq. 5 can charge: the bounding box of both foregrounds, grown by a pixel. Outside it
+// F_H = F_I = 0, and inside it C_H is exact (every hypothesis pixel lies in it), so restricting
+// the distance transform and the sums to it changes nothing but the time.
+cv::Rect ScoringRegion(const cv::Mat& hypothesis, const ObservedSilhouette& observed);
+
+// C_H of a rendered hypothesis over `region` into `distance` (region-sized; 3×3 chamfer mask for
+// per-evaluation speed, the observed side is exact). An empty hypothesis gives the image diagonal.
+void HypothesisDistance(const cv::Mat& hypothesis, const cv::Rect& region, cv::Mat* distance);
+
+// Eq. 5 for one view from the hypothesis and its distance map C_H over `region`.
+SilhouetteScore ScoreWithDistance(const cv::Mat& hypothesis, const cv::Rect& region,
+                                  const cv::Mat& hypothesis_distance,
+                                  const ObservedSilhouette& observed,
+                                  const SilhouetteCostOptions& options);
 
 // Eq. 5 for one view. `hypothesis` is the rendered mask (same size as the observation).
 // `scratch` holds the hypothesis' distance map between calls (no allocation once sized).

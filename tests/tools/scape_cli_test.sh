@@ -34,6 +34,9 @@ grep -q 'shape deformations' "$dir/learn.log"  # progress on the terminal
 "$scape" synthesize --model "$dir/learned.scape" --betas 1 --out "$dir/learned.ply" > /dev/null
 "$scape" preview --mesh "$dir/learned.ply" --parts "$dir/learned.scape" --out "$dir/p.png" > /dev/null
 head -c 4 "$dir/p.png" | grep -q PNG
+"$scape" bench eval --model "$dir/learned.scape" --seconds 0.2 --threads 1 --out "$dir/eval.json" \
+  > /dev/null 2>&1
+grep -q '"evaluations_per_second"' "$dir/eval.json"
 if "$scape" learn --source nothing --out "$dir/x.scape" 2> "$dir/err3.txt"; then echo "expected failure"; exit 1; fi
 grep -q 'not a generator' "$dir/err3.txt"
 if "$scape" learn --database "$dir/none" --out "$dir/x.scape" 2> "$dir/err4.txt"; then echo "expected failure"; exit 1; fi

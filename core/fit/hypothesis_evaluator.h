@@ -1,0 +1,94 @@
+#pragma once
+
+// One hypothesis of the search = synthesis + rendering of every view + the silhouette cost (seed:
+// scape-shape-and-pose-from-images §4–5): the unit the annealed particle search spends its time on.
+// The evaluator holds the model's synthesizer, the renderer, an optional low-detail mesh that
+// follows the synthesized one, the rig at each resolution level and the observed silhouettes
+// (masks and Chamfer maps per level). Evaluate is const and safe to call from many threads at once
+// (per-thread scratch; the renderer must allow concurrent calls, as both backends here do).
+
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include <opencv2/core.hpp>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "core/body/synthesizer.h"
+#include "core/fit/camera.h"
+#include "core/fit/silhouette.h"
+#include "core/fit/silhouette_renderer.h"
+#include "core/geometry/level_of_detail.h"
+
+namespace scape {
+
+struct HypothesisEvaluatorOptions {
+  SilhouetteCostOptions cost;
+  SynthesisPrecision precision = SynthesisPrecision::kFloat;
+  int levels = 3;               // resolution levels prepared: full, ½, ¼ (1..4)
+  int low_detail_faces = 4000;  // faces of the low-detail mesh; 0 builds none
+  absl::Status Validate() const;
+};
+
+// Seconds spent in each stage, summed over the evaluations that filled it.
+struct EvaluationTiming {
+  double synthesis = 0;
+  double low_detail = 0;  // mapping the synthesized mesh onto the low-detail one
+  double render = 0;
+  double distance = 0;  // distance transforms of the hypotheses' silhouettes
+  double cost = 0;
+  int64_t evaluations = 0;
+  void Add(const EvaluationTiming& o);
+};
+
+// How to evaluate: the resolution level and the mesh detail.
+struct EvaluationLevel {
+  int level = 0;            // 0 = full resolution, 1 = ½, 2 = ¼
+  bool low_detail = false;  // render the low-detail mesh
+};
+
+class HypothesisEvaluator {
+ public:
+  static absl::StatusOr<std::unique_ptr<HypothesisEvaluator>> Create(
+      std::shared_ptr<const ScapeModel> model, const CameraRig& rig,
+      std::shared_ptr<SilhouetteRenderer> renderer, const HypothesisEvaluatorOptions& options = {});
+
+  // The observed silhouettes, one full-resolution mask per camera of the rig (CV_8UC1, the
+  // camera's size); a camera without an observation (a dropped view) has an empty Mat and is left
+  // out of the cost. Not thread-safe against concurrent Evaluate calls.
+  absl::Status SetObservations(const std::vector<cv::Mat>& masks);
+
+  // −log p of the hypothesis (Eq. 5 averaged over the observed views). `per_view` (may be null)
+  // receives each observed view's score, `timing` (may be null) accumulates the stage times.
+  absl::StatusOr<double> Evaluate(const BodyParams& params, const EvaluationLevel& level,
+                                  std::vector<SilhouetteScore>* per_view = nullptr,
+                                  EvaluationTiming* timing = nullptr) const;
+
+  // The rendered silhouettes of a hypothesis at a level (for overlays), one per observed view.
+  absl::Status RenderHypothesis(const BodyParams& params, const EvaluationLevel& level,
+                                std::vector<cv::Mat>* masks) const;
+
+  const Synthesizer& synthesizer() const { return *synthesizer_; }
+  const LevelOfDetail* low_detail() const { return low_detail_ ? &*low_detail_ : nullptr; }
+  // Cameras of the observed views at a level.
+  const std::vector<Camera>& Cameras(int level) const { return cameras_[level]; }
+  int NumLevels() const { return options_.levels; }
+
+ private:
+  HypothesisEvaluator() = default;
+  absl::Status Render(const BodyParams& params, const EvaluationLevel& level,
+                      std::vector<cv::Mat>* masks, EvaluationTiming* timing) const;
+
+  HypothesisEvaluatorOptions options_;
+  CameraRig rig_;
+  std::unique_ptr<Synthesizer> synthesizer_;
+  std::shared_ptr<SilhouetteRenderer> renderer_;
+  std::optional<LevelOfDetail> low_detail_;
+  std::vector<int> observed_views_;                        // rig indices with an observation
+  std::vector<std::vector<Camera>> cameras_;               // [level][observed view]
+  std::vector<std::vector<ObservedSilhouette>> observed_;  // [level][observed view]
+  uint64_t id_ = 0;                                        // scratch owner key
+};
+
+}  // namespace scape
