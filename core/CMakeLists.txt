@@ -14,6 +14,7 @@ add_library(scape_core
   databases/tube_model.cc
   fit/camera.cc
   fit/camera_io.cc
+  fit/capture.cc
   fit/cpu_rasterizer.cc
   fit/hypothesis_evaluator.cc
   fit/silhouette.cc
