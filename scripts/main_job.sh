@@ -16,5 +16,8 @@ fi
   --body-pose 0,0,0,0,0,0,0,0,0,-1.2,0,0,0,0,0.9,0,0,0,0,0,0,0,0,-1.0,0,0,0,0,0,0,0,0 \
   --out "$OUT/body.ply"
 "$SCAPE" preview --mesh "$OUT/body.ply" --parts "$OUT/default.scape" --out "$OUT/body.png" > /dev/null
+# A synthetic 4-camera capture of a fresh generator subject walking, with overlays of the truth.
+"$SCAPE" synth --generator procedural --subjects 1 --frames 4 --motion walk --overlays --overwrite \
+  --out "$OUT/capture" > /dev/null
 echo "main_job.sh: learned $OUT/default.scape (report $OUT/default_report.json);" \
-  "wrote $OUT/body.ply and $OUT/body.png"
+  "wrote $OUT/body.ply, $OUT/body.png and a synthetic capture in $OUT/capture"
