@@ -12,6 +12,7 @@ add_library(scape_core
   databases/makehuman.cc
   databases/procedural_body.cc
   databases/tube_model.cc
+  fit/annealed_search.cc
   fit/camera.cc
   fit/camera_io.cc
   fit/capture.cc
