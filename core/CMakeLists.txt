@@ -13,6 +13,7 @@ add_library(scape_core
   databases/procedural_body.cc
   databases/tube_model.cc
   fit/annealed_search.cc
+  fit/body_fitter.cc
   fit/camera.cc
   fit/camera_io.cc
   fit/capture.cc

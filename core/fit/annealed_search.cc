@@ -105,7 +105,8 @@ absl::StatusOr<SearchResult> AnnealedSearch(const SearchCost& cost, const Search
       for (int k = 0; k < d; ++k) z[k] = n01(rng);
       particles.col(i) = (mean + chol * z).cwiseMax(space.lower).cwiseMin(space.upper);
     }
-    if (layer > 0) particles.col(0) = result.best;
+    // Elitism: the initial mean, then the best so far, is always one of the particles.
+    particles.col(0) = result.best;
     // Evaluate on the pool; a worker stops at the first cancellation or timeout.
     std::atomic<int> next{0};
     std::atomic<bool> stop{false}, bad{false};
@@ -168,6 +169,7 @@ absl::StatusOr<SearchResult> AnnealedSearch(const SearchCost& cost, const Search
     result.mean = mean;
   }
   if (result.mean.size() == 0) result.mean = mean;
+  result.stddev = (chol * chol.transpose()).diagonal().cwiseSqrt();
   return result;
 }
 

@@ -55,7 +55,9 @@ struct SearchLayer {
 struct SearchResult {
   Eigen::VectorXd best;  // lowest-cost particle seen
   double best_cost = 0;
-  Eigen::VectorXd mean;  // weighted mean of the last layer
+  Eigen::VectorXd mean;    // weighted mean of the last layer
+  Eigen::VectorXd stddev;  // per-dimension standard deviation of the next proposal (to chain
+                           // searches, e.g. coarse to fine)
   int64_t evaluations = 0;
   std::vector<SearchLayer> layers;
   bool stopped = false;  // cancelled or out of time before all layers ran

@@ -1,0 +1,67 @@
+#pragma once
+
+// Fitting one frame (seed: scape-shape-and-pose-from-images §4): the annealed search over
+// (transl, global_orient, body_pose, betas) with the silhouette cost of HypothesisEvaluator plus a
+// weak prior (betas ~ N(0, I), joint angles ~ N(0, σ_pose²) inside their limits), coarse to fine:
+// the early layers render the low-detail mesh at low resolution, the last ones the full mesh at
+// full resolution. Without a starting body, the position comes from the silhouettes themselves (the
+// least-squares intersection of the rays through each view's foreground centroid, dropped to the
+// floor) and the heading is searched.
+
+#include <atomic>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "absl/status/statusor.h"
+#include "core/fit/annealed_search.h"
+#include "core/fit/hypothesis_evaluator.h"
+
+namespace scape {
+
+// The search vector: [transl (3), global_orient (3), body_pose (#DOF), betas (K)].
+struct ParameterLayout {
+  int num_dofs = 0;
+  int num_betas = 0;
+  int Size() const { return 6 + num_dofs + num_betas; }
+  Eigen::VectorXd ToVector(const BodyParams& p) const;
+  BodyParams FromVector(const Eigen::VectorXd& x) const;
+};
+
+struct BodyFitOptions {
+  AnnealedSearchOptions search;    // particles, layers, threads, seed, time budget
+  int betas = 6;                   // shape coefficients searched (the model's first ones)
+  double pose_prior_stddev = 0.6;  // radians, the weak prior on every joint angle
+  double prior_weight = 1e-3;      // weight of the negative log prior against the image cost
+  double position_stddev = 0.15;   // metres, initial spread of transl (no starting body)
+  double pose_stddev = 0.3;        // radians, initial spread of the joint angles
+  double beta_stddev = 1.0;        // initial spread of betas
+  // Evaluation levels by layer fraction: layers before coarse_fraction·layers use the low-detail
+  // mesh at ¼ resolution, before medium_fraction at ½, the rest the full mesh at full resolution.
+  double coarse_fraction = 0.4;
+  double medium_fraction = 0.8;
+  absl::Status Validate() const;
+};
+
+struct BodyFit {
+  BodyParams params;
+  double cost = 0;                        // image cost at full detail and resolution
+  std::vector<SilhouetteScore> per_view;  // observed views, full detail
+  int64_t evaluations = 0;
+  double seconds = 0;
+  bool stopped = false;  // cancelled or out of time
+};
+
+// The world point nearest (least squares) to the rays through each observed view's foreground
+// centroid; `masks` are full-resolution, one per camera (empty = dropped).
+absl::StatusOr<Eigen::Vector3d> SilhouetteCentre(const CameraRig& rig,
+                                                 const std::vector<cv::Mat>& masks);
+
+// Fits one frame whose observations are already set on the evaluator. `start` (may be null) is
+// the starting body (previous frame or a given body); otherwise the body starts at the silhouette
+// centre `centre` with a searched heading.
+absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const BodyFitOptions& options,
+                                const BodyParams* start, const Eigen::Vector3d& centre,
+                                const std::atomic<bool>* cancel = nullptr);
+
+}  // namespace scape

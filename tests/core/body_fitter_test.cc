@@ -1,0 +1,121 @@
+#include "core/fit/body_fitter.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "core/databases/tube_model.h"
+#include "core/fit/camera_io.h"
+#include "core/fit/cpu_rasterizer.h"
+
+namespace scape {
+namespace {
+
+TEST(BodyFitter, ParameterLayoutRoundTrips) {
+  const ParameterLayout layout{5, 2};
+  BodyParams p;
+  p.transl = Eigen::Vector3d(1, 2, 3);
+  p.global_orient = Eigen::Vector3d(0.1, 0.2, 0.3);
+  p.body_pose = Eigen::VectorXd::LinSpaced(5, -1, 1);
+  p.betas = Eigen::Vector2d(0.5, -0.5);
+  const BodyParams q = layout.FromVector(layout.ToVector(p));
+  EXPECT_EQ(layout.Size(), 13);
+  EXPECT_EQ(q.transl, p.transl);
+  EXPECT_EQ(q.global_orient, p.global_orient);
+  EXPECT_EQ(q.body_pose, p.body_pose);
+  EXPECT_EQ(q.betas, p.betas);
+}
+
+class BodyFitterTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    TubeModelOptions o;
+    o.rings = 50;
+    o.segments = 32;
+    o.parts = 3;
+    o.betas = 3;
+    model_ = std::make_shared<const ScapeModel>(MakeTubeModel(o).value());
+    rig_ = MakeRingRig(4, 3.0, 1.0, Eigen::Vector3d(0, 0, 0.5), 160, 120, 50.0);
+    auto renderer = std::shared_ptr<SilhouetteRenderer>(CpuRasterizer::Create().value());
+    HypothesisEvaluatorOptions eo;
+    eo.low_detail_faces = 800;
+    evaluator_ = HypothesisEvaluator::Create(model_, rig_, renderer, eo).value();
+    truth_.transl = Eigen::Vector3d(0.08, -0.05, 0.02);
+    truth_.body_pose = Eigen::VectorXd::Zero(model_->skeleton.NumPoseDofs());
+    truth_.body_pose[0] = 0.35;
+    truth_.body_pose[4] = -0.25;
+    truth_.betas = Eigen::Vector3d(0.8, -0.5, 0.0);
+    BodyMesh body;
+    ASSERT_TRUE(Synthesizer::Create(model_).value()->Synthesize(truth_, &body).ok());
+    ASSERT_TRUE(
+        renderer->Render(body.vertices, model_->template_mesh.faces, rig_.cameras, &masks_).ok());
+    ASSERT_TRUE(evaluator_->SetObservations(masks_).ok());
+  }
+
+  std::shared_ptr<const ScapeModel> model_;
+  CameraRig rig_;
+  std::unique_ptr<HypothesisEvaluator> evaluator_;
+  BodyParams truth_;
+  std::vector<cv::Mat> masks_;
+};
+
+TEST_F(BodyFitterTest, SilhouetteCentreFindsTheBody) {
+  const Eigen::Vector3d c = SilhouetteCentre(rig_, masks_).value();
+  EXPECT_NEAR(c.x(), 0.08, 0.08);
+  EXPECT_NEAR(c.y(), -0.05, 0.08);
+  EXPECT_NEAR(c.z(), 0.52, 0.15);
+  std::vector<cv::Mat> one(4);
+  one[0] = masks_[0];
+  EXPECT_FALSE(SilhouetteCentre(rig_, one).ok());
+}
+
+TEST_F(BodyFitterTest, RecoversASyntheticFrameFromTheSilhouettesAlone) {
+  const Eigen::Vector3d c = SilhouetteCentre(rig_, masks_).value();
+  BodyFitOptions o;
+  o.search.particles = 150;
+  o.search.layers = 16;
+  o.search.threads = 2;
+  o.betas = 3;
+  auto fit = FitBody(*evaluator_, o, nullptr, c);
+  ASSERT_TRUE(fit.ok()) << fit.status();
+  EXPECT_FALSE(fit->stopped);
+  EXPECT_EQ(fit->evaluations, 150 * 16);
+  ASSERT_EQ(fit->per_view.size(), 4u);
+  for (const SilhouetteScore& s : fit->per_view) {
+    EXPECT_GT(s.precision, 0.9);
+    EXPECT_GT(s.recall, 0.9);
+  }
+  // The fitted surface lies on the true one: the tube is symmetric about its axis, so the check is
+  // the distance from each fitted vertex to the nearest true vertex, not vertex correspondence.
+  auto synth = Synthesizer::Create(model_).value();
+  BodyMesh fitted, true_body;
+  ASSERT_TRUE(synth->Synthesize(fit->params, &fitted).ok());
+  ASSERT_TRUE(synth->Synthesize(truth_, &true_body).ok());
+  double sum = 0;
+  for (int v = 0; v < fitted.vertices.rows(); ++v)
+    sum += (true_body.vertices.rowwise() - fitted.vertices.row(v)).rowwise().norm().minCoeff();
+  EXPECT_LT(sum / fitted.vertices.rows(), 0.015);
+  // Better than where it started, and close to the truth's own cost.
+  BodyParams start;
+  start.transl = c - model_->skeleton.joint(0).rest_position;
+  start.body_pose = Eigen::VectorXd::Zero(model_->skeleton.NumPoseDofs());
+  EXPECT_LT(fit->cost, 0.5 * evaluator_->Evaluate(start, {0, false}).value());
+  // Tracking: started from the answer, the fit stays there.
+  BodyFitOptions track = o;
+  track.search.layers = 4;
+  auto again = FitBody(*evaluator_, track, &fit->params, c);
+  ASSERT_TRUE(again.ok());
+  EXPECT_LE(again->cost, 1.5 * fit->cost + 1e-3);
+}
+
+TEST_F(BodyFitterTest, StopsWhenCancelled) {
+  std::atomic<bool> cancel{true};
+  BodyFitOptions o;
+  o.search.particles = 40;
+  auto fit = FitBody(*evaluator_, o, &truth_, Eigen::Vector3d(0, 0, 0.5), &cancel);
+  ASSERT_TRUE(fit.ok());
+  EXPECT_TRUE(fit->stopped);
+  EXPECT_EQ(fit->evaluations, 0);
+}
+
+}  // namespace
+}  // namespace scape
