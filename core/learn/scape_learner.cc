@@ -148,6 +148,17 @@ void Align(const Vertices& x, const Vertices& y, const std::vector<int>& vs, Eig
   *t = cy - *r * cx;
 }
 
+// Kabsch rotation of each part (identity for a part without vertices).
+std::vector<Eigen::Matrix3d> PartRotations(const Vertices& template_vertices,
+                                           const std::vector<std::vector<int>>& parts,
+                                           const Vertices& vertices) {
+  std::vector<Eigen::Matrix3d> out(parts.size(), Eigen::Matrix3d::Identity());
+  Eigen::Vector3d t;
+  for (size_t j = 0; j < parts.size(); ++j)
+    if (!parts[j].empty()) Align(template_vertices, vertices, parts[j], &out[j], &t);
+  return out;
+}
+
 SkeletonPose PoseFromRotations(const Skeleton& skel, const std::vector<Eigen::Matrix3d>& world) {
   SkeletonPose pose;
   const int nj = skel.NumJoints();
@@ -190,12 +201,7 @@ absl::Status LearnOptions::Validate() const {
 }
 
 std::vector<Eigen::Matrix3d> PartRotations(const Database& db, const Vertices& vertices) {
-  const auto parts = PartVertices(db);
-  std::vector<Eigen::Matrix3d> out(parts.size(), Eigen::Matrix3d::Identity());
-  Eigen::Vector3d t;
-  for (size_t j = 0; j < parts.size(); ++j)
-    if (!parts[j].empty()) Align(db.template_mesh.vertices, vertices, parts[j], &out[j], &t);
-  return out;
+  return PartRotations(db.template_mesh.vertices, PartVertices(db), vertices);
 }
 
 absl::StatusOr<ScapeModel> LearnScapeModel(const Database& db, const LearnOptions& options,
@@ -252,9 +258,11 @@ absl::StatusOr<ScapeModel> LearnScapeModel(const Database& db, const LearnOption
                            : num_gt == 0                               ? "procrustes"
                                          : absl::StrCat("ground truth for ", num_gt, " of ",
                                                         pose_set.size(), " poses, else procrustes");
+  const auto parts = PartVertices(db);
   const auto mesh_pose = [&](int i) {
     if (has_gt(i)) return skel.Pose(*db.meshes[i].params);
-    return PoseFromRotations(skel, PartRotations(db, db.meshes[i].vertices));
+    return PoseFromRotations(
+        skel, PartRotations(db.template_mesh.vertices, parts, db.meshes[i].vertices));
   };
   std::vector<SkeletonPose> poses(db.meshes.size());
   for (int i : db.MeshesOf(DatabaseSet::kPose)) poses[i] = mesh_pose(i);
@@ -419,12 +427,11 @@ absl::StatusOr<ScapeModel> LearnScapeModel(const Database& db, const LearnOption
     SetIdentityPoseRegressors(rigid_model.get(), options.joints_per_face);
     SCAPE_ASSIGN_OR_RETURN(auto pose_synth, Synthesizer::Create(pose_model));
     SCAPE_ASSIGN_OR_RETURN(auto rigid_synth, Synthesizer::Create(rigid_model));
-    const auto parts = PartVertices(db);
     double err = 0, base = 0, skin = 0, worst = 0;
     BodyMesh out;
     for (int i : pose_test) {
       const DatabaseMesh& m = db.meshes[i];
-      const SkeletonPose pose = mesh_pose(i);
+      const SkeletonPose& pose = poses[i];  // computed once, above
       SCAPE_RETURN_IF_ERROR(
           pose_synth->SynthesizeFromPose(pose, {}, Eigen::Vector3d::Zero(), &out));
       auto [e, w] = VertexError(out.vertices, m.vertices);
