@@ -3,9 +3,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "core/databases/tube_model.h"
-#include "core/fit/camera_io.h"
-#include "core/fit/cpu_rasterizer.h"
+#include "tests/core/tube_scene.h"
 
 namespace scape {
 namespace {
@@ -28,26 +26,24 @@ TEST(BodyFitter, ParameterLayoutRoundTrips) {
 class BodyFitterTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    TubeModelOptions o;
-    o.rings = 50;
-    o.segments = 32;
-    o.parts = 3;
-    o.betas = 3;
-    model_ = std::make_shared<const ScapeModel>(MakeTubeModel(o).value());
-    rig_ = MakeRingRig(4, 3.0, 1.0, Eigen::Vector3d(0, 0, 0.5), 160, 120, 50.0);
-    auto renderer = std::shared_ptr<SilhouetteRenderer>(CpuRasterizer::Create().value());
-    HypothesisEvaluatorOptions eo;
-    eo.low_detail_faces = 800;
-    evaluator_ = HypothesisEvaluator::Create(model_, rig_, renderer, eo).value();
-    truth_.transl = Eigen::Vector3d(0.08, -0.05, 0.02);
-    truth_.body_pose = Eigen::VectorXd::Zero(model_->skeleton.NumPoseDofs());
-    truth_.body_pose[0] = 0.35;
-    truth_.body_pose[4] = -0.25;
-    truth_.betas = Eigen::Vector3d(0.8, -0.5, 0.0);
-    BodyMesh body;
-    ASSERT_TRUE(Synthesizer::Create(model_).value()->Synthesize(truth_, &body).ok());
-    ASSERT_TRUE(
-        renderer->Render(body.vertices, model_->template_mesh.faces, rig_.cameras, &masks_).ok());
+    testing::TubeScene scene;
+    testing::MakeTubeScene(
+        50, 32, 3, 3, 800,
+        [](const ScapeModel& m) {
+          BodyParams p;
+          p.transl = Eigen::Vector3d(0.08, -0.05, 0.02);
+          p.body_pose = Eigen::VectorXd::Zero(m.skeleton.NumPoseDofs());
+          p.body_pose[0] = 0.35;
+          p.body_pose[4] = -0.25;
+          p.betas = Eigen::Vector3d(0.8, -0.5, 0.0);
+          return p;
+        },
+        &scene);
+    model_ = scene.model;
+    rig_ = scene.rig;
+    evaluator_ = std::move(scene.evaluator);
+    truth_ = scene.truth;
+    masks_ = scene.masks;
     ASSERT_TRUE(evaluator_->SetObservations(masks_).ok());
   }
 

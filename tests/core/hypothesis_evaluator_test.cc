@@ -6,9 +6,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "core/databases/tube_model.h"
-#include "core/fit/camera_io.h"
-#include "core/fit/cpu_rasterizer.h"
+#include "tests/core/tube_scene.h"
 
 namespace scape {
 namespace {
@@ -18,25 +16,23 @@ using ::testing::HasSubstr;
 class HypothesisEvaluatorTest : public ::testing::Test {
  protected:
   void SetUp() override {
-    TubeModelOptions o;
-    o.rings = 60;
-    o.segments = 40;
-    o.parts = 4;
-    o.betas = 4;
-    model_ = std::make_shared<const ScapeModel>(MakeTubeModel(o).value());
-    rig_ = MakeRingRig(4, 3.0, 1.0, Eigen::Vector3d(0, 0, 0.5), 160, 120, 50.0);
-    renderer_ = std::shared_ptr<SilhouetteRenderer>(CpuRasterizer::Create().value());
-    HypothesisEvaluatorOptions eo;
-    eo.low_detail_faces = 1200;
-    evaluator_ = HypothesisEvaluator::Create(model_, rig_, renderer_, eo).value();
-    truth_.body_pose = Eigen::VectorXd::Zero(model_->skeleton.NumPoseDofs());
-    truth_.body_pose[0] = 0.4;
-    truth_.betas = Eigen::Vector2d(1.0, -0.5);
-    BodyMesh body;
-    auto synth = Synthesizer::Create(model_).value();
-    ASSERT_TRUE(synth->Synthesize(truth_, &body).ok());
-    ASSERT_TRUE(
-        renderer_->Render(body.vertices, model_->template_mesh.faces, rig_.cameras, &masks_).ok());
+    testing::TubeScene scene;
+    testing::MakeTubeScene(
+        60, 40, 4, 4, 1200,
+        [](const ScapeModel& m) {
+          BodyParams p;
+          p.body_pose = Eigen::VectorXd::Zero(m.skeleton.NumPoseDofs());
+          p.body_pose[0] = 0.4;
+          p.betas = Eigen::Vector2d(1.0, -0.5);
+          return p;
+        },
+        &scene);
+    model_ = scene.model;
+    rig_ = scene.rig;
+    renderer_ = scene.renderer;
+    evaluator_ = std::move(scene.evaluator);
+    truth_ = scene.truth;
+    masks_ = scene.masks;
   }
 
   std::shared_ptr<const ScapeModel> model_;
