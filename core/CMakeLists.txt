@@ -14,11 +14,13 @@ add_library(scape_core
   databases/tube_model.cc
   fit/annealed_search.cc
   fit/body_fitter.cc
+  fit/bvh.cc
   fit/camera.cc
   fit/camera_io.cc
   fit/capture.cc
   fit/cpu_rasterizer.cc
   fit/hypothesis_evaluator.cc
+  fit/measurements.cc
   fit/silhouette.cc
   fit/silhouette_renderer.cc
   geometry/implicit_mesh.cc

@@ -14,6 +14,7 @@ scape_test(learn_test core/scape_learner_test.cc)
 scape_test(fit_test core/camera_test.cc core/cpu_rasterizer_test.cc core/silhouette_test.cc
   core/capture_test.cc core/hypothesis_evaluator_test.cc
   core/annealed_search_test.cc core/body_fitter_test.cc)
+scape_test(measure_test core/measurements_test.cc core/bvh_test.cc)
 scape_test(render_test render/osmesa_renderer_test.cc)
 target_link_libraries(render_test PRIVATE scape_render)
 scape_test(proto_test proto/model_io_test.cc)
