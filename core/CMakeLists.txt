@@ -19,8 +19,10 @@ add_library(scape_core
   fit/camera_io.cc
   fit/capture.cc
   fit/cpu_rasterizer.cc
+  fit/fit_accuracy.cc
   fit/hypothesis_evaluator.cc
   fit/measurements.cc
+  fit/sequence_fitter.cc
   fit/silhouette.cc
   fit/silhouette_renderer.cc
   geometry/implicit_mesh.cc

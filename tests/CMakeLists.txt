@@ -15,6 +15,7 @@ scape_test(fit_test core/camera_test.cc core/cpu_rasterizer_test.cc core/silhoue
   core/capture_test.cc core/hypothesis_evaluator_test.cc
   core/annealed_search_test.cc core/body_fitter_test.cc)
 scape_test(measure_test core/measurements_test.cc core/bvh_test.cc)
+scape_test(sequence_test core/sequence_fitter_test.cc)
 scape_test(render_test render/osmesa_renderer_test.cc)
 target_link_libraries(render_test PRIVATE scape_render)
 scape_test(proto_test proto/model_io_test.cc)
@@ -22,3 +23,4 @@ scape_test(proto_test proto/model_io_test.cc)
 add_test(NAME layering COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/layering/check_layering.sh ${PROJECT_SOURCE_DIR})
 add_test(NAME scape_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/scape_cli_test.sh $<TARGET_FILE:scape>)
 add_test(NAME synth_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/synth_cli_test.sh $<TARGET_FILE:scape>)
+add_test(NAME fit_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/fit_cli_test.sh $<TARGET_FILE:scape>)

@@ -417,6 +417,7 @@ int main(int argc, char** argv) {
   preview->add_option("--out", preview_out, "PNG to write")->required();
 
   const scape::tools::Command synth_command = scape::tools::AddSynthCommand(app);
+  const scape::tools::Command fit_commands = scape::tools::AddFitCommands(app, *bench);
 
   CLI11_PARSE(app, argc, argv);
   spdlog::set_level(spdlog::level::from_str(log_level));
@@ -435,7 +436,8 @@ int main(int argc, char** argv) {
     return 0;
   }
 
-  if (*synth_command.app) return synth_command.run();
+  if (synth_command.Chosen()) return synth_command.run();
+  if (fit_commands.Chosen()) return fit_commands.run();
 
   if (*database) {
     auto db = db_source.Load();

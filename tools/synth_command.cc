@@ -88,6 +88,7 @@ struct Body {
   bool betas_known = false;
   JointList joints;
   std::string subject;
+  std::optional<double> height_m;  // stature: the rest-pose body's vertical extent
   // Translation kept on top of the standing placement (a --params file's transl).
   Eigen::Vector3d keep_transl = Eigen::Vector3d::Zero();
 };
@@ -288,6 +289,7 @@ absl::StatusOr<Source> ProceduralSource(const SynthArgs& a, MotionKind kind) {
     b.params = p;
     b.joints = NamedJoints(*sub.skeleton, sub.skeleton->Pose(p).joint_positions);
     b.subject = absl::StrFormat("procedural_%03d", i / frames);
+    b.height_m = sub.body.rest.col(2).maxCoeff() - sub.body.rest.col(2).minCoeff();
     return b;
   };
   return src;
@@ -332,6 +334,7 @@ absl::StatusOr<Source> MakeHumanSource(const SynthArgs& a, MotionKind kind) {
     b.params = p;
     b.joints = NamedJoints(*sub.skeleton, sub.skeleton->Pose(p).joint_positions);
     b.subject = absl::StrFormat("makehuman_%03d", i / frames);
+    b.height_m = sub.body.vertices.col(2).maxCoeff() - sub.body.vertices.col(2).minCoeff();
     return b;
   };
   return src;
@@ -502,6 +505,7 @@ absl::StatusOr<json> RunSynth(SynthArgs a) {
     gt.params = body.params;
     gt.betas_known = body.betas_known;
     gt.joints = std::move(body.joints);
+    gt.height_m = body.height_m;
     truth.frames.push_back(std::move(gt));
     const auto f4 = Clock::now();
     body_s += Seconds(f0, f1);

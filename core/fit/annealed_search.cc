@@ -153,6 +153,7 @@ absl::StatusOr<SearchResult> AnnealedSearch(const SearchCost& cost, const Search
     info.effective_sample_size = EffectiveSampleSize(w);
     info.best_cost = costs[best_i];
     result.layers.push_back(info);
+    if (o.on_layer) o.on_layer(layer, info, result.evaluations);
     w /= w.sum();
     // The next proposal: the weighted mean and covariance, spread, with a floor per dimension.
     mean = particles * w;

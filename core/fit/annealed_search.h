@@ -25,6 +25,12 @@
 
 namespace scape {
 
+struct SearchLayer {
+  double beta = 0;       // the layer's annealing exponent
+  double best_cost = 0;  // lowest cost among its particles
+  double effective_sample_size = 0;
+};
+
 struct AnnealedSearchOptions {
   int particles = 200;    // per layer, >= 4
   int layers = 10;        // >= 1
@@ -36,6 +42,9 @@ struct AnnealedSearchOptions {
   int threads = 1;           // evaluating threads, >= 1
   double time_budget_s = 0;  // stop after this many seconds (0: no budget), >= 0
   uint64_t seed = 1;
+  // Called after each finished layer with its index, its summary and the evaluations so far (from
+  // the thread that called AnnealedSearch). May be empty.
+  std::function<void(int, const SearchLayer&, int64_t)> on_layer;
   absl::Status Validate() const;
 };
 
@@ -44,12 +53,6 @@ struct SearchSpace {
   Eigen::VectorXd lower, upper;  // D, lower <= upper
   Eigen::VectorXd mean, stddev;  // D, the initial proposal; stddev > 0
   absl::Status Validate() const;
-};
-
-struct SearchLayer {
-  double beta = 0;       // the layer's annealing exponent
-  double best_cost = 0;  // lowest cost among its particles
-  double effective_sample_size = 0;
 };
 
 struct SearchResult {

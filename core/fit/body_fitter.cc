@@ -2,7 +2,10 @@
 
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <numbers>
+#include <optional>
+#include <thread>
 
 #include <Eigen/Dense>
 #include <opencv2/imgproc.hpp>
@@ -33,11 +36,18 @@ BodyParams ParameterLayout::FromVector(const Eigen::VectorXd& x) const {
 
 absl::Status BodyFitOptions::Validate() const {
   SCAPE_RETURN_IF_ERROR(search.Validate());
+  if (headings < 1 || heading_branches < 1)
+    return absl::InvalidArgumentError("BodyFitOptions: headings and heading_branches must be >= 1");
   if (betas < 0) return absl::InvalidArgumentError("BodyFitOptions.betas must be >= 0");
   if (!(pose_prior_stddev > 0) || !(prior_weight >= 0))
     return absl::InvalidArgumentError("BodyFitOptions: pose_prior_stddev > 0, prior_weight >= 0");
   if (!(position_stddev > 0) || !(pose_stddev > 0) || !(beta_stddev > 0))
     return absl::InvalidArgumentError("BodyFitOptions: initial spreads must be > 0");
+  if (refine_sweeps < 0 || !(refine_step_scale > 0))
+    return absl::InvalidArgumentError(
+        "BodyFitOptions: refine_sweeps must be >= 0 and refine_step_scale > 0");
+  if (!(beta_prior_stddev > 0))
+    return absl::InvalidArgumentError("BodyFitOptions.beta_prior_stddev must be > 0");
   if (!(coarse_fraction >= 0 && coarse_fraction <= medium_fraction && medium_fraction <= 1))
     return absl::InvalidArgumentError(
         "BodyFitOptions: need 0 <= coarse_fraction <= medium_fraction <= 1");
@@ -70,57 +80,188 @@ absl::StatusOr<Eigen::Vector3d> SilhouetteCentre(const CameraRig& rig,
   return Eigen::Vector3d(a.ldlt().solve(b));
 }
 
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double Seconds(Clock::time_point since) {
+  return std::chrono::duration<double>(Clock::now() - since).count();
+}
+
+// A deterministic coordinate pattern search on `cost` over the `free` dimensions of x: each sweep
+// tries x ± step_i along every free dimension in turn (both in parallel when threads allow) and
+// moves to the better one when it lowers the cost; steps halve after each level. Stops early on
+// cancellation or when out of time.
+struct RefineResult {
+  Eigen::VectorXd x;
+  double cost = 0;
+  int64_t evaluations = 0;
+  bool stopped = false;
+};
+
+RefineResult PatternSearch(const SearchCost& cost, Eigen::VectorXd x, double fx,
+                           const std::vector<int>& free, const Eigen::VectorXd& steps,
+                           const Eigen::VectorXd& lower, const Eigen::VectorXd& upper, int sweeps,
+                           int levels, int threads, const std::function<bool()>& out_of_time) {
+  RefineResult r;
+  for (int level = 0; level < levels && !r.stopped; ++level) {
+    const double scale = std::ldexp(1.0, -level);
+    for (int sweep = 0; sweep < sweeps && !r.stopped; ++sweep) {
+      bool moved = false;
+      for (int i : free) {
+        if (out_of_time()) {
+          r.stopped = true;
+          break;
+        }
+        const double h = steps[i] * scale;
+        Eigen::VectorXd xp = x, xm = x;
+        xp[i] = std::min(upper[i], x[i] + h);
+        xm[i] = std::max(lower[i], x[i] - h);
+        double cp = std::numeric_limits<double>::infinity(), cm = cp;
+        if (threads > 1) {
+          std::thread t([&] { cm = cost(xm); });
+          cp = cost(xp);
+          t.join();
+        } else {
+          cp = cost(xp);
+          cm = cost(xm);
+        }
+        r.evaluations += 2;
+        if (cp < fx && cp <= cm) {
+          x = xp;
+          fx = cp;
+          moved = true;
+        } else if (cm < fx) {
+          x = xm;
+          fx = cm;
+          moved = true;
+        }
+      }
+      if (!moved) break;
+    }
+  }
+  r.x = std::move(x);
+  r.cost = fx;
+  return r;
+}
+
+}  // namespace
+
 absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const BodyFitOptions& options,
                                 const BodyParams* start, const Eigen::Vector3d& centre,
-                                const std::atomic<bool>* cancel) {
+                                const FitControl& control) {
   SCAPE_RETURN_IF_ERROR(options.Validate());
-  const auto t0 = std::chrono::steady_clock::now();
+  if (options.fix_betas && start == nullptr)
+    return absl::InvalidArgumentError("BodyFitOptions.fix_betas needs a starting body");
+  const auto t0 = Clock::now();
   const ScapeModel& model = evaluator.synthesizer().model();
   const Skeleton& skel = model.skeleton;
   ParameterLayout layout{skel.NumPoseDofs(), std::min(options.betas, model.NumBetas())};
-  const int d = layout.Size(), nd = layout.num_dofs;
+  const int d = layout.Size(), nd = layout.num_dofs, nb = layout.num_betas;
+  if (options.initial_pose.size() != 0 && options.initial_pose.size() != nd)
+    return absl::InvalidArgumentError(absl::StrCat("BodyFitOptions.initial_pose has ",
+                                                   options.initial_pose.size(),
+                                                   " entries, the skeleton has ", nd, " DOFs"));
+  if (options.beta_prior_mean.size() != 0 && options.beta_prior_mean.size() < nb)
+    return absl::InvalidArgumentError(absl::StrCat("BodyFitOptions.beta_prior_mean has ",
+                                                   options.beta_prior_mean.size(),
+                                                   " entries, the fit searches ", nb, " betas"));
+  const Eigen::VectorXd beta_mean = options.beta_prior_mean.size() == 0
+                                        ? Eigen::VectorXd::Zero(nb)
+                                        : Eigen::VectorXd(options.beta_prior_mean.head(nb));
 
   // The space: joint limits, ±3σ betas, a metre around the start, any heading.
-  SearchSpace space;
-  space.lower = Eigen::VectorXd::Constant(d, -std::numeric_limits<double>::infinity());
-  space.upper = -space.lower;
-  space.stddev.resize(d);
+  Eigen::VectorXd lower = Eigen::VectorXd::Constant(d, -std::numeric_limits<double>::infinity());
+  Eigen::VectorXd upper = -lower;
+  Eigen::VectorXd mean, stddev(d);
   for (int j = 1; j < skel.NumJoints(); ++j) {
     for (size_t k = 0; k < skel.joint(j).dofs.size(); ++k) {
       const int i = 6 + skel.DofOffset(j) + static_cast<int>(k);
-      space.lower[i] = skel.joint(j).dofs[k].min_angle;
-      space.upper[i] = skel.joint(j).dofs[k].max_angle;
+      lower[i] = skel.joint(j).dofs[k].min_angle;
+      upper[i] = skel.joint(j).dofs[k].max_angle;
     }
   }
-  for (int b = 0; b < layout.num_betas; ++b) {
-    space.lower[6 + nd + b] = -3;
-    space.upper[6 + nd + b] = 3;
+  for (int b = 0; b < nb; ++b) {
+    lower[6 + nd + b] = -3;
+    upper[6 + nd + b] = 3;
   }
   if (start != nullptr) {
-    space.mean = layout.ToVector(*start);
-    space.stddev.segment<3>(0).setConstant(0.3 * options.position_stddev);
-    space.stddev.segment<3>(3).setConstant(0.1);
-    space.stddev.segment(6, nd).setConstant(0.3 * options.pose_stddev);
-    space.stddev.segment(6 + nd, layout.num_betas).setConstant(0.3 * options.beta_stddev);
+    mean = layout.ToVector(*start);
+    stddev.segment<3>(0).setConstant(0.3 * options.position_stddev);
+    stddev.segment<3>(3).setConstant(0.1);
+    stddev.segment(6, nd).setConstant(0.3 * options.pose_stddev);
+    stddev.segment(6 + nd, nb).setConstant(0.3 * options.beta_stddev);
   } else {
     BodyParams p;
     p.transl = centre - skel.joint(0).rest_position;
-    space.mean = layout.ToVector(p);
-    space.stddev.segment<3>(0).setConstant(options.position_stddev);
-    space.stddev.segment<3>(3) << 0.05, 0.05, 1.5;  // heading searched
-    space.stddev.segment(6, nd).setConstant(options.pose_stddev);
-    space.stddev.segment(6 + nd, layout.num_betas).setConstant(options.beta_stddev);
+    p.betas = beta_mean;
+    if (options.initial_pose.size() == nd) p.body_pose = options.initial_pose;
+    mean = layout.ToVector(p);
+    stddev.segment<3>(0).setConstant(options.position_stddev);
+    stddev.segment<3>(3) << 0.05, 0.05, 1.5;  // heading searched
+    stddev.segment(6, nd).setConstant(options.pose_stddev);
+    stddev.segment(6 + nd, nb).setConstant(options.beta_stddev);
   }
-  space.lower.segment<3>(0) = space.mean.segment<3>(0).array() - 1.0;
-  space.upper.segment<3>(0) = space.mean.segment<3>(0).array() + 1.0;
-  space.mean = space.mean.cwiseMax(space.lower).cwiseMin(space.upper);
+  lower.segment<3>(0) = mean.segment<3>(0).array() - 1.0;
+  upper.segment<3>(0) = mean.segment<3>(0).array() + 1.0;
+  mean = mean.cwiseMax(lower).cwiseMin(upper);
 
-  const auto prior = [&](const Eigen::VectorXd& x) {
-    const double s2 = options.pose_prior_stddev * options.pose_prior_stddev;
-    return options.prior_weight * (0.5 * x.segment(6, nd).squaredNorm() / s2 +
-                                   0.5 * x.segment(6 + nd, layout.num_betas).squaredNorm());
+  // Which dimensions each stage may move: the root, the spine and the head (joints not named
+  // l_… / r_…) and the shape; the limbs; the shape is never free when fixed.
+  std::vector<char> is_torso(d, 0), is_beta(d, 0);
+  for (int i = 0; i < 6; ++i) is_torso[i] = 1;
+  for (int j = 1; j < skel.NumJoints(); ++j) {
+    const std::string& name = skel.joint(j).name;
+    const bool limb = name.rfind("l_", 0) == 0 || name.rfind("r_", 0) == 0;
+    for (size_t k = 0; k < skel.joint(j).dofs.size(); ++k)
+      is_torso[6 + skel.DofOffset(j) + k] = limb ? 0 : 1;
+  }
+  for (int b = 0; b < nb; ++b) is_beta[6 + nd + b] = 1;
+  // The limb chains (partitioned sampling searches each on its own with the rest held): a chain
+  // starts at a side-named joint whose parent is not side-named.
+  std::vector<std::vector<int>> chains;
+  {
+    std::vector<int> chain_of(skel.NumJoints(), -1);
+    for (int j = 1; j < skel.NumJoints(); ++j) {
+      const int parent = skel.joint(j).parent;
+      const std::string& name = skel.joint(j).name;
+      if (!(name.rfind("l_", 0) == 0 || name.rfind("r_", 0) == 0)) continue;
+      if (parent >= 0 && chain_of[parent] >= 0) {
+        chain_of[j] = chain_of[parent];
+      } else {
+        chain_of[j] = static_cast<int>(chains.size());
+        chains.emplace_back();
+      }
+      for (size_t k = 0; k < skel.joint(j).dofs.size(); ++k)
+        chains[chain_of[j]].push_back(6 + skel.DofOffset(j) + static_cast<int>(k));
+    }
+  }
+  enum class Free { kTorso, kLimbs, kAll };
+  const auto free_dims = [&](Free f) {
+    std::vector<int> dims;
+    for (int i = 0; i < d; ++i) {
+      if (is_beta[i] && options.fix_betas) continue;
+      const bool torso = is_torso[i] || is_beta[i];
+      if (f == Free::kAll || (f == Free::kTorso) == torso) dims.push_back(i);
+    }
+    return dims;
   };
-  // Coarse to fine: three chained searches.
+
+  const double s2 = options.pose_prior_stddev * options.pose_prior_stddev;
+  const double b2 = options.beta_prior_stddev * options.beta_prior_stddev;
+  const auto prior = [&](const Eigen::VectorXd& x) {
+    return options.prior_weight * (0.5 * x.segment(6, nd).squaredNorm() / s2 +
+                                   0.5 * (x.segment(6 + nd, nb) - beta_mean).squaredNorm() / b2);
+  };
+  double budget = options.search.time_budget_s;
+  if (control.time_budget_s > 0)
+    budget = budget > 0 ? std::min(budget, control.time_budget_s) : control.time_budget_s;
+  const auto out_of_time = [&] {
+    if (control.cancel != nullptr && control.cancel->load(std::memory_order_relaxed)) return true;
+    return budget > 0 && Seconds(t0) > budget;
+  };
+
+  // Coarse to fine: three chained searches; in hierarchical mode over torso, limbs, then all.
   const int layers = options.search.layers;
   const int coarse = static_cast<int>(std::lround(options.coarse_fraction * layers));
   const int medium = static_cast<int>(std::lround(options.medium_fraction * layers)) - coarse;
@@ -128,60 +269,203 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
   const bool have_lod = evaluator.low_detail() != nullptr;
   const int top = evaluator.NumLevels() - 1;
   struct Stage {
+    const char* name;
     int layers;
     EvaluationLevel level;
+    Free free;
   };
-  const Stage stages[] = {{coarse, {std::min(2, top), have_lod}},
-                          {medium, {std::min(1, top), have_lod}},
-                          {fine, {0, false}}};
+  const bool h = options.hierarchical;
+  const Stage stages[] = {
+      {"coarse", coarse, {std::min(2, top), have_lod}, h ? Free::kTorso : Free::kAll},
+      {"medium", medium, {std::min(1, top), have_lod}, h ? Free::kLimbs : Free::kAll},
+      {"fine", fine, {0, false}, Free::kAll}};
   BodyFit fit;
-  Eigen::VectorXd best = space.mean;
+  Eigen::VectorXd current = mean;
   uint64_t seed = options.search.seed;
-  for (const Stage& stage : stages) {
-    if (stage.layers <= 0) continue;
-    AnnealedSearchOptions so = options.search;
-    so.layers = stage.layers;
-    so.seed = seed++;
-    if (options.search.time_budget_s > 0) {
-      const double used =
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      so.time_budget_s = std::max(1e-3, options.search.time_budget_s - used);
-    }
-    std::atomic<bool> failed{false};
-    const auto cost = [&](const Eigen::VectorXd& x) {
-      auto c = evaluator.Evaluate(layout.FromVector(x), stage.level);
+  int layers_done = 0;
+  std::atomic<bool> failed{false};
+  const auto make_cost = [&](const EvaluationLevel& level, const std::vector<int>& dims) {
+    return [&, level, dims](const Eigen::VectorXd& sub) {
+      Eigen::VectorXd x = current;
+      for (size_t k = 0; k < dims.size(); ++k) x[dims[k]] = sub[k];
+      auto c = evaluator.Evaluate(layout.FromVector(x), level);
       if (!c.ok()) {
         failed = true;
         return 1e9;
       }
       return *c + prior(x);
     };
-    SCAPE_ASSIGN_OR_RETURN(SearchResult r, AnnealedSearch(cost, space, so, cancel));
+  };
+  // One stage of the search for one branch (a state of the chained searches): its free
+  // dimensions start at the branch's values and spread; `heading` > 0 recentres the heading.
+  struct Branch {
+    Eigen::VectorXd current, stddev;
+    double cost = 0;
+    bool stopped = false;
+  };
+  const auto run_stage = [&](const Stage& stage, int stage_layers, const std::vector<int>& dims,
+                             double heading_offset, double heading_sd, int particles,
+                             Branch* branch) -> absl::Status {
+    const int n = static_cast<int>(dims.size());
+    current = branch->current;  // the cost reads the held dimensions from here
+    SearchSpace space;
+    space.lower.resize(n);
+    space.upper.resize(n);
+    space.mean.resize(n);
+    space.stddev.resize(n);
+    for (int k = 0; k < n; ++k) {
+      space.lower[k] = lower[dims[k]];
+      space.upper[k] = upper[dims[k]];
+      space.mean[k] = branch->current[dims[k]];
+      space.stddev[k] = std::max(branch->stddev[dims[k]], 1e-4);
+      if (dims[k] == 5 && heading_sd > 0) {
+        space.mean[k] += heading_offset;
+        space.stddev[k] = std::min(space.stddev[k], heading_sd);
+      }
+    }
+    AnnealedSearchOptions so = options.search;
+    so.layers = stage_layers;
+    so.particles = particles;
+    so.seed = seed++;
+    so.time_budget_s = budget > 0 ? std::max(1e-3, budget - Seconds(t0)) : 0;
+    if (control.progress) {
+      so.on_layer = [&, name = stage.name](int, const SearchLayer& info, int64_t evaluations) {
+        FitProgress p;
+        p.frame = control.frame;
+        p.stage = name;
+        p.layer = ++layers_done;
+        p.layers = layers;
+        p.best_cost = info.best_cost;
+        p.evaluations = fit.evaluations + evaluations;
+        control.progress(p);
+      };
+    }
+    SCAPE_ASSIGN_OR_RETURN(SearchResult r,
+                           AnnealedSearch(make_cost(stage.level, dims), space, so, control.cancel));
     if (failed) return absl::InternalError("fit: an evaluation failed");
     fit.evaluations += r.evaluations;
-    best = r.best;
-    // The next stage starts from this one's weighted particles (and its best).
-    space.mean = r.best;
-    space.stddev = r.stddev.cwiseMax(1e-4);
-    if (r.stopped) {
+    for (int k = 0; k < n; ++k) {
+      branch->current[dims[k]] = r.best[k];
+      branch->stddev[dims[k]] = r.stddev[k];
+    }
+    branch->cost = r.best_cost;
+    branch->stopped = r.stopped;
+    return absl::OkStatus();
+  };
+
+  std::vector<Branch> branches(1);
+  branches[0].current = mean;
+  branches[0].stddev = stddev;
+  int carried = 0;  // layers of a stage with nothing to search go to the next one
+  bool first_stage = true;
+  for (const Stage& stage : stages) {
+    const std::vector<int> dims = free_dims(stage.free);
+    if (stage.layers + carried <= 0) continue;
+    if (dims.empty()) {
+      carried += stage.layers;
+      continue;
+    }
+    const int stage_layers = stage.layers + carried;
+    carried = 0;
+    const bool heading_free = std::find(dims.begin(), dims.end(), 5) != dims.end();
+    if (start == nullptr && first_stage && heading_free && options.headings > 1) {
+      // A cold start's first stage runs once per heading hypothesis, and the best
+      // `heading_branches` go on through the later stages: a body seen from behind casts nearly
+      // the silhouettes of one seen from the front, and the torso alone cannot tell them apart.
+      std::vector<Branch> out;
+      for (int hyp = 0; hyp < options.headings; ++hyp) {
+        Branch b = branches[0];
+        SCAPE_RETURN_IF_ERROR(
+            run_stage(stage, stage_layers, dims, 2 * std::numbers::pi * hyp / options.headings,
+                      std::numbers::pi / options.headings, options.search.particles, &b));
+        out.push_back(std::move(b));
+        if (out.back().stopped) break;
+      }
+      std::stable_sort(out.begin(), out.end(),
+                       [](const Branch& x, const Branch& y) { return x.cost < y.cost; });
+      out.resize(std::min<size_t>(out.size(), options.heading_branches));
+      branches = std::move(out);
+    } else if (stage.free == Free::kLimbs && chains.size() > 1) {
+      // One limb at a time, each with half the particles (its space is a quarter of the limbs').
+      const int particles = std::max(8, options.search.particles / 2);
+      for (Branch& b : branches) {
+        for (const std::vector<int>& chain : chains) {
+          SCAPE_RETURN_IF_ERROR(run_stage(stage, stage_layers, chain, 0, 0, particles, &b));
+          if (b.stopped) break;
+        }
+      }
+    } else {
+      for (Branch& b : branches)
+        SCAPE_RETURN_IF_ERROR(
+            run_stage(stage, stage_layers, dims, 0, 0, options.search.particles, &b));
+    }
+    first_stage = false;
+    bool stopped = false;
+    for (const Branch& b : branches) stopped = stopped || b.stopped;
+    if (stopped) {
       fit.stopped = true;
       break;
     }
   }
-  fit.params = layout.FromVector(best);
-  SCAPE_ASSIGN_OR_RETURN(fit.cost, evaluator.Evaluate(fit.params, {0, false}, &fit.per_view));
-  if (start != nullptr) {
-    // Never worse than the starting body (the coarse stages judge at low resolution).
-    const BodyParams s = layout.FromVector(layout.ToVector(*start));
-    std::vector<SilhouetteScore> per_view;
-    SCAPE_ASSIGN_OR_RETURN(const double c, evaluator.Evaluate(s, {0, false}, &per_view));
-    if (c < fit.cost) {
-      fit.params = s;
-      fit.cost = c;
-      fit.per_view = per_view;
+  // The best branch at full detail.
+  double best_full = std::numeric_limits<double>::infinity();
+  Eigen::VectorXd best_x = branches[0].current;
+  for (const Branch& b : branches) {
+    current = b.current;
+    const double c = make_cost({0, false}, {})(Eigen::VectorXd());
+    if (c < best_full) {
+      best_full = c;
+      best_x = b.current;
     }
   }
-  fit.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  current = best_x;
+  if (start != nullptr) {
+    // Never worse than the starting body (the coarse stages judge at low resolution).
+    const Eigen::VectorXd s = layout.ToVector(*start).cwiseMax(lower).cwiseMin(upper);
+    Eigen::VectorXd keep = current;
+    current = s;
+    const double cs = make_cost({0, false}, {})(Eigen::VectorXd());
+    current = keep;
+    const double cc = make_cost({0, false}, {})(Eigen::VectorXd());
+    if (cs < cc) current = s;
+  }
+  fit.search_cost = make_cost({0, false}, {})(Eigen::VectorXd());
+  if (options.refine_sweeps > 0 && !fit.stopped) {
+    std::vector<int> dims = free_dims(Free::kAll);
+    Eigen::VectorXd steps(d);
+    steps.segment<3>(0).setConstant(0.01);
+    steps.segment(3, 3 + nd).setConstant(0.05);
+    steps.segment(6 + nd, nb).setConstant(0.1);
+    steps *= options.refine_step_scale;
+    const std::vector<int> all_dims = [&] {
+      std::vector<int> v(d);
+      for (int i = 0; i < d; ++i) v[i] = i;
+      return v;
+    }();
+    // Refine in the full vector: the cost maps all dimensions.
+    const Eigen::VectorXd base = current;
+    const auto full_cost = make_cost({0, false}, all_dims);
+    RefineResult rr = PatternSearch(full_cost, base, fit.search_cost, dims, steps, lower, upper,
+                                    options.refine_sweeps, 4, options.search.threads, out_of_time);
+    if (failed) return absl::InternalError("fit: an evaluation failed");
+    current = rr.x;
+    fit.refine_evaluations = rr.evaluations;
+    fit.evaluations += rr.evaluations;
+    fit.stopped = rr.stopped;
+    if (control.progress) {
+      FitProgress p;
+      p.frame = control.frame;
+      p.stage = "refine";
+      p.layer = layers_done;
+      p.layers = layers;
+      p.best_cost = rr.cost;
+      p.evaluations = fit.evaluations;
+      control.progress(p);
+    }
+  }
+  fit.params = layout.FromVector(current);
+  SCAPE_ASSIGN_OR_RETURN(fit.cost, evaluator.Evaluate(fit.params, {0, false}, &fit.per_view));
+  fit.seconds = Seconds(t0);
   return fit;
 }
 

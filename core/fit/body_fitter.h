@@ -7,8 +7,15 @@
 // full resolution. Without a starting body, the position comes from the silhouettes themselves (the
 // least-squares intersection of the rays through each view's foreground centroid, dropped to the
 // floor) and the heading is searched.
+//
+// Hierarchical mode (partitioned sampling, after Deutscher et al. and the seed's §6.4 remark):
+// the coarse stage searches the root, the spine, the head and the shape with the limbs held, the
+// medium stage the limbs with the root and torso held, the fine stage everything. A deterministic
+// local refinement (a coordinate pattern search on the full-detail cost, steps halving) follows.
 
 #include <atomic>
+#include <functional>
+#include <string>
 #include <vector>
 
 #include <Eigen/Core>
@@ -40,7 +47,40 @@ struct BodyFitOptions {
   // mesh at ¼ resolution, before medium_fraction at ½, the rest the full mesh at full resolution.
   double coarse_fraction = 0.4;
   double medium_fraction = 0.8;
+  bool hierarchical = true;  // torso first, then limbs, then all (see above)
+  // Heading hypotheses of a cold start: its first stage runs once per heading 2π·h/headings,
+  // and the best `heading_branches` go on through the later stages (both >= 1).
+  int headings = 4;
+  int heading_branches = 2;
+  // Sweeps of the local refinement over every searched parameter at each of its step sizes (0:
+  // none). Steps start at refine_step_scale · (1 cm, 0.05 rad, 0.1 σ) and halve 3 times.
+  int refine_sweeps = 1;
+  double refine_step_scale = 1.0;
+  // The cold start's mean joint angles (#DOF; empty: the rest pose).
+  Eigen::VectorXd initial_pose;
+  // Hold the betas at the start's (tracking with the sequence's shape); needs a start.
+  bool fix_betas = false;
+  // Centre of the shape prior (empty: 0) and its standard deviation in units of σ.
+  Eigen::VectorXd beta_prior_mean;
+  double beta_prior_stddev = 1.0;
   absl::Status Validate() const;
+};
+
+// What a fit reports while it runs (from the calling thread, after each layer or sweep).
+struct FitProgress {
+  int frame = 0;
+  std::string stage;        // "coarse", "medium", "fine", "refine"
+  int layer = 0;            // layers done in this fit so far
+  int layers = 0;           // layers the fit runs in all
+  double best_cost = 0;     // lowest cost of the last layer (at its level)
+  int64_t evaluations = 0;  // so far
+};
+
+struct FitControl {
+  const std::atomic<bool>* cancel = nullptr;         // stops the fit between evaluations
+  double time_budget_s = 0;                          // > 0: stop after this many seconds
+  std::function<void(const FitProgress&)> progress;  // may be empty
+  int frame = 0;                                     // passed through to FitProgress
 };
 
 struct BodyFit {
@@ -48,6 +88,8 @@ struct BodyFit {
   double cost = 0;                        // image cost at full detail and resolution
   std::vector<SilhouetteScore> per_view;  // observed views, full detail
   int64_t evaluations = 0;
+  int64_t refine_evaluations = 0;  // of those, spent by the local refinement
+  double search_cost = 0;          // full-detail cost before the refinement
   double seconds = 0;
   bool stopped = false;  // cancelled or out of time
 };
@@ -60,8 +102,9 @@ absl::StatusOr<Eigen::Vector3d> SilhouetteCentre(const CameraRig& rig,
 // Fits one frame whose observations are already set on the evaluator. `start` (may be null) is
 // the starting body (previous frame or a given body); otherwise the body starts at the silhouette
 // centre `centre` with a searched heading.
+// `control.time_budget_s` and options.search.time_budget_s both bound the time when set.
 absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const BodyFitOptions& options,
                                 const BodyParams* start, const Eigen::Vector3d& centre,
-                                const std::atomic<bool>* cancel = nullptr);
+                                const FitControl& control = {});
 
 }  // namespace scape

@@ -211,6 +211,11 @@ absl::StatusOr<FrameGroundTruth> FrameFromJson(const json& f, const std::string&
       out.joints.emplace_back(name, Eigen::Vector3d(x));
     }
   }
+  if (f.contains("height_m")) {
+    if (!f["height_m"].is_number() || !(f["height_m"].get<double>() > 0))
+      return absl::InvalidArgumentError(where + ".height_m: expected a positive number");
+    out.height_m = f["height_m"].get<double>();
+  }
   return out;
 }
 
@@ -318,6 +323,7 @@ absl::Status WriteGroundTruth(const std::string& path, const CaptureGroundTruth&
       j["joints"] = std::move(joints);
     }
     if (!f.vertices_file.empty()) j["vertices_file"] = f.vertices_file;
+    if (f.height_m) j["height_m"] = *f.height_m;
     j["dropped_views"] = f.dropped_views;
     j["noise_seed"] = f.noise_seed;
     frames.push_back(std::move(j));

@@ -16,6 +16,7 @@
 //                             "transl": [3]}                      (when known; betas when known)
 //                  "joints": {"pelvis": [x, y, z], ...}           (world, metres, when known)
 //                  "vertices_file": "gt/<frame:06d>.ply"         (template's correspondence)
+//                  "height_m": 1.74                               (the subject's stature, when known)
 //                  "dropped_views": ["cam02"], "noise_seed": s}]}
 //   gt/<frame:06d>.ply                 the body (world frame, metres) with the template's faces
 //   overlays/<frame:06d>/<camera>.png  optional: the clean body over the noisy masks (BGR)
@@ -89,6 +90,7 @@ struct FrameGroundTruth {
   bool betas_known = true;           // false: params.betas are not meaningful (not written)
   std::vector<std::pair<std::string, Eigen::Vector3d>> joints;  // world, metres; may be empty
   std::string vertices_file;                                    // relative to the folder, or ""
+  std::optional<double> height_m;  // the subject's stature (rest pose, soles to crown), when known
   std::vector<std::string> dropped_views;
   uint64_t noise_seed = 0;  // seed of this frame's noise generator
 };

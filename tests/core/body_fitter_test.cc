@@ -74,7 +74,11 @@ TEST_F(BodyFitterTest, RecoversASyntheticFrameFromTheSilhouettesAlone) {
   auto fit = FitBody(*evaluator_, o, nullptr, c);
   ASSERT_TRUE(fit.ok()) << fit.status();
   EXPECT_FALSE(fit->stopped);
-  EXPECT_EQ(fit->evaluations, 150 * 16);
+  // The tube has no limbs: 6 coarse layers per heading hypothesis (4), then the best 2 branches
+  // go through the 10 remaining layers (the empty limb stage's layers move to the fine one).
+  EXPECT_EQ(fit->evaluations - fit->refine_evaluations, 150 * (4 * 6 + 2 * 10));
+  EXPECT_GT(fit->refine_evaluations, 0);
+  EXPECT_LE(fit->cost, fit->search_cost);  // the refinement never loses (the prior is ≥ 0)
   ASSERT_EQ(fit->per_view.size(), 4u);
   for (const SilhouetteScore& s : fit->per_view) {
     EXPECT_GT(s.precision, 0.9);
@@ -107,7 +111,9 @@ TEST_F(BodyFitterTest, StopsWhenCancelled) {
   std::atomic<bool> cancel{true};
   BodyFitOptions o;
   o.search.particles = 40;
-  auto fit = FitBody(*evaluator_, o, &truth_, Eigen::Vector3d(0, 0, 0.5), &cancel);
+  FitControl control;
+  control.cancel = &cancel;
+  auto fit = FitBody(*evaluator_, o, &truth_, Eigen::Vector3d(0, 0, 0.5), control);
   ASSERT_TRUE(fit.ok());
   EXPECT_TRUE(fit->stopped);
   EXPECT_EQ(fit->evaluations, 0);

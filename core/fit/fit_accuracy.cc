@@ -1,0 +1,61 @@
+#include "core/fit/fit_accuracy.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace scape {
+
+FrameAccuracy CompareFrame(const FrameFit& fit, const TriMesh* fitted,
+                           const FrameGroundTruth& truth, const Vertices* truth_vertices) {
+  FrameAccuracy a;
+  a.frame = fit.frame;
+  a.precision = fit.precision;
+  a.recall = fit.recall;
+  double sum = 0;
+  for (const auto& [name, p] : truth.joints) {
+    for (const auto& [fit_name, q] : fit.joints) {
+      if (fit_name != name) continue;
+      sum += (p - q).norm();
+      ++a.joints_compared;
+      break;
+    }
+  }
+  if (a.joints_compared > 0) a.mpjpe_mm = 1000.0 * sum / a.joints_compared;
+  if (fitted != nullptr && truth_vertices != nullptr &&
+      truth_vertices->rows() == fitted->vertices.rows() && truth_vertices->rows() > 0)
+    a.vertex_error_mm = 1000.0 * (fitted->vertices - *truth_vertices).rowwise().norm().mean();
+  if (truth.height_m) {
+    for (const auto& [name, v] : fit.measurements)
+      if (name == "height") a.height_error_mm = 1000.0 * std::abs(v - *truth.height_m);
+  }
+  return a;
+}
+
+SequenceAccuracy Summarize(const std::vector<FrameAccuracy>& frames) {
+  SequenceAccuracy s;
+  s.frames = static_cast<int>(frames.size());
+  double mpjpe = 0, vertex = 0, height = 0;
+  int n_mpjpe = 0, n_vertex = 0, n_height = 0;
+  for (const FrameAccuracy& f : frames) {
+    s.precision += f.precision / std::max<size_t>(1, frames.size());
+    s.recall += f.recall / std::max<size_t>(1, frames.size());
+    if (f.mpjpe_mm) {
+      mpjpe += *f.mpjpe_mm;
+      ++n_mpjpe;
+    }
+    if (f.vertex_error_mm) {
+      vertex += *f.vertex_error_mm;
+      ++n_vertex;
+    }
+    if (f.height_error_mm) {
+      height += *f.height_error_mm;
+      ++n_height;
+    }
+  }
+  if (n_mpjpe > 0) s.mpjpe_mm = mpjpe / n_mpjpe;
+  if (n_vertex > 0) s.vertex_error_mm = vertex / n_vertex;
+  if (n_height > 0) s.height_error_mm = height / n_height;
+  return s;
+}
+
+}  // namespace scape

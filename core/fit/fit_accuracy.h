@@ -1,0 +1,41 @@
+#pragma once
+
+// Accuracy of fitted frames against a synthetic capture's ground truth (issue 5 §6; seed:
+// scape-shape-and-pose-from-images §6, which reports silhouette precision/recall and height). The
+// joint error is over the joints both sides name (MPJPE, world metres → millimetres); the vertex
+// error needs the truth's body in the model's template correspondence (same vertex count) and is
+// the mean distance between corresponding vertices.
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "core/fit/capture.h"
+#include "core/fit/sequence_fitter.h"
+#include "core/geometry/mesh.h"
+
+namespace scape {
+
+struct FrameAccuracy {
+  int frame = 0;
+  std::optional<double> mpjpe_mm;  // when the truth has joints shared with the fit
+  int joints_compared = 0;
+  std::optional<double> vertex_error_mm;  // when the truth's body is in correspondence
+  std::optional<double> height_error_mm;  // |fitted "height" − truth height_m|, when both known
+  double precision = 0, recall = 0;       // the fit's own means over its views
+};
+
+// `fitted` is the fitted body's mesh (or null: no vertex error); `truth_vertices` the truth's
+// body (or null).
+FrameAccuracy CompareFrame(const FrameFit& fit, const TriMesh* fitted,
+                           const FrameGroundTruth& truth, const Vertices* truth_vertices);
+
+struct SequenceAccuracy {
+  int frames = 0;
+  std::optional<double> mpjpe_mm, vertex_error_mm, height_error_mm;  // means where known
+  double precision = 0, recall = 0;                                  // means over the frames
+};
+SequenceAccuracy Summarize(const std::vector<FrameAccuracy>& frames);
+
+}  // namespace scape

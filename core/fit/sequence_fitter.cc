@@ -1,0 +1,342 @@
+#include "core/fit/sequence_fitter.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <numbers>
+
+#include <nlohmann/json.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "core/fit/measurements.h"
+#include "core/util/status_macros.h"
+#include "spdlog/spdlog.h"
+
+namespace scape {
+namespace {
+
+double MeanOf(const std::vector<SilhouetteScore>& s, double SilhouetteScore::*field) {
+  if (s.empty()) return 0;
+  double sum = 0;
+  for (const SilhouetteScore& v : s) sum += v.*field;
+  return sum / s.size();
+}
+
+}  // namespace
+
+Eigen::VectorXd RelaxedPose(const Skeleton& skeleton) {
+  Eigen::VectorXd pose = Eigen::VectorXd::Zero(skeleton.NumPoseDofs());
+  for (const char* name : {"l_upper_arm", "r_upper_arm"}) {
+    const int j = skeleton.FindJoint(name);
+    if (j < 0) continue;
+    const auto& dofs = skeleton.joint(j).dofs;
+    for (size_t k = 0; k < dofs.size(); ++k) {
+      if (dofs[k].axis != 1) continue;
+      const double angle = (name[0] == 'l' ? -1.0 : 1.0) * 70.0 * std::numbers::pi / 180.0;
+      pose[skeleton.DofOffset(j) + k] = std::clamp(angle, dofs[k].min_angle, dofs[k].max_angle);
+    }
+  }
+  return pose;
+}
+
+absl::Status SequenceFitOptions::Validate() const {
+  SCAPE_RETURN_IF_ERROR(cold.Validate());
+  SCAPE_RETURN_IF_ERROR(track.Validate());
+  SCAPE_RETURN_IF_ERROR(evaluator.Validate());
+  if (shape_frames < 1)
+    return absl::InvalidArgumentError("SequenceFitOptions.shape_frames must be >= 1");
+  if (!(lost_threshold >= 0 && lost_threshold < 1))
+    return absl::InvalidArgumentError("SequenceFitOptions.lost_threshold must be in [0, 1)");
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::unique_ptr<SequenceFitter>> SequenceFitter::Create(
+    std::shared_ptr<const ScapeModel> model, const CameraRig& rig,
+    std::shared_ptr<SilhouetteRenderer> renderer, const SequenceFitOptions& options) {
+  if (model == nullptr || renderer == nullptr)
+    return absl::InvalidArgumentError("SequenceFitter: a model and a renderer are needed");
+  SCAPE_RETURN_IF_ERROR(options.Validate());
+  std::unique_ptr<SequenceFitter> f(new SequenceFitter());
+  f->model_ = model;
+  f->rig_ = rig;
+  f->renderer_ = renderer;
+  f->options_ = options;
+  SCAPE_ASSIGN_OR_RETURN(f->evaluator_,
+                         HypothesisEvaluator::Create(model, rig, renderer, options.evaluator));
+  SynthesizerOptions so;
+  SCAPE_ASSIGN_OR_RETURN(f->synthesizer_, Synthesizer::Create(model, so));
+  return f;
+}
+
+absl::Status SequenceFitter::SetStart(const BodyParams& start) {
+  SCAPE_RETURN_IF_ERROR(model_->skeleton.CheckParams(start, model_->NumBetas()));
+  previous_ = start;
+  have_previous_ = true;
+  if (start.betas.size() > 0) {
+    shape_ = start.betas;
+    shape_weight_ = 1;
+  }
+  return absl::OkStatus();
+}
+
+void SequenceFitter::Reset() {
+  have_previous_ = false;
+  shape_.resize(0);
+  shape_weight_ = 0;
+  frames_fitted_ = 0;
+}
+
+absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
+                                                  const std::vector<cv::Mat>& masks,
+                                                  const FitControl& control) {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (static_cast<int>(masks.size()) != rig_.NumCameras())
+    return absl::InvalidArgumentError(absl::StrCat("frame ", frame, ": ", masks.size(),
+                                                   " masks for a rig of ", rig_.NumCameras(),
+                                                   " cameras"));
+  SCAPE_RETURN_IF_ERROR(evaluator_->SetObservations(masks));
+  FitControl ctl = control;
+  ctl.frame = frame;
+  const int nb = std::min(options_.cold.betas, model_->NumBetas());
+  const bool shape_settled = shape_.size() > 0 && frames_fitted_ >= options_.shape_frames;
+
+  BodyFit fit;
+  bool tracked = false;
+  if (have_previous_) {
+    BodyFitOptions o = options_.track;
+    BodyParams start = previous_;
+    if (shape_settled) {
+      start.betas = shape_;
+      o.fix_betas = true;
+    } else if (shape_.size() > 0) {
+      o.beta_prior_mean = shape_;
+    }
+    SCAPE_ASSIGN_OR_RETURN(fit, FitBody(*evaluator_, o, &start, Eigen::Vector3d::Zero(), ctl));
+    tracked = true;
+    const double p = MeanOf(fit.per_view, &SilhouetteScore::precision);
+    const double r = MeanOf(fit.per_view, &SilhouetteScore::recall);
+    if (!fit.stopped && std::min(p, r) < options_.lost_threshold) {
+      // Lost: fit again from the silhouettes alone and keep the better.
+      spdlog::info("frame {}: track lost (precision {:.2f}, recall {:.2f}), fitting cold", frame, p,
+                   r);
+      auto centre = SilhouetteCentre(rig_, masks);
+      if (centre.ok()) {
+        BodyFitOptions c = options_.cold;
+        if (c.initial_pose.size() == 0) c.initial_pose = RelaxedPose(model_->skeleton);
+        if (shape_.size() > 0) c.beta_prior_mean = shape_;
+        SCAPE_ASSIGN_OR_RETURN(BodyFit cold, FitBody(*evaluator_, c, nullptr, *centre, ctl));
+        cold.evaluations += fit.evaluations;
+        if (cold.cost < fit.cost) {
+          fit = std::move(cold);
+          tracked = false;
+        } else {
+          fit.evaluations = cold.evaluations;
+        }
+      }
+    }
+  } else {
+    SCAPE_ASSIGN_OR_RETURN(const Eigen::Vector3d centre, SilhouetteCentre(rig_, masks));
+    BodyFitOptions o = options_.cold;
+    if (o.initial_pose.size() == 0) o.initial_pose = RelaxedPose(model_->skeleton);
+    SCAPE_ASSIGN_OR_RETURN(fit, FitBody(*evaluator_, o, nullptr, centre, ctl));
+  }
+
+  // The shared shape: a quality-weighted running mean of the frames' betas (a settled shape is held
+  // in the search, so later frames only confirm it).
+  const double p = MeanOf(fit.per_view, &SilhouetteScore::precision);
+  const double r = MeanOf(fit.per_view, &SilhouetteScore::recall);
+  if (!fit.stopped && !shape_settled && fit.params.betas.size() == nb) {
+    const double w = std::max(1e-3, p * r);
+    if (shape_.size() != nb) {
+      shape_ = fit.params.betas;
+      shape_weight_ = w;
+    } else {
+      shape_ = (shape_weight_ * shape_ + w * fit.params.betas) / (shape_weight_ + w);
+      shape_weight_ += w;
+    }
+  }
+  previous_ = fit.params;
+  have_previous_ = true;
+  ++frames_fitted_;
+
+  FrameFit out;
+  out.frame = frame;
+  out.timestamp_s = timestamp_s;
+  out.params = fit.params;
+  out.cost = fit.cost;
+  out.per_view = fit.per_view;
+  out.precision = p;
+  out.recall = r;
+  out.evaluations = fit.evaluations;
+  out.tracked = tracked;
+  out.stopped = fit.stopped;
+  for (int v = 0; v < rig_.NumCameras(); ++v)
+    if (!masks[v].empty()) out.views.push_back(rig_.cameras[v].name);
+  BodyMesh mesh;
+  SCAPE_RETURN_IF_ERROR(synthesizer_->Synthesize(fit.params, &mesh));
+  const Skeleton& skel = model_->skeleton;
+  for (int j = 0; j < skel.NumJoints(); ++j)
+    out.joints.emplace_back(skel.joint(j).name, mesh.joints.row(j).transpose());
+  // Measurements of the sequence's shape, measured again only when it changed.
+  const Eigen::VectorXd& measured = shape_.size() > 0 ? shape_ : fit.params.betas;
+  if (!have_measurements_ || measured_shape_.size() != measured.size() ||
+      measured_shape_ != measured) {
+    auto m = MeasureBody(*synthesizer_, measured);
+    measurements_.clear();
+    if (m.ok()) {
+      measurements_ = MeasurementList(*m);
+    } else {
+      spdlog::debug("frame {}: no measurements: {}", frame, std::string(m.status().message()));
+    }
+    measured_shape_ = measured;
+    have_measurements_ = true;
+  }
+  out.measurements = measurements_;
+  out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return out;
+}
+
+absl::StatusOr<TriMesh> SequenceFitter::SynthesizeMesh(const BodyParams& params) const {
+  scape::BodyMesh mesh;
+  SCAPE_RETURN_IF_ERROR(synthesizer_->Synthesize(params, &mesh));
+  TriMesh out;
+  out.vertices = std::move(mesh.vertices);
+  out.faces = model_->template_mesh.faces;
+  return out;
+}
+
+absl::StatusOr<std::vector<cv::Mat>> SequenceFitter::RenderSilhouettes(
+    const BodyParams& params) const {
+  SCAPE_ASSIGN_OR_RETURN(const TriMesh mesh, SynthesizeMesh(params));
+  std::vector<cv::Mat> masks;
+  SCAPE_RETURN_IF_ERROR(renderer_->Render(mesh.vertices, mesh.faces, rig_.cameras, &masks));
+  return masks;
+}
+
+namespace {
+
+using nlohmann::json;
+
+json Vec(const Eigen::VectorXd& v) {
+  json a = json::array();
+  for (int i = 0; i < v.size(); ++i) a.push_back(v[i]);
+  return a;
+}
+
+absl::StatusOr<Eigen::VectorXd> ReadVec(const json& j, const char* key) {
+  if (!j.contains(key) || !j[key].is_array())
+    return absl::InvalidArgumentError(absl::StrCat("frame fit JSON: `", key, "` must be an array"));
+  Eigen::VectorXd v(j[key].size());
+  for (size_t i = 0; i < j[key].size(); ++i) {
+    if (!j[key][i].is_number())
+      return absl::InvalidArgumentError(
+          absl::StrCat("frame fit JSON: `", key, "[", i, "]` must be a number"));
+    v[i] = j[key][i].get<double>();
+  }
+  return v;
+}
+
+}  // namespace
+
+std::string FrameFitToJson(const FrameFit& fit) {
+  json j;
+  j["frame"] = fit.frame;
+  j["timestamp_s"] = fit.timestamp_s;
+  j["betas"] = Vec(fit.params.betas);
+  j["body_pose"] = Vec(fit.params.body_pose);
+  j["global_orient"] = Vec(fit.params.global_orient);
+  j["transl"] = Vec(fit.params.transl);
+  json joints = json::object();
+  for (const auto& [name, p] : fit.joints) joints[name] = Vec(p);
+  j["joints"] = joints;
+  json measurements = json::object();
+  for (const auto& [name, v] : fit.measurements) measurements[name] = v;
+  j["measurements"] = measurements;
+  json views = json::array();
+  for (size_t v = 0; v < fit.views.size() && v < fit.per_view.size(); ++v)
+    views.push_back({{"camera", fit.views[v]},
+                     {"precision", fit.per_view[v].precision},
+                     {"recall", fit.per_view[v].recall},
+                     {"cost", fit.per_view[v].cost}});
+  j["views"] = views;
+  j["precision"] = fit.precision;
+  j["recall"] = fit.recall;
+  j["cost"] = fit.cost;
+  j["evaluations"] = fit.evaluations;
+  j["seconds"] = fit.seconds;
+  j["tracked"] = fit.tracked;
+  j["stopped"] = fit.stopped;
+  return j.dump();
+}
+
+absl::StatusOr<FrameFit> FrameFitFromJson(const std::string& text) {
+  const json j = json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (j.is_discarded() || !j.is_object())
+    return absl::InvalidArgumentError("frame fit JSON: not a JSON object");
+  FrameFit f;
+  const auto number = [&](const char* key, double* out) -> absl::Status {
+    if (!j.contains(key) || !j[key].is_number())
+      return absl::InvalidArgumentError(
+          absl::StrCat("frame fit JSON: `", key, "` must be a number"));
+    *out = j[key].get<double>();
+    return absl::OkStatus();
+  };
+  double v = 0;
+  SCAPE_RETURN_IF_ERROR(number("frame", &v));
+  f.frame = static_cast<int>(v);
+  SCAPE_RETURN_IF_ERROR(number("timestamp_s", &f.timestamp_s));
+  SCAPE_ASSIGN_OR_RETURN(f.params.betas, ReadVec(j, "betas"));
+  SCAPE_ASSIGN_OR_RETURN(f.params.body_pose, ReadVec(j, "body_pose"));
+  SCAPE_ASSIGN_OR_RETURN(const Eigen::VectorXd orient, ReadVec(j, "global_orient"));
+  SCAPE_ASSIGN_OR_RETURN(const Eigen::VectorXd transl, ReadVec(j, "transl"));
+  if (orient.size() != 3 || transl.size() != 3)
+    return absl::InvalidArgumentError(
+        "frame fit JSON: `global_orient` and `transl` need 3 numbers");
+  f.params.global_orient = orient;
+  f.params.transl = transl;
+  if (j.contains("joints") && j["joints"].is_object()) {
+    for (const auto& [name, p] : j["joints"].items()) {
+      if (!p.is_array() || p.size() != 3 || !p[0].is_number() || !p[1].is_number() ||
+          !p[2].is_number())
+        return absl::InvalidArgumentError(
+            absl::StrCat("frame fit JSON: `joints.", name, "` must be 3 numbers"));
+      f.joints.emplace_back(
+          name, Eigen::Vector3d(p[0].get<double>(), p[1].get<double>(), p[2].get<double>()));
+    }
+  }
+  if (j.contains("measurements") && j["measurements"].is_object()) {
+    for (const auto& [name, m] : j["measurements"].items()) {
+      if (!m.is_number())
+        return absl::InvalidArgumentError(
+            absl::StrCat("frame fit JSON: `measurements.", name, "` must be a number"));
+      f.measurements.emplace_back(name, m.get<double>());
+    }
+  }
+  if (j.contains("views") && j["views"].is_array()) {
+    for (size_t i = 0; i < j["views"].size(); ++i) {
+      const json& view = j["views"][i];
+      if (!view.is_object() || !view.contains("camera") || !view["camera"].is_string() ||
+          !view.value("precision", json()).is_number() ||
+          !view.value("recall", json()).is_number() || !view.value("cost", json()).is_number())
+        return absl::InvalidArgumentError(absl::StrCat(
+            "frame fit JSON: `views[", i, "]` needs camera, precision, recall and cost"));
+      f.views.push_back(view["camera"].get<std::string>());
+      SilhouetteScore s;
+      s.precision = view["precision"].get<double>();
+      s.recall = view["recall"].get<double>();
+      s.cost = view["cost"].get<double>();
+      f.per_view.push_back(s);
+    }
+  }
+  SCAPE_RETURN_IF_ERROR(number("precision", &f.precision));
+  SCAPE_RETURN_IF_ERROR(number("recall", &f.recall));
+  SCAPE_RETURN_IF_ERROR(number("cost", &f.cost));
+  SCAPE_RETURN_IF_ERROR(number("evaluations", &v));
+  f.evaluations = static_cast<int64_t>(v);
+  SCAPE_RETURN_IF_ERROR(number("seconds", &f.seconds));
+  f.tracked = j.value("tracked", false);
+  f.stopped = j.value("stopped", false);
+  return f;
+}
+
+}  // namespace scape

@@ -1,0 +1,133 @@
+#pragma once
+
+// Fitting a sequence of frames (seed: scape-shape-and-pose-from-images §4 and §6): each frame is
+// one annealed search (FitBody) started either from the silhouettes alone (the first frame, or
+// after Reset) or from the previous frame with motion noise (tracking), followed by an optional
+// deterministic local refinement. One body shape is shared by the whole sequence: the betas of the
+// first `shape_frames` frames are searched and averaged (weighted by fit quality) into the
+// sequence's shape, which later frames keep fixed while it goes on being refined slowly from the
+// fits (the person does not change between frames).
+//
+// This is the unit the offline tool (`scape fit`), the daemon's sessions and the benchmark share:
+// one SequenceFitter per sequence; FitFrame is called from one thread at a time and spreads its
+// evaluations over options' threads itself.
+
+#include <atomic>
+#include <functional>
+#include <memory>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "absl/status/statusor.h"
+#include "core/body/scape_model.h"
+#include "core/fit/body_fitter.h"
+#include "core/fit/camera.h"
+#include "core/fit/hypothesis_evaluator.h"
+#include "core/fit/silhouette_renderer.h"
+#include "core/geometry/mesh.h"
+
+namespace scape {
+
+struct SequenceFitOptions {
+  // The search for a frame without a start (cold) and for a tracked frame.
+  BodyFitOptions cold;
+  BodyFitOptions track;
+  // Frames whose searched betas make up the sequence's shape; later frames fix betas to it.
+  int shape_frames = 3;
+  // A tracked frame whose mean recall or precision drops below this is fitted again cold.
+  double lost_threshold = 0.5;
+  // The evaluator; its cost weighs the body outside the silhouettes and the silhouettes outside
+  // the body equally (a = 0.5): with the seed's a = 0.75 the search settles on bodies that are too
+  // small, inside the silhouettes (recall 0.65 against 0.83, MPJPE 325 against 54 mm on the same
+  // frames; see the note on issue 5).
+  HypothesisEvaluatorOptions evaluator = [] {
+    HypothesisEvaluatorOptions o;
+    o.cost.a = 0.5;
+    return o;
+  }();
+  absl::Status Validate() const;
+};
+
+// The result of one frame. Joints and measurements are in the model's names and world metres.
+struct FrameFit {
+  int frame = 0;
+  double timestamp_s = 0;
+  BodyParams params;
+  std::vector<std::pair<std::string, Eigen::Vector3d>> joints;
+  std::vector<std::pair<std::string, double>> measurements;  // of the sequence's shape
+  std::vector<std::string> views;                            // observed cameras, rig order
+  std::vector<SilhouetteScore> per_view;                     // one per entry of `views`
+  double cost = 0;
+  double precision = 0, recall = 0;  // means over the observed views
+  int64_t evaluations = 0;
+  double seconds = 0;
+  bool tracked = false;  // started from the previous frame
+  bool stopped = false;  // cancelled or out of time: the best body so far
+};
+
+class SequenceFitter {
+ public:
+  static absl::StatusOr<std::unique_ptr<SequenceFitter>> Create(
+      std::shared_ptr<const ScapeModel> model, const CameraRig& rig,
+      std::shared_ptr<SilhouetteRenderer> renderer, const SequenceFitOptions& options);
+
+  // Fits the next frame: `masks` one per camera of the rig (CV_8UC1 of the camera's size, 255 =
+  // foreground; an empty Mat is a dropped view). Errors: bad masks (naming the camera), fewer than
+  // one observed view with a foreground, cancellation before any body was evaluated.
+  absl::StatusOr<FrameFit> FitFrame(int frame, double timestamp_s,
+                                    const std::vector<cv::Mat>& masks,
+                                    const FitControl& control = {});
+
+  // The next frame starts from this body (a given body, e.g. from a previous run) instead of the
+  // previous frame's fit; its betas become the sequence's shape when it has them.
+  absl::Status SetStart(const BodyParams& start);
+  // Forgets the previous frame and the shape: the next frame is fitted cold.
+  void Reset();
+
+  // The synthesized body (world, metres, the template's faces).
+  absl::StatusOr<TriMesh> SynthesizeMesh(const BodyParams& params) const;
+  // Full-resolution silhouettes of a body in every camera of the rig (CV_8UC1, 255 = body).
+  absl::StatusOr<std::vector<cv::Mat>> RenderSilhouettes(const BodyParams& params) const;
+
+  const CameraRig& rig() const { return rig_; }
+  const ScapeModel& model() const { return *model_; }
+  const SequenceFitOptions& options() const { return options_; }
+  // The sequence's shape so far (empty before the first frame).
+  const Eigen::VectorXd& shape() const { return shape_; }
+  int frames_fitted() const { return frames_fitted_; }
+
+ private:
+  SequenceFitter() = default;
+
+  std::shared_ptr<const ScapeModel> model_;
+  CameraRig rig_;
+  std::shared_ptr<SilhouetteRenderer> renderer_;
+  SequenceFitOptions options_;
+  std::unique_ptr<HypothesisEvaluator> evaluator_;
+  std::unique_ptr<Synthesizer> synthesizer_;  // for meshes and measurements
+  bool have_previous_ = false;
+  BodyParams previous_;
+  Eigen::VectorXd shape_;
+  double shape_weight_ = 0;
+  int frames_fitted_ = 0;
+  bool have_measurements_ = false;
+  Eigen::VectorXd measured_shape_;
+  std::vector<std::pair<std::string, double>> measurements_;
+};
+
+// The cold start's pose for a human skeleton: the rest pose with the upper arms lowered 70° in
+// the frontal plane (the y DOF of l_upper_arm / r_upper_arm), so that the torso stage of a
+// hierarchical search is not misled by T-pose arms; the rest pose for other skeletons.
+Eigen::VectorXd RelaxedPose(const Skeleton& skeleton);
+
+// One frame's result as a JSON object (one line, for JSONL): frame, timestamp_s, betas, body_pose,
+// global_orient, transl, joints {name: [x, y, z]}, measurements {name: value}, views [{camera,
+// precision, recall, cost}], precision, recall, cost, evaluations, seconds, tracked, stopped.
+std::string FrameFitToJson(const FrameFit& fit);
+absl::StatusOr<FrameFit> FrameFitFromJson(const std::string& json);
+
+}  // namespace scape

@@ -1,0 +1,239 @@
+#include "core/fit/sequence_fitter.h"
+
+#include <atomic>
+
+#include <gtest/gtest.h>
+
+#include "core/body/human_skeleton.h"
+#include "core/fit/fit_accuracy.h"
+#include "tests/core/tube_scene.h"
+
+namespace scape {
+namespace {
+
+// A short "sequence" of the tube bending a little more in each frame.
+class SequenceFitterTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    testing::MakeTubeScene(
+        40, 24, 3, 3, 600,
+        [](const ScapeModel& m) {
+          BodyParams p;
+          p.transl = Eigen::Vector3d(0.05, -0.04, 0.02);
+          p.body_pose = Eigen::VectorXd::Zero(m.skeleton.NumPoseDofs());
+          p.body_pose[0] = 0.3;
+          p.betas = Eigen::Vector3d(0.7, -0.4, 0.0);
+          return p;
+        },
+        &scene_);
+    options_.cold.search.particles = 60;
+    options_.cold.search.layers = 8;
+    options_.cold.betas = 3;
+    options_.cold.headings = 2;
+    options_.track = options_.cold;
+    options_.track.search.layers = 4;
+    options_.shape_frames = 2;
+    options_.evaluator.low_detail_faces = 600;
+  }
+
+  std::vector<cv::Mat> MasksOf(const BodyParams& p) {
+    BodyMesh body;
+    EXPECT_TRUE(Synthesizer::Create(scene_.model).value()->Synthesize(p, &body).ok());
+    std::vector<cv::Mat> masks;
+    EXPECT_TRUE(
+        scene_.renderer
+            ->Render(body.vertices, scene_.model->template_mesh.faces, scene_.rig.cameras, &masks)
+            .ok());
+    return masks;
+  }
+
+  testing::TubeScene scene_;
+  SequenceFitOptions options_;
+};
+
+TEST_F(SequenceFitterTest, TracksFramesWithOneSharedShape) {
+  auto fitter = SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, options_).value();
+  std::vector<FrameFit> fits;
+  std::vector<FitProgress> progress;
+  for (int f = 0; f < 4; ++f) {
+    BodyParams p = scene_.truth;
+    p.body_pose[0] += 0.1 * f;
+    FitControl control;
+    control.progress = [&](const FitProgress& pr) { progress.push_back(pr); };
+    auto fit = fitter->FitFrame(10 + f, 0.04 * f, MasksOf(p), control);
+    ASSERT_TRUE(fit.ok()) << fit.status();
+    EXPECT_EQ(fit->frame, 10 + f);
+    EXPECT_EQ(fit->tracked, f > 0);
+    EXPECT_FALSE(fit->stopped);
+    EXPECT_GT(fit->precision, 0.85) << "frame " << f;
+    EXPECT_GT(fit->recall, 0.85) << "frame " << f;
+    ASSERT_EQ(fit->views.size(), 4u);
+    EXPECT_EQ(fit->views[0], "cam00");
+    EXPECT_EQ(fit->joints.size(), static_cast<size_t>(scene_.model->skeleton.NumJoints()));
+    fits.push_back(*fit);
+  }
+  // Progress was reported for every frame, layer by layer, and ends with the refinement.
+  ASSERT_FALSE(progress.empty());
+  EXPECT_EQ(progress.front().frame, 10);
+  EXPECT_EQ(progress.back().frame, 13);
+  EXPECT_EQ(progress.back().stage, "refine");
+  // After the shape frames the shape is held: frames 2 and 3 share their betas exactly.
+  EXPECT_EQ(fits[2].params.betas, fits[3].params.betas);
+  EXPECT_EQ(fits[3].params.betas, fitter->shape());
+  EXPECT_EQ(fitter->frames_fitted(), 4);
+  // Tracking follows the bend: frame 3's body matches frame 3's silhouettes better than frame 0's
+  // (the tube's symmetry makes the angles themselves ambiguous).
+  const auto overlap = [&](const BodyParams& fitted, int frame) {
+    BodyParams p = scene_.truth;
+    p.body_pose[0] += 0.1 * frame;
+    const std::vector<cv::Mat> truth = MasksOf(p);
+    const std::vector<cv::Mat> body = fitter->RenderSilhouettes(fitted).value();
+    double sum = 0;
+    for (size_t c = 0; c < truth.size(); ++c)
+      sum += cv::countNonZero(truth[c] & body[c]) /
+             static_cast<double>(cv::countNonZero(truth[c] | body[c]));
+    return sum / truth.size();
+  };
+  EXPECT_GT(overlap(fits[3].params, 3), overlap(fits[3].params, 0) + 0.02);
+  // Reset forgets the sequence: the next frame is cold again.
+  fitter->Reset();
+  auto again = fitter->FitFrame(20, 0, MasksOf(scene_.truth));
+  ASSERT_TRUE(again.ok());
+  EXPECT_FALSE(again->tracked);
+}
+
+TEST_F(SequenceFitterTest, AStartBodyIsTrackedFromAndBadInputIsRejected) {
+  auto fitter = SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, options_).value();
+  EXPECT_FALSE(fitter->FitFrame(0, 0, {cv::Mat()}).ok());  // 1 mask for 4 cameras
+  const std::vector<cv::Mat> none(4);
+  EXPECT_FALSE(fitter->FitFrame(0, 0, none).ok());  // no foreground anywhere
+  BodyParams bad = scene_.truth;
+  bad.body_pose.resize(1);
+  EXPECT_FALSE(fitter->SetStart(bad).ok());
+  ASSERT_TRUE(fitter->SetStart(scene_.truth).ok());
+  EXPECT_EQ(fitter->shape(), scene_.truth.betas);
+  auto fit = fitter->FitFrame(0, 0, scene_.masks);
+  ASSERT_TRUE(fit.ok()) << fit.status();
+  EXPECT_TRUE(fit->tracked);
+  EXPECT_GT(fit->recall, 0.9);
+  // A dropped view is left out of the views.
+  std::vector<cv::Mat> three = scene_.masks;
+  three[2] = cv::Mat();
+  auto dropped = fitter->FitFrame(1, 0, three);
+  ASSERT_TRUE(dropped.ok());
+  EXPECT_EQ(dropped->views, (std::vector<std::string>{"cam00", "cam01", "cam03"}));
+}
+
+TEST_F(SequenceFitterTest, CancellationStopsTheFitAndKeepsTheBestSoFar) {
+  auto fitter = SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, options_).value();
+  std::atomic<bool> cancel{false};
+  FitControl control;
+  control.cancel = &cancel;
+  control.progress = [&](const FitProgress& p) {
+    if (p.layer >= 2) cancel = true;
+  };
+  auto fit = fitter->FitFrame(0, 0, scene_.masks, control);
+  ASSERT_TRUE(fit.ok()) << fit.status();
+  EXPECT_TRUE(fit->stopped);
+  EXPECT_LT(fit->evaluations, 8 * 60);
+}
+
+TEST_F(SequenceFitterTest, RendersAndSynthesizesBodies) {
+  auto fitter = SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, options_).value();
+  auto masks = fitter->RenderSilhouettes(scene_.truth);
+  ASSERT_TRUE(masks.ok());
+  ASSERT_EQ(masks->size(), 4u);
+  for (size_t c = 0; c < 4; ++c)
+    EXPECT_EQ(cv::countNonZero((*masks)[c] != scene_.masks[c]), 0) << "camera " << c;
+  auto mesh = fitter->SynthesizeMesh(scene_.truth);
+  ASSERT_TRUE(mesh.ok());
+  EXPECT_EQ(mesh->faces.rows(), scene_.model->template_mesh.faces.rows());
+}
+
+TEST(FrameFitJson, RoundTripsAndNamesBadFields) {
+  FrameFit f;
+  f.frame = 7;
+  f.timestamp_s = 0.25;
+  f.params.transl = Eigen::Vector3d(1, 2, 3);
+  f.params.global_orient = Eigen::Vector3d(0.1, 0.2, 0.3);
+  f.params.body_pose = Eigen::VectorXd::LinSpaced(4, -1, 1);
+  f.params.betas = Eigen::Vector2d(0.5, -0.25);
+  f.joints = {{"pelvis", Eigen::Vector3d(0, 0, 1)}, {"head", Eigen::Vector3d(0, 0.1, 1.6)}};
+  f.measurements = {{"height", 1.7}, {"volume", 0.07}};
+  f.views = {"a", "b"};
+  f.per_view = {{0.1, 0.9, 0.8}, {0.2, 0.7, 0.6}};
+  f.precision = 0.8;
+  f.recall = 0.7;
+  f.cost = 0.15;
+  f.evaluations = 1234;
+  f.seconds = 1.5;
+  f.tracked = true;
+  auto back = FrameFitFromJson(FrameFitToJson(f));
+  ASSERT_TRUE(back.ok()) << back.status();
+  EXPECT_EQ(back->frame, 7);
+  EXPECT_EQ(back->params.body_pose, f.params.body_pose);
+  EXPECT_EQ(back->params.betas, f.params.betas);
+  EXPECT_EQ(back->params.transl, f.params.transl);
+  ASSERT_EQ(back->joints.size(), 2u);
+  EXPECT_EQ(back->views, f.views);
+  EXPECT_DOUBLE_EQ(back->per_view[1].precision, 0.7);
+  EXPECT_EQ(back->evaluations, 1234);
+  EXPECT_TRUE(back->tracked);
+  EXPECT_FALSE(back->stopped);
+  EXPECT_FALSE(FrameFitFromJson("[1, 2]").ok());
+  auto bad = FrameFitFromJson(R"({"frame": 1, "timestamp_s": 0, "betas": [], "body_pose": "x"})");
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.status().message().find("body_pose"), std::string::npos);
+}
+
+TEST(FitAccuracy, ComparesJointsVerticesAndHeight) {
+  FrameFit fit;
+  fit.frame = 3;
+  fit.joints = {{"pelvis", Eigen::Vector3d(0, 0, 1)}, {"head", Eigen::Vector3d(0, 0, 1.6)}};
+  fit.measurements = {{"height", 1.70}};
+  fit.precision = 0.9;
+  fit.recall = 0.8;
+  FrameGroundTruth truth;
+  truth.joints = {{"pelvis", Eigen::Vector3d(0, 0.01, 1)},
+                  {"head", Eigen::Vector3d(0, 0, 1.63)},
+                  {"tail", Eigen::Vector3d(5, 5, 5)}};
+  truth.height_m = 1.72;
+  TriMesh fitted;
+  fitted.vertices = Vertices::Zero(2, 3);
+  Vertices truth_vertices = Vertices::Zero(2, 3);
+  truth_vertices(1, 0) = 0.004;
+  const FrameAccuracy a = CompareFrame(fit, &fitted, truth, &truth_vertices);
+  EXPECT_EQ(a.joints_compared, 2);
+  ASSERT_TRUE(a.mpjpe_mm);
+  EXPECT_NEAR(*a.mpjpe_mm, 20.0, 1e-9);
+  ASSERT_TRUE(a.vertex_error_mm);
+  EXPECT_NEAR(*a.vertex_error_mm, 2.0, 1e-9);
+  ASSERT_TRUE(a.height_error_mm);
+  EXPECT_NEAR(*a.height_error_mm, 20.0, 1e-9);
+  // A body not in correspondence has no vertex error.
+  Vertices other = Vertices::Zero(3, 3);
+  EXPECT_FALSE(CompareFrame(fit, &fitted, truth, &other).vertex_error_mm);
+  const SequenceAccuracy s = Summarize({a, a});
+  EXPECT_EQ(s.frames, 2);
+  EXPECT_NEAR(*s.mpjpe_mm, 20.0, 1e-9);
+  EXPECT_NEAR(s.precision, 0.9, 1e-12);
+}
+
+TEST(RelaxedPose, LowersTheArmsOfTheHumanSkeleton) {
+  const Skeleton skel = Skeleton::Create(HumanJoints()).value();
+  const Eigen::VectorXd pose = RelaxedPose(skel);
+  BodyParams p;
+  p.body_pose = pose;
+  const SkeletonPose posed = skel.Pose(p);
+  for (const char* hand : {"l_hand", "r_hand"}) {
+    const int h = skel.FindJoint(hand), s = skel.joint(h).parent;
+    const int shoulder = skel.joint(s).parent;
+    const Eigen::Vector3d arm = (posed.joint_positions.row(h) - posed.joint_positions.row(shoulder))
+                                    .transpose()
+                                    .normalized();
+    EXPECT_LT(arm.z(), -0.85) << hand;  // pointing down, about 70° below horizontal
+  }
+}
+
+}  // namespace
+}  // namespace scape

@@ -1,0 +1,80 @@
+#!/usr/bin/env bash
+# End-to-end check of `scape fit`, `scape evaluate` and `scape capture import` on a small learned
+# model and a capture rendered from it: the output files, the accuracy against the ground truth,
+# and bad input (exit 2 with a message naming it).
+set -euo pipefail
+scape=${1:?usage: fit_cli_test.sh PATH_TO_SCAPE}
+dir=$(mktemp -d)
+trap 'rm -rf "$dir"' EXIT
+
+"$scape" learn --source procedural --poses 12 --subjects 10 --out "$dir/m.scape" > /dev/null 2>&1
+"$scape" synth --model "$dir/m.scape" --motion walk --frames 2 --ring 4 --width 160 --height 120 \
+  --out "$dir/cap" > /dev/null
+"$scape" --log-level warn fit --model "$dir/m.scape" --capture "$dir/cap" --out "$dir/fit" \
+  --particles 40 --layers 6 --track-particles 30 --track-layers 3 --betas 2 --overlays \
+  --format obj > "$dir/fit.json"
+test "$(wc -l < "$dir/fit/frames.jsonl")" -eq 2
+for key in '"betas"' '"body_pose"' '"global_orient"' '"transl"' '"joints"' '"measurements"' \
+  '"height"' '"views"' '"precision"' '"recall"' '"evaluations"' '"seconds"'; do
+  grep -q "$key" "$dir/fit/frames.jsonl" || { echo "frames.jsonl lacks $key"; exit 1; }
+done
+test -s "$dir/fit/meshes/000001.obj"
+test -s "$dir/fit/overlays/000000/cam03.png"
+grep -q '^HIERARCHY' "$dir/fit/motion.bvh"
+grep -q '^Frames: 2' "$dir/fit/motion.bvh"
+grep -q '"mpjpe_mm"' "$dir/fit.json"
+grep -q '"vertex_error_mm"' "$dir/fit/summary.json"
+# The fit explains most of the silhouettes even with this small search.
+python3 - "$dir/fit/summary.json" <<'PY'
+import json, sys
+s = json.load(open(sys.argv[1]))
+assert s["precision"] > 0.6 and s["recall"] > 0.6, s
+PY
+
+# Evaluating the JSON lines again gives the same accuracy.
+"$scape" evaluate --model "$dir/m.scape" --capture "$dir/cap" --fits "$dir/fit/frames.jsonl" \
+  --out "$dir/acc.json" > /dev/null
+grep -q '"per_frame"' "$dir/acc.json"
+
+# Bad input: a capture without frames, an unknown renderer, a corrupt JSON line.
+mkdir -p "$dir/empty"
+cp "$dir/cap/rig.json" "$dir/empty/"
+set +e
+"$scape" fit --model "$dir/m.scape" --capture "$dir/empty" --out "$dir/x" 2> "$dir/e1"; rc1=$?
+"$scape" fit --model "$dir/m.scape" --capture "$dir/cap" --out "$dir/x" --renderer vulkan \
+  2> "$dir/e2"; rc2=$?
+echo '{"frame": 0}' > "$dir/bad.jsonl"
+"$scape" evaluate --model "$dir/m.scape" --capture "$dir/cap" --fits "$dir/bad.jsonl" 2> "$dir/e3"
+rc3=$?
+set -e
+[ $rc1 -eq 2 ] && grep -q 'no frames' "$dir/e1" || { echo "empty capture: rc $rc1"; cat "$dir/e1"; exit 1; }
+[ $rc2 -eq 2 ] && grep -q 'renderer' "$dir/e2" || { echo "renderer: rc $rc2"; cat "$dir/e2"; exit 1; }
+[ $rc3 -eq 2 ] && grep -q 'bad.jsonl:1' "$dir/e3" || { echo "bad json: rc $rc3"; cat "$dir/e3"; exit 1; }
+
+# Import: a projection-matrix calibration (one K, dist, [R|t] block per camera) and masks by name.
+python3 - "$dir" <<'PY'
+import json, sys
+d = sys.argv[1]
+rig = json.load(open(d + "/cap/rig.json"))
+with open(d + "/calib.txt", "w") as f:
+    for i, c in enumerate(rig["cameras"]):
+        f.write("%d\n" % i)
+        K = c["K"]; R = c["R"]; t = c["t"]
+        rows = [K[0:3], K[3:6], K[6:9]] if len(K) == 9 else K
+        for r in rows: f.write(" ".join(map(str, r)) + "\n")
+        f.write("0 0\n")
+        Rr = [R[0:3], R[3:6], R[6:9]] if len(R) == 9 else R
+        for i in range(3): f.write(" ".join(map(str, Rr[i])) + " " + str(t[i]) + "\n")
+PY
+mkdir -p "$dir/masks"
+i=0
+for c in cam00 cam01 cam02 cam03; do cp "$dir/cap/frames/000000/$c.png" "$dir/masks/$i.png"; i=$((i+1)); done
+"$scape" capture import --projections "$dir/calib.txt" --masks "$dir/masks/{camera}.png" \
+  --width 160 --height 120 --scale 0.5 --out "$dir/imported" > "$dir/imp.json"
+grep -q '"masks": 4' "$dir/imp.json"
+grep -q '"width": 80' "$dir/imp.json"
+test -s "$dir/imported/frames/000000/3.png"
+if "$scape" capture import --projections "$dir/calib.txt" --masks "$dir/masks/x.png" --width 160 \
+  --height 120 --out "$dir/imp2" 2> "$dir/e4"; then echo "expected a refusal"; exit 1; fi
+grep -q 'camera' "$dir/e4"
+echo "fit_cli: ok"

@@ -1,0 +1,610 @@
+// `scape fit`: fits a capture folder frame by frame (issue 5 §4; seed:
+// scape-shape-and-pose-from-images §4 and §6), `scape evaluate`: accuracy of fitted frames against
+// a synthetic capture's ground truth, `scape capture import`: a capture folder from a projection-
+// matrix calibration and a mask per camera (e.g. the thu-wd real capture), and `scape bench fit`:
+// the accuracy benchmark on held-out generator subjects (§6).
+//
+//   scape fit --model M.scape --capture DIR --out DIR [search options] [--overlays] [--format
+//   ply|obj]
+//     writes DIR/frames.jsonl (one FrameFitToJson line per frame), DIR/meshes/<frame>.<format>,
+//     DIR/motion.bvh, DIR/summary.json, DIR/overlays/<frame>/<camera>.png with --overlays
+//   scape evaluate --capture DIR --fits DIR/frames.jsonl --model M.scape [--out accuracy.json]
+//   scape capture import --projections P.txt --masks 'dir/WD2_{camera}_00020_segmented.png'
+//       --width W --height H [--unit-scale s] [--up x,y,z] [--center] [--scale f] --out DIR
+//   scape bench fit [--model M.scape] [--makehuman-model MH.scape --makehuman-data DIR] --out DIR
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <spdlog/spdlog.h>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_replace.h"
+#include "core/body/synthesizer.h"
+#include "core/fit/bvh.h"
+#include "core/fit/camera_io.h"
+#include "core/fit/capture.h"
+#include "core/fit/cpu_rasterizer.h"
+#include "core/fit/fit_accuracy.h"
+#include "core/fit/sequence_fitter.h"
+#include "core/fit/silhouette.h"
+#include "core/geometry/mesh_io.h"
+#include "core/util/status_macros.h"
+#include "proto/model_io.h"
+#include "render/osmesa_renderer.h"
+#include "tools/command.h"
+
+namespace scape::tools {
+namespace {
+
+using nlohmann::json;
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+int Fail(const absl::Status& status) {
+  std::fprintf(stderr, "scape: error: %s\n", std::string(status.message()).c_str());
+  const bool bad_input = status.code() == absl::StatusCode::kInvalidArgument ||
+                         status.code() == absl::StatusCode::kNotFound ||
+                         status.code() == absl::StatusCode::kFailedPrecondition;
+  return bad_input ? 2 : 1;
+}
+
+absl::Status WriteJsonFile(const std::string& path, const json& j) {
+  std::ofstream f(path);
+  f << j.dump(2) << "\n";
+  if (!f) return absl::InternalError(path + ": cannot write");
+  return absl::OkStatus();
+}
+
+// The search options every fitting command shares.
+struct SearchArgs {
+  int particles = 250, layers = 12;             // cold
+  int track_particles = 120, track_layers = 6;  // tracked frames
+  int threads = 2;
+  int betas = 6;
+  int refine_sweeps = 1;
+  int shape_frames = 3;
+  int headings = BodyFitOptions().headings;
+  bool plain = false;  // no hierarchical partition
+  uint64_t seed = 1;
+  double time_budget_s = 0;
+  bool cold_every_frame = false;  // no tracking: every frame from the silhouettes alone
+  std::string renderer = "cpu";
+  std::string start;  // a JSON line (frames.jsonl) the first frame starts from
+  double cost_a = SequenceFitOptions().evaluator.cost.a;
+
+  void Add(CLI::App* c) {
+    c->add_option("--cost-a", cost_a,
+                  "weight of the body-outside-silhouette term of the cost, (0, 1)")
+        ->capture_default_str();
+    c->add_option("--particles", particles, "particles per layer, cold frames")
+        ->capture_default_str();
+    c->add_option("--layers", layers, "annealing layers, cold frames")->capture_default_str();
+    c->add_option("--track-particles", track_particles, "particles per layer, tracked frames")
+        ->capture_default_str();
+    c->add_option("--track-layers", track_layers, "annealing layers, tracked frames")
+        ->capture_default_str();
+    c->add_option("--threads", threads, "evaluating threads")->capture_default_str();
+    c->add_option("--betas", betas, "shape coefficients searched")->capture_default_str();
+    c->add_option("--refine-sweeps", refine_sweeps, "local refinement sweeps per step (0: none)")
+        ->capture_default_str();
+    c->add_option("--shape-frames", shape_frames, "frames whose shapes make the sequence's shape")
+        ->capture_default_str();
+    c->add_option("--headings", headings, "heading hypotheses of a cold start")
+        ->capture_default_str();
+    c->add_flag("--plain", plain, "search every parameter from the first layer (not hierarchical)");
+    c->add_option("--seed", seed, "search seed")->capture_default_str();
+    c->add_option("--time-budget", time_budget_s, "seconds per frame (0: none)")
+        ->capture_default_str();
+    c->add_flag("--cold", cold_every_frame, "fit every frame from its silhouettes alone");
+    c->add_option("--renderer", renderer, "cpu or osmesa")->capture_default_str();
+    c->add_option("--start", start,
+                  "a body to start the first frame from: a JSON file with betas, body_pose, "
+                  "global_orient and transl (e.g. one line of a frames.jsonl)");
+  }
+
+  SequenceFitOptions Options() const {
+    SequenceFitOptions o;
+    o.cold.search.particles = particles;
+    o.cold.search.layers = layers;
+    o.track.search.particles = track_particles;
+    o.track.search.layers = track_layers;
+    for (BodyFitOptions* b : {&o.cold, &o.track}) {
+      b->search.threads = threads;
+      b->search.seed = seed;
+      b->betas = betas;
+      b->refine_sweeps = refine_sweeps;
+      b->hierarchical = !plain;
+      b->headings = headings;
+    }
+    // Tracked frames start near the answer: their first layers already look at half resolution.
+    o.track.coarse_fraction = 0.0;
+    o.track.medium_fraction = 0.5;
+    o.shape_frames = shape_frames;
+    o.evaluator.cost.a = cost_a;
+    return o;
+  }
+};
+
+absl::StatusOr<std::shared_ptr<SilhouetteRenderer>> MakeRenderer(const std::string& name) {
+  if (name == "cpu") {
+    SCAPE_ASSIGN_OR_RETURN(auto r, CpuRasterizer::Create());
+    return std::shared_ptr<SilhouetteRenderer>(std::move(r));
+  }
+  if (name == "osmesa") {
+    SCAPE_ASSIGN_OR_RETURN(auto r, OsmesaRenderer::Create());
+    return std::shared_ptr<SilhouetteRenderer>(std::move(r));
+  }
+  return absl::InvalidArgumentError(
+      absl::StrCat("--renderer: expected cpu or osmesa, got \"", name, "\""));
+}
+
+struct FitArgs {
+  std::string model = "out/default.scape";
+  std::string capture, out, format = "ply";
+  bool overlays = false;
+  SearchArgs search;
+};
+
+struct Fitted {
+  std::vector<FrameFit> frames;
+  std::vector<FrameAccuracy> accuracy;  // when the capture has ground truth
+};
+
+// Accuracy of one fitted frame against the capture's truth for it (when there is one).
+absl::StatusOr<std::optional<FrameAccuracy>> Compare(const Capture& cap, const FrameFit& fit,
+                                                     const TriMesh& mesh) {
+  if (!cap.ground_truth) return std::optional<FrameAccuracy>();
+  for (const FrameGroundTruth& g : cap.ground_truth->frames) {
+    if (g.frame != fit.frame) continue;
+    std::optional<Vertices> truth;
+    if (!g.vertices_file.empty()) {
+      SCAPE_ASSIGN_OR_RETURN(TriMesh t,
+                             ReadMesh((fs::path(cap.folder) / g.vertices_file).string()));
+      truth = std::move(t.vertices);
+    }
+    return std::optional<FrameAccuracy>(CompareFrame(fit, &mesh, g, truth ? &*truth : nullptr));
+  }
+  return std::optional<FrameAccuracy>();
+}
+
+json AccuracyJson(const SequenceAccuracy& s) {
+  json j = {{"frames", s.frames}, {"precision", s.precision}, {"recall", s.recall}};
+  if (s.mpjpe_mm) j["mpjpe_mm"] = *s.mpjpe_mm;
+  if (s.vertex_error_mm) j["vertex_error_mm"] = *s.vertex_error_mm;
+  if (s.height_error_mm) j["height_error_mm"] = *s.height_error_mm;
+  return j;
+}
+
+// Fits every frame of a capture. Writes the outputs under `out` when it is not empty.
+absl::StatusOr<Fitted> FitCapture(std::shared_ptr<const ScapeModel> model, const Capture& cap,
+                                  const SearchArgs& search, const std::string& out,
+                                  const std::string& format, bool overlays) {
+  SCAPE_ASSIGN_OR_RETURN(auto renderer, MakeRenderer(search.renderer));
+  SCAPE_ASSIGN_OR_RETURN(auto fitter,
+                         SequenceFitter::Create(model, cap.rig, renderer, search.Options()));
+  if (format != "ply" && format != "obj")
+    return absl::InvalidArgumentError(
+        absl::StrCat("--format: expected ply or obj, got \"", format, "\""));
+  std::ofstream jsonl;
+  if (!out.empty()) {
+    std::error_code ec;
+    fs::create_directories(fs::path(out) / "meshes", ec);
+    if (ec) return absl::InternalError(absl::StrCat(out, ": cannot create: ", ec.message()));
+    jsonl.open((fs::path(out) / "frames.jsonl").string());
+    if (!jsonl) return absl::InternalError(out + "/frames.jsonl: cannot write");
+  }
+  if (!search.start.empty()) {
+    std::ifstream in(search.start);
+    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (!in && text.empty()) return absl::NotFoundError(search.start + ": cannot read");
+    const std::string first_line = text.substr(0, text.find('\n'));
+    auto start = FrameFitFromJson(first_line);
+    if (!start.ok())
+      return absl::InvalidArgumentError(
+          absl::StrCat("--start ", search.start, ": ", start.status().message()));
+    SCAPE_RETURN_IF_ERROR(fitter->SetStart(start->params));
+  }
+  Fitted result;
+  std::vector<BodyParams> motion;
+  for (const CaptureFrame& frame : cap.frames) {
+    if (search.cold_every_frame) fitter->Reset();
+    FitControl control;
+    control.time_budget_s = search.time_budget_s;
+    auto fit = fitter->FitFrame(frame.frame, frame.frame, frame.masks, control);
+    if (!fit.ok())
+      return absl::Status(fit.status().code(),
+                          absl::StrCat("frame ", frame.frame, ": ", fit.status().message()));
+    SCAPE_ASSIGN_OR_RETURN(const TriMesh mesh, fitter->SynthesizeMesh(fit->params));
+    SCAPE_ASSIGN_OR_RETURN(std::optional<FrameAccuracy> acc, Compare(cap, *fit, mesh));
+    if (acc) result.accuracy.push_back(*acc);
+    std::string line =
+        absl::StrFormat("frame %d: precision %.3f recall %.3f cost %.3f, %d evaluations, %.2f s%s",
+                        fit->frame, fit->precision, fit->recall, fit->cost, fit->evaluations,
+                        fit->seconds, fit->tracked ? " (tracked)" : "");
+    if (acc && acc->mpjpe_mm) line += absl::StrFormat(", MPJPE %.1f mm", *acc->mpjpe_mm);
+    if (acc && acc->vertex_error_mm)
+      line += absl::StrFormat(", vertex error %.1f mm", *acc->vertex_error_mm);
+    spdlog::info("{}", line);
+    if (!out.empty()) {
+      jsonl << FrameFitToJson(*fit) << "\n";
+      SCAPE_RETURN_IF_ERROR(WriteMesh(
+          (fs::path(out) / "meshes" / absl::StrFormat("%06d.%s", fit->frame, format)).string(),
+          mesh));
+      if (overlays) {
+        SCAPE_ASSIGN_OR_RETURN(const std::vector<cv::Mat> rendered,
+                               fitter->RenderSilhouettes(fit->params));
+        const fs::path dir = fs::path(out) / "overlays" / absl::StrFormat("%06d", fit->frame);
+        std::error_code ec;
+        fs::create_directories(dir, ec);
+        for (int c = 0; c < cap.rig.NumCameras(); ++c) {
+          if (frame.masks[c].empty()) continue;
+          const cv::Mat o = SilhouetteOverlay(rendered[c], frame.masks[c], cv::Mat());
+          const std::string path = (dir / (cap.rig.cameras[c].name + ".png")).string();
+          if (!cv::imwrite(path, o)) return absl::InternalError(path + ": cannot write");
+        }
+      }
+    }
+    motion.push_back(fit->params);
+    result.frames.push_back(std::move(*fit));
+  }
+  if (!out.empty()) {
+    if (!jsonl.flush()) return absl::InternalError(out + "/frames.jsonl: cannot write");
+    // The motion on the sequence's skeleton: rest joints of its shape.
+    BodyParams rest;
+    rest.body_pose = Eigen::VectorXd::Zero(model->skeleton.NumPoseDofs());
+    rest.betas = fitter->shape();
+    SCAPE_ASSIGN_OR_RETURN(auto synth, Synthesizer::Create(model));
+    BodyMesh rest_body;
+    SCAPE_RETURN_IF_ERROR(synth->Synthesize(rest, &rest_body));
+    SCAPE_RETURN_IF_ERROR(WriteBvh((fs::path(out) / "motion.bvh").string(), model->skeleton,
+                                   rest_body.joints, motion, 1.0 / 30.0));
+  }
+  return result;
+}
+
+json FittedSummary(const Fitted& f) {
+  double seconds = 0, evaluations = 0;
+  for (const FrameFit& x : f.frames) {
+    seconds += x.seconds;
+    evaluations += static_cast<double>(x.evaluations);
+  }
+  const double n = std::max<size_t>(1, f.frames.size());
+  json j = {{"frames", f.frames.size()},
+            {"seconds_per_frame", seconds / n},
+            {"evaluations_per_frame", evaluations / n}};
+  double p = 0, r = 0;
+  for (const FrameFit& x : f.frames) {
+    p += x.precision / n;
+    r += x.recall / n;
+  }
+  j["precision"] = p;
+  j["recall"] = r;
+  if (!f.frames.empty()) {
+    json m = json::object();
+    for (const auto& [name, v] : f.frames.back().measurements) m[name] = v;
+    j["measurements"] = m;
+  }
+  if (!f.accuracy.empty()) j["accuracy"] = AccuracyJson(Summarize(f.accuracy));
+  return j;
+}
+
+absl::StatusOr<json> RunFit(const FitArgs& a) {
+  SCAPE_ASSIGN_OR_RETURN(ScapeModel m, LoadModel(a.model));
+  auto model = std::make_shared<const ScapeModel>(std::move(m));
+  SCAPE_ASSIGN_OR_RETURN(const Capture cap, ReadCapture(a.capture, /*load_masks=*/true));
+  if (cap.frames.empty()) return absl::InvalidArgumentError(absl::StrCat(a.capture, ": no frames"));
+  SCAPE_ASSIGN_OR_RETURN(const Fitted f,
+                         FitCapture(model, cap, a.search, a.out, a.format, a.overlays));
+  json summary = FittedSummary(f);
+  summary["capture"] = a.capture;
+  summary["model"] = a.model;
+  summary["out"] = a.out;
+  SCAPE_RETURN_IF_ERROR(WriteJsonFile((fs::path(a.out) / "summary.json").string(), summary));
+  return summary;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+struct EvaluateArgs {
+  std::string capture, fits, model = "out/default.scape", out;
+};
+
+absl::StatusOr<json> RunEvaluate(const EvaluateArgs& a) {
+  SCAPE_ASSIGN_OR_RETURN(ScapeModel m, LoadModel(a.model));
+  auto model = std::make_shared<const ScapeModel>(std::move(m));
+  SCAPE_ASSIGN_OR_RETURN(const Capture cap, ReadCapture(a.capture));
+  if (!cap.ground_truth)
+    return absl::FailedPreconditionError(
+        absl::StrCat(a.capture, ": no ground_truth.json to evaluate against"));
+  SCAPE_ASSIGN_OR_RETURN(auto synth, Synthesizer::Create(model));
+  std::ifstream in(a.fits);
+  if (!in) return absl::NotFoundError(a.fits + ": cannot read");
+  std::vector<FrameAccuracy> acc;
+  json frames = json::array();
+  std::string line;
+  for (int n = 1; std::getline(in, line); ++n) {
+    if (line.empty()) continue;
+    auto fit = FrameFitFromJson(line);
+    if (!fit.ok())
+      return absl::InvalidArgumentError(absl::StrCat(a.fits, ":", n, ": ", fit.status().message()));
+    BodyMesh body;
+    SCAPE_RETURN_IF_ERROR(synth->Synthesize(fit->params, &body));
+    const TriMesh mesh{body.vertices, model->template_mesh.faces};
+    SCAPE_ASSIGN_OR_RETURN(std::optional<FrameAccuracy> f, Compare(cap, *fit, mesh));
+    if (!f) continue;
+    json j = {{"frame", f->frame}, {"precision", f->precision}, {"recall", f->recall}};
+    if (f->mpjpe_mm) j["mpjpe_mm"] = *f->mpjpe_mm;
+    if (f->vertex_error_mm) j["vertex_error_mm"] = *f->vertex_error_mm;
+    if (f->height_error_mm) j["height_error_mm"] = *f->height_error_mm;
+    frames.push_back(j);
+    acc.push_back(*f);
+  }
+  if (acc.empty())
+    return absl::FailedPreconditionError(
+        absl::StrCat(a.fits, ": no fitted frame has ground truth in ", a.capture));
+  json out = AccuracyJson(Summarize(acc));
+  out["per_frame"] = frames;
+  if (!a.out.empty()) SCAPE_RETURN_IF_ERROR(WriteJsonFile(a.out, out));
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+struct ImportArgs {
+  std::string projections, masks, out;
+  int width = 0, height = 0, frame = 0;
+  double unit_scale = 1.0, scale = 1.0;
+  std::vector<double> up;
+  bool center = false;
+};
+
+absl::StatusOr<json> RunImport(const ImportArgs& a) {
+  ProjectionRigOptions o;
+  o.unit_scale = a.unit_scale;
+  o.width = a.width;
+  o.height = a.height;
+  o.center_horizontally = a.center;
+  if (!a.up.empty()) {
+    if (a.up.size() != 3) return absl::InvalidArgumentError("--up: expected x,y,z");
+    o.up = Eigen::Vector3d(a.up[0], a.up[1], a.up[2]);
+  }
+  if (!(a.scale > 0 && a.scale <= 1))
+    return absl::InvalidArgumentError("--scale: expected a factor in (0, 1]");
+  if (a.masks.find("{camera}") == std::string::npos)
+    return absl::InvalidArgumentError("--masks: the pattern needs {camera} where the name goes");
+  SCAPE_ASSIGN_OR_RETURN(CameraRig full, ReadProjectionRig(a.projections, o));
+  CameraRig rig = full;
+  for (Camera& c : rig.cameras) c = c.Scaled(a.scale);
+  std::vector<cv::Mat> masks;
+  int found = 0;
+  for (const Camera& c : full.cameras) {
+    const std::string path = absl::StrReplaceAll(a.masks, {{"{camera}", c.name}});
+    if (!fs::exists(path)) {
+      masks.emplace_back();
+      continue;
+    }
+    SCAPE_ASSIGN_OR_RETURN(cv::Mat m, LoadSilhouette(path, c));
+    if (a.scale < 1) {
+      cv::Mat small;
+      const Camera& s = rig.cameras[masks.size()];
+      cv::resize(m, small, cv::Size(s.width, s.height), 0, 0, cv::INTER_AREA);
+      m = small > 127;
+    }
+    masks.push_back(m);
+    ++found;
+  }
+  if (found == 0) return absl::NotFoundError(absl::StrCat("--masks: no file matches ", a.masks));
+  SCAPE_RETURN_IF_ERROR(WriteCaptureRig(a.out, rig));
+  SCAPE_RETURN_IF_ERROR(WriteCaptureFrame(a.out, rig, a.frame, masks));
+  return json{{"capture", a.out},
+              {"cameras", rig.NumCameras()},
+              {"masks", found},
+              {"width", rig.cameras[0].width},
+              {"height", rig.cameras[0].height}};
+}
+
+// ---------------------------------------------------------------------------------------------
+
+struct BenchFitArgs {
+  std::string model = "out/default.scape", makehuman_model, makehuman_data = "../shared/makehuman";
+  std::string out = "out/bench/fit";
+  int subjects = 2, frames = 4;
+  std::string motion = "walk";
+  uint64_t seed = 7;
+  bool quick = false;  // fewer conditions (clean only)
+  SearchArgs search;
+};
+
+// Renders a held-out capture with `scape synth` itself (one code path for captures).
+absl::Status SynthCapture(const std::string& cmdline) {
+  CLI::App app;
+  Command synth = AddSynthCommand(app);
+  try {
+    app.parse(cmdline, false);
+  } catch (const CLI::ParseError& e) {
+    return absl::InternalError(absl::StrCat("bench fit: synth arguments: ", e.what()));
+  }
+  if (synth.run() != 0) return absl::InternalError("bench fit: synth failed: " + cmdline);
+  return absl::OkStatus();
+}
+
+absl::StatusOr<json> RunBenchFit(const BenchFitArgs& a) {
+  struct Source {
+    std::string name, model, generator;
+  };
+  std::vector<Source> sources = {{"default", a.model, "procedural"}};
+  if (!a.makehuman_model.empty()) {
+    if (fs::exists(a.makehuman_data) && fs::exists(a.makehuman_model)) {
+      sources.push_back({"makehuman", a.makehuman_model, "makehuman"});
+    } else {
+      spdlog::warn("bench fit: no MakeHuman model at '{}' or data at '{}': skipping it",
+                   a.makehuman_model, a.makehuman_data);
+    }
+  }
+  json results = json::array();
+  const std::string noise = "--dilate 1 --jitter 1.5 --blobs 2 --holes 2";
+  for (const Source& s : sources) {
+    SCAPE_ASSIGN_OR_RETURN(ScapeModel m, LoadModel(s.model));
+    auto model = std::make_shared<const ScapeModel>(std::move(m));
+    for (const bool noisy : {false, true}) {
+      if (noisy && a.quick) continue;
+      const std::string dir =
+          (fs::path(a.out) / absl::StrCat(s.name, noisy ? "_noisy" : "_clean")).string();
+      std::string cmd = absl::StrCat("synth --generator ", s.generator, " --makehuman-data ",
+                                     a.makehuman_data, " --subjects ", a.subjects, " --frames ",
+                                     a.frames, " --motion ", a.motion, " --seed ", a.seed,
+                                     " --ring 4 --width 320 --height 240 --overwrite --out ", dir);
+      if (noisy) absl::StrAppend(&cmd, " ", noise);
+      spdlog::info("bench fit: rendering {}", dir);
+      SCAPE_RETURN_IF_ERROR(SynthCapture(cmd));
+      SCAPE_ASSIGN_OR_RETURN(const Capture cap, ReadCapture(dir, true));
+      struct Condition {
+        std::string name;
+        SearchArgs search;
+      };
+      std::vector<Condition> conditions;
+      SearchArgs cold = a.search, track = a.search;
+      cold.cold_every_frame = true;
+      conditions.push_back({"cold", cold});
+      conditions.push_back({"track", track});
+      if (!noisy && !a.quick) {
+        SearchArgs plain = cold, norefine = cold;
+        plain.plain = true;
+        norefine.refine_sweeps = 0;
+        conditions.push_back({"cold_plain", plain});
+        conditions.push_back({"cold_no_refine", norefine});
+      }
+      for (const Condition& c : conditions) {
+        // Each subject is its own sequence: fit them separately.
+        Fitted all;
+        for (int subject = 0; subject < a.subjects; ++subject) {
+          Capture part = cap;
+          part.frames.assign(cap.frames.begin() + subject * a.frames,
+                             cap.frames.begin() + (subject + 1) * a.frames);
+          const std::string out =
+              (fs::path(dir) / "fits" / absl::StrCat(c.name, "_", subject)).string();
+          SCAPE_ASSIGN_OR_RETURN(Fitted f, FitCapture(model, part, c.search, out, "ply", true));
+          all.frames.insert(all.frames.end(), f.frames.begin(), f.frames.end());
+          all.accuracy.insert(all.accuracy.end(), f.accuracy.begin(), f.accuracy.end());
+        }
+        json summary = FittedSummary(all);
+        json r = {{"model", s.name},
+                  {"silhouettes", noisy ? "noisy" : "clean"},
+                  {"mode", c.name},
+                  {"frames", all.frames.size()},
+                  {"seconds_per_frame", summary["seconds_per_frame"]},
+                  {"evaluations_per_frame", summary["evaluations_per_frame"]}};
+        for (const auto& [k, v] : summary["accuracy"].items()) r[k] = v;
+        std::cout << absl::StrFormat(
+                         "%-9s %-6s %-15s MPJPE %6.1f mm  vertex %6.1f mm  height %6.1f mm  "
+                         "precision %.3f  recall %.3f  %5.2f s/frame  %6.0f evaluations/frame\n",
+                         s.name, noisy ? "noisy" : "clean", c.name, r.value("mpjpe_mm", -1.0),
+                         r.value("vertex_error_mm", -1.0), r.value("height_error_mm", -1.0),
+                         r.value("precision", 0.0), r.value("recall", 0.0),
+                         r["seconds_per_frame"].get<double>(),
+                         r["evaluations_per_frame"].get<double>())
+                  << std::flush;
+        results.push_back(r);
+      }
+    }
+  }
+  json out = {{"benchmark", "fit"},
+              {"views", 4},
+              {"width", 320},
+              {"height", 240},
+              {"seed_paper",
+               {{"precision", 0.8813},
+                {"recall", 0.8509},
+                {"height_error_mm", 5},
+                {"evaluations_per_frame", 1500}}},
+              {"results", results}};
+  SCAPE_RETURN_IF_ERROR(WriteJsonFile((fs::path(a.out) / "bench_fit.json").string(), out));
+  return out;
+}
+
+}  // namespace
+
+Command AddFitCommands(CLI::App& app, CLI::App& bench) {
+  auto fa = std::make_shared<FitArgs>();
+  auto ea = std::make_shared<EvaluateArgs>();
+  auto ia = std::make_shared<ImportArgs>();
+  auto ba = std::make_shared<BenchFitArgs>();
+  Command c;
+  CLI::App* fit = app.add_subcommand(
+      "fit",
+      "fit a capture folder: per frame JSON lines, meshes, overlays, and a BVH of the motion");
+  fit->add_option("--model", fa->model, "model file (.scape)")->capture_default_str();
+  fit->add_option("--capture", fa->capture, "capture folder (rig.json, frames/)")->required();
+  fit->add_option("--out", fa->out, "output folder")->required();
+  fit->add_option("--format", fa->format, "mesh format: ply or obj")->capture_default_str();
+  fit->add_flag(
+      "--overlays", fa->overlays,
+      "write overlays/<frame>/<camera>.png (yellow both, red image only, blue body only)");
+  fa->search.Add(fit);
+
+  CLI::App* ev = app.add_subcommand(
+      "evaluate", "accuracy of fitted frames (a frames.jsonl) against a capture's ground truth");
+  ev->add_option("--capture", ea->capture, "capture folder with ground_truth.json")->required();
+  ev->add_option("--fits", ea->fits, "frames.jsonl of `scape fit` or `scape-client`")->required();
+  ev->add_option("--model", ea->model, "the model the fits used")->capture_default_str();
+  ev->add_option("--out", ea->out, "JSON to write");
+
+  CLI::App* capture = app.add_subcommand("capture", "capture folders");
+  capture->require_subcommand(1);
+  CLI::App* imp = capture->add_subcommand(
+      "import", "a capture folder from a projection-matrix calibration and one mask per camera");
+  imp->add_option("--projections", ia->projections, "calibration text (K, dist, [R|t] blocks)")
+      ->required();
+  imp->add_option("--masks", ia->masks, "mask path pattern with {camera}")->required();
+  imp->add_option("--width", ia->width, "image width, pixels")->required();
+  imp->add_option("--height", ia->height, "image height, pixels")->required();
+  imp->add_option("--unit-scale", ia->unit_scale, "metres per file unit")->capture_default_str();
+  imp->add_option("--up", ia->up, "world up in file coordinates x,y,z")->delimiter(',');
+  imp->add_flag("--center", ia->center, "centre the cameras horizontally on the origin");
+  imp->add_option("--scale", ia->scale, "image scale factor in (0, 1]")->capture_default_str();
+  imp->add_option("--frame", ia->frame, "frame number")->capture_default_str();
+  imp->add_option("--out", ia->out, "capture folder to write")->required();
+
+  CLI::App* bf = bench.add_subcommand(
+      "fit",
+      "accuracy of fitting held-out generator subjects: 4 views at 320x240, cold and tracking, "
+      "clean and noisy (writes bench_fit.json)");
+  bf->add_option("--model", ba->model, "default model")->capture_default_str();
+  bf->add_option("--makehuman-model", ba->makehuman_model, "a MakeHuman-learned model (optional)");
+  bf->add_option("--makehuman-data", ba->makehuman_data, "MakeHuman data folder")
+      ->capture_default_str();
+  bf->add_option("--subjects", ba->subjects, "held-out subjects")->capture_default_str();
+  bf->add_option("--frames", ba->frames, "frames per subject")->capture_default_str();
+  bf->add_option("--motion", ba->motion, "held-out motion: walk or random")->capture_default_str();
+  bf->add_option("--subject-seed", ba->seed, "held-out subject and motion seed")
+      ->capture_default_str();
+  bf->add_option("--out", ba->out, "output folder")->capture_default_str();
+  bf->add_flag("--quick", ba->quick, "clean silhouettes, cold and track only");
+  ba->search.Add(bf);
+
+  c.app = fit;
+  c.run = [fa, ea, ia, ba, fit, ev, imp, bf] {
+    absl::StatusOr<json> out = absl::InternalError("no command");
+    if (*fit) out = RunFit(*fa);
+    if (*ev) out = RunEvaluate(*ea);
+    if (*imp) out = RunImport(*ia);
+    if (*bf) out = RunBenchFit(*ba);
+    if (!out.ok()) return Fail(out.status());
+    if (!*bf) std::cout << out->dump(2) << "\n";
+    return 0;
+  };
+  c.chosen = [fit, ev, imp, bf] { return *fit || *ev || *imp || *bf; };
+  return c;
+}
+
+}  // namespace scape::tools
