@@ -74,6 +74,8 @@ struct SearchArgs {
   int refine_sweeps = 1;
   int shape_frames = 3;
   int headings = BodyFitOptions().headings;
+  int heading_branches = BodyFitOptions().heading_branches;
+  double prior_weight = BodyFitOptions().prior_weight;
   bool plain = false;  // no hierarchical partition
   uint64_t seed = 1;
   double time_budget_s = 0;
@@ -101,6 +103,11 @@ struct SearchArgs {
         ->capture_default_str();
     c->add_option("--headings", headings, "heading hypotheses of a cold start")
         ->capture_default_str();
+    c->add_option("--heading-branches", heading_branches,
+                  "heading hypotheses kept after the first stage")
+        ->capture_default_str();
+    c->add_option("--prior-weight", prior_weight, "weight of the pose and shape prior")
+        ->capture_default_str();
     c->add_flag("--plain", plain, "search every parameter from the first layer (not hierarchical)");
     c->add_option("--seed", seed, "search seed")->capture_default_str();
     c->add_option("--time-budget", time_budget_s, "seconds per frame (0: none)")
@@ -125,6 +132,8 @@ struct SearchArgs {
       b->refine_sweeps = refine_sweeps;
       b->hierarchical = !plain;
       b->headings = headings;
+      b->heading_branches = heading_branches;
+      b->prior_weight = prior_weight;
     }
     // Tracked frames start near the answer: their first layers already look at half resolution.
     o.track.coarse_fraction = 0.0;

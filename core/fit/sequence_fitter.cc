@@ -139,6 +139,16 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
     BodyFitOptions o = options_.cold;
     if (o.initial_pose.size() == 0) o.initial_pose = RelaxedPose(model_->skeleton);
     SCAPE_ASSIGN_OR_RETURN(fit, FitBody(*evaluator_, o, nullptr, centre, ctl));
+    if (options_.polish_cold && !fit.stopped) {
+      // A tracked search from the cold answer, as if it were the previous frame: it never makes
+      // the fit worse (FitBody keeps its start when nothing better turns up).
+      BodyFitOptions t = options_.track;
+      t.beta_prior_mean = fit.params.betas;
+      SCAPE_ASSIGN_OR_RETURN(BodyFit polished,
+                             FitBody(*evaluator_, t, &fit.params, Eigen::Vector3d::Zero(), ctl));
+      polished.evaluations += fit.evaluations;
+      fit = std::move(polished);
+    }
   }
 
   // The shared shape: a quality-weighted running mean of the frames' betas (a settled shape is held

@@ -38,6 +38,8 @@ struct SequenceFitOptions {
   BodyFitOptions track;
   // Frames whose searched betas make up the sequence's shape; later frames fix betas to it.
   int shape_frames = 3;
+  // After a cold fit, a tracked search from its answer (polishing it at the tracking cost).
+  bool polish_cold = true;
   // A tracked frame whose mean recall or precision drops below this is fitted again cold.
   double lost_threshold = 0.5;
   // The evaluator; its cost weighs the body outside the silhouettes and the silhouettes outside
