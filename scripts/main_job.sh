@@ -19,5 +19,20 @@ fi
 # A synthetic 4-camera capture of a fresh generator subject walking, with overlays of the truth.
 "$SCAPE" synth --generator procedural --subjects 1 --frames 4 --motion walk --overlays --overwrite \
   --out "$OUT/capture" > /dev/null
+# Fit it: the first frame from the silhouettes alone, the others tracked, one shared shape; per-frame
+# JSON lines, meshes, overlays, a BVH of the motion, and the accuracy against the ground truth.
+"$SCAPE" --log-level warn fit --model "$OUT/default.scape" --capture "$OUT/capture" \
+  --out "$OUT/fit" --overlays > "$OUT/fit_summary.json"
+python3 - "$OUT/fit/summary.json" <<'PY'
+import json, sys
+s = json.load(open(sys.argv[1]))
+a = s.get("accuracy", {})
+print("main_job.sh: fitted %d frames, %.1f s and %d evaluations per frame: precision %.3f, recall "
+      "%.3f, MPJPE %.1f mm, vertex error %.1f mm, height error %.1f mm"
+      % (s["frames"], s["seconds_per_frame"], s["evaluations_per_frame"], s["precision"],
+         s["recall"], a.get("mpjpe_mm", float("nan")), a.get("vertex_error_mm", float("nan")),
+         a.get("height_error_mm", float("nan"))))
+PY
 echo "main_job.sh: learned $OUT/default.scape (report $OUT/default_report.json);" \
-  "wrote $OUT/body.ply, $OUT/body.png and a synthetic capture in $OUT/capture"
+  "wrote $OUT/body.ply, $OUT/body.png, a synthetic capture in $OUT/capture and its fit in" \
+  "$OUT/fit (frames.jsonl, meshes/, overlays/, motion.bvh)"

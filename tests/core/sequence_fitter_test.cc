@@ -138,6 +138,22 @@ TEST_F(SequenceFitterTest, CancellationStopsTheFitAndKeepsTheBestSoFar) {
   EXPECT_LT(fit->evaluations, 8 * 60);
 }
 
+TEST_F(SequenceFitterTest, IsDeterministicForASeedWhateverTheThreads) {
+  std::vector<BodyParams> results;
+  for (int threads : {1, 2}) {
+    SequenceFitOptions o = options_;
+    o.cold.search.threads = o.track.search.threads = threads;
+    auto fitter = SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, o).value();
+    auto fit = fitter->FitFrame(0, 0, scene_.masks);
+    ASSERT_TRUE(fit.ok()) << fit.status();
+    results.push_back(fit->params);
+  }
+  EXPECT_EQ(results[0].body_pose, results[1].body_pose);
+  EXPECT_EQ(results[0].betas, results[1].betas);
+  EXPECT_EQ(results[0].transl, results[1].transl);
+  EXPECT_EQ(results[0].global_orient, results[1].global_orient);
+}
+
 TEST_F(SequenceFitterTest, RendersAndSynthesizesBodies) {
   auto fitter = SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, options_).value();
   auto masks = fitter->RenderSilhouettes(scene_.truth);
