@@ -23,3 +23,27 @@ target_include_directories(scape_proto PUBLIC ${SCAPE_PROTO_OUT} ${PROJECT_SOURC
 target_link_libraries(scape_proto PUBLIC scape_core protobuf::libprotobuf)
 # Generated code is not ours to warn about.
 set_source_files_properties(${SCAPE_PROTO_SRCS} PROPERTIES COMPILE_OPTIONS "-w")
+
+# The fitting service (issue 6): messages, gRPC stubs and the proto <-> core conversions the daemon
+# and the client share. Depends on core, protobuf and gRPC (never included by core or render).
+set(SCAPE_SERVICE_PROTO ${CMAKE_CURRENT_SOURCE_DIR}/scape/v1/fitting_service.proto)
+set(SCAPE_SERVICE_GEN
+  ${SCAPE_PROTO_OUT}/scape/v1/fitting_service.pb.cc ${SCAPE_PROTO_OUT}/scape/v1/fitting_service.pb.h
+  ${SCAPE_PROTO_OUT}/scape/v1/fitting_service.grpc.pb.cc
+  ${SCAPE_PROTO_OUT}/scape/v1/fitting_service.grpc.pb.h)
+add_custom_command(
+  OUTPUT ${SCAPE_SERVICE_GEN}
+  COMMAND protobuf::protoc --cpp_out=${SCAPE_PROTO_OUT} --grpc_out=${SCAPE_PROTO_OUT}
+          --plugin=protoc-gen-grpc=${SCAPE_GRPC_CPP_PLUGIN}
+          -I ${CMAKE_CURRENT_SOURCE_DIR} ${SCAPE_SERVICE_PROTO}
+  DEPENDS ${SCAPE_SERVICE_PROTO}
+  COMMENT "protoc + grpc_cpp_plugin scape/v1/fitting_service.proto")
+add_library(scape_service_proto
+  ${SCAPE_PROTO_OUT}/scape/v1/fitting_service.pb.cc
+  ${SCAPE_PROTO_OUT}/scape/v1/fitting_service.grpc.pb.cc
+  service_convert.cc)
+target_include_directories(scape_service_proto PUBLIC ${SCAPE_PROTO_OUT} ${PROJECT_SOURCE_DIR})
+target_link_libraries(scape_service_proto PUBLIC scape_core protobuf::libprotobuf gRPC::grpc++)
+set_source_files_properties(
+  ${SCAPE_PROTO_OUT}/scape/v1/fitting_service.pb.cc
+  ${SCAPE_PROTO_OUT}/scape/v1/fitting_service.grpc.pb.cc PROPERTIES COMPILE_OPTIONS "-w")

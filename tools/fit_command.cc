@@ -67,8 +67,11 @@ absl::Status WriteJsonFile(const std::string& path, const json& j) {
 
 // The search options every fitting command shares.
 struct SearchArgs {
-  int particles = 250, layers = 12;             // cold
-  int track_particles = 120, track_layers = 6;  // tracked frames
+  int particles = SequenceFitOptions().cold.search.particles;
+  int layers = SequenceFitOptions().cold.search.layers;
+  int track_particles = SequenceFitOptions().track.search.particles;
+  int track_layers = SequenceFitOptions().track.search.layers;
+  double fps = 30;  // frame rate: timestamp_s = frame / fps
   int threads = 2;
   int betas = 6;
   int refine_sweeps = 1;
@@ -114,6 +117,8 @@ struct SearchArgs {
         ->capture_default_str();
     c->add_flag("--cold", cold_every_frame, "fit every frame from its silhouettes alone");
     c->add_option("--renderer", renderer, "cpu or osmesa")->capture_default_str();
+    c->add_option("--fps", fps, "frame rate of the capture (timestamps and the BVH), > 0")
+        ->capture_default_str();
     c->add_option("--start", start,
                   "a body to start the first frame from: a JSON file with betas, body_pose, "
                   "global_orient and transl (e.g. one line of a frames.jsonl)");
@@ -135,9 +140,6 @@ struct SearchArgs {
       b->heading_branches = heading_branches;
       b->prior_weight = prior_weight;
     }
-    // Tracked frames start near the answer: their first layers already look at half resolution.
-    o.track.coarse_fraction = 0.0;
-    o.track.medium_fraction = 0.5;
     o.shape_frames = shape_frames;
     o.evaluator.cost.a = cost_a;
     return o;
@@ -201,6 +203,7 @@ absl::StatusOr<Fitted> FitCapture(std::shared_ptr<const ScapeModel> model, const
   SCAPE_ASSIGN_OR_RETURN(auto renderer, MakeRenderer(search.renderer));
   SCAPE_ASSIGN_OR_RETURN(auto fitter,
                          SequenceFitter::Create(model, cap.rig, renderer, search.Options()));
+  if (!(search.fps > 0)) return absl::InvalidArgumentError("--fps must be > 0");
   if (format != "ply" && format != "obj")
     return absl::InvalidArgumentError(
         absl::StrCat("--format: expected ply or obj, got \"", format, "\""));
@@ -229,7 +232,8 @@ absl::StatusOr<Fitted> FitCapture(std::shared_ptr<const ScapeModel> model, const
     if (search.cold_every_frame) fitter->Reset();
     FitControl control;
     control.time_budget_s = search.time_budget_s;
-    auto fit = fitter->FitFrame(frame.frame, frame.frame, frame.masks, control);
+    auto fit = fitter->FitFrame(frame.frame, search.fps > 0 ? frame.frame / search.fps : 0,
+                                frame.masks, control);
     if (!fit.ok())
       return absl::Status(fit.status().code(),
                           absl::StrCat("frame ", frame.frame, ": ", fit.status().message()));
@@ -276,7 +280,7 @@ absl::StatusOr<Fitted> FitCapture(std::shared_ptr<const ScapeModel> model, const
     BodyMesh rest_body;
     SCAPE_RETURN_IF_ERROR(synth->Synthesize(rest, &rest_body));
     SCAPE_RETURN_IF_ERROR(WriteBvh((fs::path(out) / "motion.bvh").string(), model->skeleton,
-                                   rest_body.joints, motion, 1.0 / 30.0));
+                                   rest_body.joints, motion, 1.0 / search.fps));
   }
   return result;
 }

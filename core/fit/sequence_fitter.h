@@ -33,9 +33,23 @@
 namespace scape {
 
 struct SequenceFitOptions {
-  // The search for a frame without a start (cold) and for a tracked frame.
-  BodyFitOptions cold;
-  BodyFitOptions track;
+  // The search for a frame without a start (cold: 250 particles × 12 layers) and for a tracked
+  // frame (120 × 6, its first half at ½ resolution since it starts near the answer). These are the
+  // defaults `scape fit` and `scaped` share.
+  BodyFitOptions cold = [] {
+    BodyFitOptions o;
+    o.search.particles = 250;
+    o.search.layers = 12;
+    return o;
+  }();
+  BodyFitOptions track = [] {
+    BodyFitOptions o;
+    o.search.particles = 120;
+    o.search.layers = 6;
+    o.coarse_fraction = 0.0;
+    o.medium_fraction = 0.5;
+    return o;
+  }();
   // Frames whose searched betas make up the sequence's shape; later frames fix betas to it.
   int shape_frames = 3;
   // After a cold fit, a tracked search from its answer (polishing it at the tracking cost).

@@ -1,0 +1,313 @@
+#include "client/client_io.h"
+
+#include <algorithm>
+#include <filesystem>
+#include <map>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "core/fit/bvh.h"
+#include "core/fit/camera_io.h"
+#include "core/fit/silhouette.h"
+#include "core/geometry/mesh_io.h"
+#include "core/util/file_io.h"
+#include "core/util/status_macros.h"
+#include "proto/service_convert.h"
+
+namespace scape::client {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+bool AllDigits(const std::string& s) {
+  return !s.empty() && std::all_of(s.begin(), s.end(), [](char c) { return c >= '0' && c <= '9'; });
+}
+
+json AccuracyJson(const SequenceAccuracy& s) {
+  json j = {{"frames", s.frames}, {"precision", s.precision}, {"recall", s.recall}};
+  if (s.mpjpe_mm) j["mpjpe_mm"] = *s.mpjpe_mm;
+  if (s.vertex_error_mm) j["vertex_error_mm"] = *s.vertex_error_mm;
+  if (s.height_error_mm) j["height_error_mm"] = *s.height_error_mm;
+  return j;
+}
+
+}  // namespace
+
+absl::Status SequenceInput::Validate() const {
+  if (!capture.empty()) {
+    if (!rig.empty() || !intri.empty() || !frames.empty())
+      return absl::InvalidArgumentError(
+          "--capture: give a capture folder or --rig/--frames, not both");
+    return absl::OkStatus();
+  }
+  if (frames.empty()) return absl::InvalidArgumentError("--capture or --frames: no sequence given");
+  if (rig.empty() == intri.empty())
+    return absl::InvalidArgumentError(
+        "--rig (rig.json) or --intri with --extri: one rig is needed");
+  if (intri.empty() != extri.empty())
+    return absl::InvalidArgumentError("--intri and --extri go together");
+  if (first < 0 || count < 0) return absl::InvalidArgumentError("--first/--count: must be >= 0");
+  return absl::OkStatus();
+}
+
+absl::StatusOr<CameraRig> ReadRig(const std::string& rig, const std::string& intri,
+                                  const std::string& extri) {
+  if (!rig.empty()) return ReadRigJson(rig);
+  return ReadOpenCvRig(intri, extri);
+}
+
+absl::StatusOr<LocalSequence> LoadSequence(const SequenceInput& input) {
+  SCAPE_RETURN_IF_ERROR(input.Validate());
+  LocalSequence seq;
+  std::string frames_dir;
+  if (!input.capture.empty()) {
+    seq.folder = input.capture;
+    SCAPE_ASSIGN_OR_RETURN(seq.rig, ReadRigJson((fs::path(input.capture) / "rig.json").string()));
+    frames_dir = (fs::path(input.capture) / "frames").string();
+    const fs::path gt = fs::path(input.capture) / "ground_truth.json";
+    if (fs::exists(gt)) {
+      SCAPE_ASSIGN_OR_RETURN(CaptureGroundTruth truth, ReadGroundTruth(gt.string()));
+      seq.ground_truth = std::move(truth);
+    }
+  } else {
+    SCAPE_ASSIGN_OR_RETURN(seq.rig, ReadRig(input.rig, input.intri, input.extri));
+    frames_dir = input.frames;
+  }
+  std::error_code ec;
+  if (!fs::is_directory(frames_dir, ec))
+    return absl::InvalidArgumentError(absl::StrCat(frames_dir, ": not a folder of frames"));
+  std::vector<LocalFrame> frames;
+  for (const fs::directory_entry& e : fs::directory_iterator(frames_dir, ec)) {
+    const std::string name = e.path().filename().string();
+    if (!e.is_directory() || !AllDigits(name) || name.size() > 9) continue;
+    LocalFrame f;
+    f.index = std::stoi(name);
+    bool any = false;
+    for (const Camera& c : seq.rig.cameras) {
+      const fs::path p = e.path() / (c.name + ".png");
+      f.paths.push_back(fs::exists(p) ? p.string() : "");
+      any = any || fs::exists(p);
+    }
+    if (any) frames.push_back(std::move(f));
+  }
+  if (ec) return absl::InvalidArgumentError(absl::StrCat(frames_dir, ": ", ec.message()));
+  std::sort(frames.begin(), frames.end(),
+            [](const LocalFrame& a, const LocalFrame& b) { return a.index < b.index; });
+  const size_t begin = std::min<size_t>(input.first, frames.size());
+  const size_t end =
+      input.count > 0 ? std::min<size_t>(begin + input.count, frames.size()) : frames.size();
+  seq.frames.assign(frames.begin() + begin, frames.begin() + end);
+  if (seq.frames.empty())
+    return absl::InvalidArgumentError(absl::StrCat(
+        frames_dir,
+        ": no frames (folders <frame:06d>/ holding <camera>.png of the rig's cameras)"));
+  return seq;
+}
+
+absl::StatusOr<v1::Frame> ReadFrame(const LocalSequence& sequence, int i, double fps) {
+  const LocalFrame& f = sequence.frames[i];
+  v1::Frame out;
+  out.set_index(f.index);
+  out.set_timestamp_s(fps > 0 ? f.index / fps : 0);
+  for (size_t c = 0; c < f.paths.size(); ++c) {
+    if (f.paths[c].empty()) continue;
+    SCAPE_ASSIGN_OR_RETURN(std::string bytes, ReadFileBytes(f.paths[c]));
+    (*out.mutable_views())[sequence.rig.cameras[c].name] = std::move(bytes);
+  }
+  return out;
+}
+
+void OutputOptions::Request(v1::FitOptions* options, bool evaluate) const {
+  if (meshes || evaluate) options->set_return_vertices(true);
+  if (overlays) options->set_return_silhouettes(true);
+  if (bvh) options->set_return_rest_joints(true);
+}
+
+absl::StatusOr<std::unique_ptr<ResultWriter>> ResultWriter::Create(const OutputOptions& options,
+                                                                   const v1::ModelInfo& info,
+                                                                   const LocalSequence* sequence,
+                                                                   bool evaluate) {
+  std::unique_ptr<ResultWriter> w(new ResultWriter());
+  w->options_ = options;
+  w->sequence_ = sequence;
+  w->evaluate_ = evaluate && sequence != nullptr && sequence->ground_truth.has_value();
+  if (options.NeedsTemplate(w->evaluate_)) {
+    if (info.template_faces_size() != 3 * info.faces())
+      return absl::InternalError("model info without the template's faces");
+    w->faces_.resize(info.faces(), 3);
+    for (int f = 0; f < info.faces(); ++f)
+      for (int k = 0; k < 3; ++k) w->faces_(f, k) = info.template_faces(3 * f + k);
+  }
+  if (options.bvh) {
+    SCAPE_ASSIGN_OR_RETURN(Skeleton sk, SkeletonFromProto(info));
+    w->skeleton_ = std::move(sk);
+  }
+  if (!options.out.empty()) {
+    std::error_code ec;
+    fs::create_directories(options.out, ec);
+    if (options.meshes) fs::create_directories(fs::path(options.out) / "meshes", ec);
+    if (ec)
+      return absl::InternalError(absl::StrCat(options.out, ": cannot create: ", ec.message()));
+    const std::string path = (fs::path(options.out) / "frames.jsonl").string();
+    w->jsonl_.open(path);
+    if (!w->jsonl_) return absl::InternalError(path + ": cannot write");
+  }
+  return w;
+}
+
+absl::Status ResultWriter::Add(const v1::FrameResult& result) {
+  if (result.has_error()) {
+    ++failed_;
+    return absl::OkStatus();
+  }
+  SCAPE_ASSIGN_OR_RETURN(FrameFit fit, FrameFitFromProto(result));
+  std::optional<TriMesh> mesh;
+  if (result.vertices_size() > 0 && faces_.rows() > 0) {
+    TriMesh m;
+    m.vertices.resize(result.vertices_size() / 3, 3);
+    for (int v = 0; v < m.vertices.rows(); ++v)
+      for (int k = 0; k < 3; ++k) m.vertices(v, k) = result.vertices(3 * v + k);
+    m.faces = faces_;
+    mesh = std::move(m);
+  }
+  if (evaluate_) {
+    for (const FrameGroundTruth& g : sequence_->ground_truth->frames) {
+      if (g.frame != fit.frame) continue;
+      std::optional<Vertices> truth;
+      if (!g.vertices_file.empty()) {
+        auto t = ReadMesh((fs::path(sequence_->folder) / g.vertices_file).string());
+        if (t.ok()) truth = std::move(t->vertices);
+      }
+      const FrameAccuracy a =
+          CompareFrame(fit, mesh ? &*mesh : nullptr, g, truth ? &*truth : nullptr);
+      accuracy_.push_back(a);
+      accuracy_by_frame_[fit.frame] = a;
+      break;
+    }
+  }
+  if (!options_.out.empty()) {
+    jsonl_ << FrameFitToJson(fit) << "\n";
+    if (!jsonl_) return absl::InternalError(options_.out + "/frames.jsonl: cannot write");
+    if (options_.meshes && mesh)
+      SCAPE_RETURN_IF_ERROR(WriteMesh(
+          (fs::path(options_.out) / "meshes" / absl::StrFormat("%06d.ply", fit.frame)).string(),
+          *mesh));
+    if (options_.overlays && sequence_ != nullptr && result.silhouettes_size() > 0) {
+      const LocalFrame* local = nullptr;
+      for (const LocalFrame& f : sequence_->frames)
+        if (f.index == fit.frame) local = &f;
+      const fs::path dir = fs::path(options_.out) / "overlays" / absl::StrFormat("%06d", fit.frame);
+      std::error_code ec;
+      fs::create_directories(dir, ec);
+      for (const v1::Silhouette& s : result.silhouettes()) {
+        const int c = sequence_->rig.Find(s.camera());
+        if (c < 0 || local == nullptr || local->paths[c].empty()) continue;
+        const Camera& camera = sequence_->rig.cameras[c];
+        SCAPE_ASSIGN_OR_RETURN(cv::Mat observed, LoadSilhouette(local->paths[c], camera));
+        SCAPE_ASSIGN_OR_RETURN(cv::Mat fitted,
+                               DecodeSilhouette(s.png(), camera, "result silhouette " + s.camera(),
+                                                /*require_single_channel=*/true));
+        const std::string path = (dir / (s.camera() + ".png")).string();
+        if (!cv::imwrite(path, SilhouetteOverlay(fitted, observed)))
+          return absl::InternalError(path + ": cannot write");
+      }
+    }
+  }
+  if (result.rest_joints_size() > 0)
+    rest_joints_.assign(result.rest_joints().begin(), result.rest_joints().end());
+  seconds_ += fit.seconds;
+  evaluations_ += fit.evaluations;
+  motion_.push_back(fit.params);
+  fits_.push_back(std::move(fit));
+  return absl::OkStatus();
+}
+
+std::string ResultWriter::Describe(const v1::FrameResult& r) const {
+  if (r.has_error())
+    return absl::StrFormat("frame %06d: no fit: %s", r.index(), r.error().message());
+  std::string line = absl::StrFormat(
+      "frame %06d: precision %.3f recall %.3f cost %.3f, %d evaluations, %.2f s fit after %.2f s "
+      "waiting%s%s",
+      r.index(), r.precision(), r.recall(), r.cost(), r.evaluations(), r.fit_seconds(),
+      r.queue_seconds(), r.tracked() ? ", tracked" : "", r.stopped() ? ", stopped early" : "");
+  const auto it = accuracy_by_frame_.find(static_cast<int>(r.index()));
+  if (it != accuracy_by_frame_.end()) {
+    if (it->second.mpjpe_mm) line += absl::StrFormat(", MPJPE %.1f mm", *it->second.mpjpe_mm);
+    if (it->second.vertex_error_mm)
+      line += absl::StrFormat(", vertex error %.1f mm", *it->second.vertex_error_mm);
+  }
+  return line;
+}
+
+absl::StatusOr<json> ResultWriter::Finish() {
+  const double n = std::max<size_t>(1, fits_.size());
+  json j = {{"frames", fits_.size()},
+            {"failed_frames", failed_},
+            {"seconds_per_frame", seconds_ / n},
+            {"evaluations_per_frame", evaluations_ / n}};
+  double p = 0, r = 0;
+  for (const FrameFit& f : fits_) {
+    p += f.precision / n;
+    r += f.recall / n;
+  }
+  j["precision"] = p;
+  j["recall"] = r;
+  if (!fits_.empty()) {
+    json m = json::object();
+    for (const auto& [name, v] : fits_.back().measurements) m[name] = v;
+    j["measurements"] = m;
+  }
+  if (!accuracy_.empty()) j["accuracy"] = AccuracyJson(Summarize(accuracy_));
+  if (!options_.out.empty()) {
+    jsonl_.flush();
+    if (!jsonl_) return absl::InternalError(options_.out + "/frames.jsonl: cannot write");
+    if (options_.bvh && skeleton_ && !motion_.empty()) {
+      Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> rest(skeleton_->NumJoints(), 3);
+      for (int k = 0; k < skeleton_->NumJoints(); ++k) {
+        rest.row(k) = skeleton_->joint(k).rest_position.transpose();
+        if (static_cast<int>(rest_joints_.size()) == skeleton_->NumJoints())
+          rest.row(k) << rest_joints_[k].x(), rest_joints_[k].y(), rest_joints_[k].z();
+      }
+      SCAPE_RETURN_IF_ERROR(WriteBvh((fs::path(options_.out) / "motion.bvh").string(), *skeleton_,
+                                     rest, motion_, 1.0 / options_.fps));
+    }
+    const std::string path = (fs::path(options_.out) / "summary.json").string();
+    std::ofstream f(path);
+    f << j.dump(2) << "\n";
+    if (!f) return absl::InternalError(path + ": cannot write");
+  }
+  return j;
+}
+
+absl::StatusOr<v1::BodyParams> ReadBodyJson(const std::string& path) {
+  SCAPE_ASSIGN_OR_RETURN(std::string text, ReadFileBytes(path));
+  json j = json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (j.is_discarded())  // a JSONL file: its first line
+    j = json::parse(text.substr(0, text.find('\n')), nullptr, /*allow_exceptions=*/false);
+  if (j.is_discarded() || !j.is_object())
+    return absl::InvalidArgumentError(path + ": not a JSON object");
+  v1::BodyParams body;
+  const auto read = [&](const char* key,
+                        google::protobuf::RepeatedField<double>* out) -> absl::Status {
+    if (!j.contains(key)) return absl::OkStatus();
+    if (!j[key].is_array())
+      return absl::InvalidArgumentError(absl::StrCat(path, ": `", key, "` must be an array"));
+    for (size_t i = 0; i < j[key].size(); ++i) {
+      if (!j[key][i].is_number())
+        return absl::InvalidArgumentError(
+            absl::StrCat(path, ": `", key, "[", i, "]` not a number"));
+      out->Add(j[key][i].get<double>());
+    }
+    return absl::OkStatus();
+  };
+  SCAPE_RETURN_IF_ERROR(read("betas", body.mutable_betas()));
+  SCAPE_RETURN_IF_ERROR(read("body_pose", body.mutable_body_pose()));
+  SCAPE_RETURN_IF_ERROR(read("global_orient", body.mutable_global_orient()));
+  SCAPE_RETURN_IF_ERROR(read("transl", body.mutable_transl()));
+  return body;
+}
+
+}  // namespace scape::client

@@ -1,0 +1,563 @@
+// scape-client: the command-line client of scaped.
+//
+//   scape-client [--server host:port ...] [--token-file F] [--tls-ca F --tls-cert F --tls-key F]
+//                [--timeout S] [--retries N] COMMAND
+//   info [--template]                       the daemon's model and limits (JSON)
+//   metrics                                  the daemon's counters (JSON)
+//   fit    --capture DIR | --rig rig.json|--intri I --extri E --frames DIR   [fit options]
+//          [--out DIR [--overlays] [--no-meshes] [--no-bvh]]   one Fit call; results in the layout
+//          of `scape fit` (frames.jsonl, meshes/, motion.bvh, overlays/, summary.json)
+//   stream (same)                            through StreamFit, with a progress bar and a line per
+//                                            frame on stderr
+//   job submit (same inputs and options) [--meshes --bvh --overlays]   prints the job (JSON)
+//   job watch ID [--out DIR ... --capture DIR]   progress until it ends; results → DIR
+//   job get ID [--results] [--out DIR ...] | job cancel ID | job list [--state S] [--limit N]
+//   render --rig rig.json|--intri --extri [--body body.json] --out DIR   silhouettes of a body
+// The summary (JSON) goes to stdout, progress and errors (`scape-client: error: ...`) to stderr.
+// Exit codes: see ExitCode in client/scape_client.h (0 ok, 2 bad input, 3 not found, 4 no daemon
+// reachable or deadline, 5 unauthenticated, 6 at capacity, 7 failed precondition, 8 cancelled, 1
+// other).
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <string>
+
+#include <google/protobuf/util/json_util.h>
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "client/client_io.h"
+#include "client/scape_client.h"
+#include "core/util/file_io.h"
+#include "proto/service_convert.h"
+
+namespace scape::client {
+namespace {
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using SteadyClock = std::chrono::steady_clock;
+
+struct FitFlags {
+  CLI::Option *particles = nullptr, *layers = nullptr, *track_particles = nullptr,
+              *track_layers = nullptr, *threads = nullptr, *betas = nullptr, *seed = nullptr,
+              *time_budget = nullptr, *shape_frames = nullptr, *refine = nullptr;
+  uint32_t particles_v = 0, layers_v = 0, track_particles_v = 0, track_layers_v = 0, threads_v = 0,
+           betas_v = 0, shape_frames_v = 0, refine_v = 0;
+  uint64_t seed_v = 0;
+  double time_budget_v = 0;
+  bool plain = false;
+
+  void Add(CLI::App* c) {
+    particles = c->add_option("--particles", particles_v, "particles per layer, cold frames");
+    layers = c->add_option("--layers", layers_v, "annealing layers, cold frames");
+    track_particles = c->add_option("--track-particles", track_particles_v,
+                                    "particles per layer, tracked frames");
+    track_layers =
+        c->add_option("--track-layers", track_layers_v, "annealing layers, tracked frames");
+    threads = c->add_option("--threads", threads_v, "evaluating threads per frame");
+    betas = c->add_option("--betas", betas_v, "shape coefficients searched");
+    seed = c->add_option("--seed", seed_v, "search seed");
+    time_budget = c->add_option("--time-budget", time_budget_v, "seconds per frame (0: none)");
+    shape_frames =
+        c->add_option("--shape-frames", shape_frames_v, "frames whose shapes make the sequence's");
+    refine = c->add_option("--refine-sweeps", refine_v, "local refinement sweeps");
+    c->add_flag("--plain", plain, "search every parameter from the first layer");
+  }
+  // Only the flags given are set: the daemon's defaults fill the rest.
+  v1::FitOptions Options() const {
+    v1::FitOptions o;
+    if (particles->count()) o.mutable_cold()->set_particles(particles_v);
+    if (layers->count()) o.mutable_cold()->set_layers(layers_v);
+    if (track_particles->count()) o.mutable_track()->set_particles(track_particles_v);
+    if (track_layers->count()) o.mutable_track()->set_layers(track_layers_v);
+    if (threads->count()) o.set_threads(threads_v);
+    if (betas->count()) o.set_betas(betas_v);
+    if (seed->count()) o.set_seed(seed_v);
+    if (time_budget->count()) o.set_frame_time_budget_s(time_budget_v);
+    if (shape_frames->count()) o.set_shape_frames(shape_frames_v);
+    if (refine->count()) o.set_refine_sweeps(refine_v);
+    if (plain) o.set_hierarchical(false);
+    return o;
+  }
+};
+
+struct InputFlags {
+  SequenceInput input;
+  double fps = 30;
+  void Add(CLI::App* c, bool required) {
+    c->add_option("--capture", input.capture,
+                  "capture folder (rig.json, frames/, ground_truth.json)");
+    c->add_option("--rig", input.rig, "rig.json (instead of --capture)");
+    c->add_option("--intri", input.intri, "OpenCV intri.yml (with --extri)");
+    c->add_option("--extri", input.extri, "OpenCV extri.yml");
+    c->add_option("--frames", input.frames, "folder of <frame:06d>/<camera>.png");
+    c->add_option("--first", input.first, "first frame of the listing to send")
+        ->capture_default_str();
+    c->add_option("--count", input.count, "frames to send (0: all)")->capture_default_str();
+    c->add_option("--fps", fps, "frame rate: timestamps and BVH frame time")->capture_default_str();
+  }
+};
+
+// With --out: frames.jsonl, meshes/, motion.bvh and summary.json (as `scape fit`), overlays/ on
+// request.
+struct OutputFlags {
+  OutputOptions out;
+  bool no_evaluate = false, no_meshes = false, no_bvh = false;
+  void Add(CLI::App* c) {
+    c->add_option("--out", out.out,
+                  "output folder (frames.jsonl, meshes/, motion.bvh, overlays/, summary.json)");
+    c->add_flag("--no-meshes", no_meshes, "no meshes/<frame>.ply");
+    c->add_flag("--no-bvh", no_bvh, "no motion.bvh");
+    c->add_flag("--overlays", out.overlays, "write overlays/<frame>/<camera>.png");
+    c->add_flag("--no-evaluate", no_evaluate, "skip the accuracy against ground_truth.json");
+  }
+  // After parsing.
+  void Resolve() {
+    out.meshes = !out.out.empty() && !no_meshes;
+    out.bvh = !out.out.empty() && !no_bvh;
+  }
+};
+
+std::string ToJson(const google::protobuf::Message& m) {
+  std::string s;
+  google::protobuf::util::JsonPrintOptions o;
+  o.add_whitespace = true;
+  o.preserve_proto_field_names = true;
+  (void)google::protobuf::util::MessageToJsonString(m, &s, o);
+  return s;
+}
+
+// A problem with the local input (files, flags): exit code 2 whatever core called it.
+absl::Status Local(const absl::Status& status) {
+  return status.ok() ? status : absl::InvalidArgumentError(status.message());
+}
+
+int Fail(const absl::Status& status) {
+  std::fprintf(stderr, "scape-client: error: %s\n", std::string(status.message()).c_str());
+  return ExitCode(status);
+}
+
+// The progress bar on stderr when it is a terminal.
+class Progress {
+ public:
+  explicit Progress(int64_t total, bool enabled)
+      : total_(total), enabled_(enabled && isatty(2)), start_(SteadyClock::now()) {}
+  void Update(int64_t sent, int64_t done) {
+    sent_ = sent;
+    done_ = done;
+    Draw();
+  }
+  // A line above the bar.
+  void Line(const std::string& text) {
+    if (enabled_) std::fprintf(stderr, "\r\033[K");
+    std::fprintf(stderr, "%s\n", text.c_str());
+    Draw();
+  }
+  void End() {
+    if (enabled_) std::fprintf(stderr, "\r\033[K");
+  }
+
+ private:
+  void Draw() {
+    if (!enabled_) return;
+    const int width = 30;
+    const int filled = total_ > 0 ? static_cast<int>(width * done_ / total_) : 0;
+    const double t = std::chrono::duration<double>(SteadyClock::now() - start_).count();
+    const double fps = t > 0 ? done_ / t : 0;
+    std::fprintf(stderr, "\r[%s%s] %lld/%lld frames (%lld sent), %.2f frames/s",
+                 std::string(filled, '#').c_str(), std::string(width - filled, '-').c_str(),
+                 static_cast<long long>(done_), static_cast<long long>(total_),
+                 static_cast<long long>(sent_), fps);
+    std::fflush(stderr);
+  }
+  int64_t total_, sent_ = 0, done_ = 0;
+  bool enabled_;
+  SteadyClock::time_point start_;
+};
+
+absl::StatusOr<std::unique_ptr<ResultWriter>> MakeWriter(ScapeClient& client,
+                                                         const OutputFlags& out,
+                                                         const LocalSequence* seq) {
+  const bool evaluate = !out.no_evaluate && seq && seq->ground_truth.has_value();
+  absl::StatusOr<v1::ModelInfo> info = client.GetModelInfo(out.out.NeedsTemplate(evaluate));
+  if (!info.ok()) return info.status();
+  return ResultWriter::Create(out.out, *info, seq, evaluate);
+}
+
+int RunFit(ScapeClient& client, const InputFlags& in, const FitFlags& fit, const OutputFlags& out) {
+  auto seq = LoadSequence(in.input);
+  if (!seq.ok()) return Fail(Local(seq.status()));
+  auto writer = MakeWriter(client, out, &*seq);
+  if (!writer.ok()) return Fail(writer.status());
+  v1::FitRequest request;
+  RigToProto(seq->rig, request.mutable_rig());
+  *request.mutable_options() = fit.Options();
+  out.out.Request(request.mutable_options(), !out.no_evaluate && seq->ground_truth.has_value());
+  for (int i = 0; i < static_cast<int>(seq->frames.size()); ++i) {
+    auto frame = ReadFrame(*seq, i, in.fps);
+    if (!frame.ok()) return Fail(Local(frame.status()));
+    *request.add_frames() = std::move(*frame);
+  }
+  auto response = client.Fit(request);
+  if (!response.ok()) return Fail(response.status());
+  for (const v1::FrameResult& r : response->results()) {
+    if (absl::Status s = (*writer)->Add(r); !s.ok()) return Fail(s);
+    std::fprintf(stderr, "%s\n", (*writer)->Describe(r).c_str());
+  }
+  auto summary = (*writer)->Finish();
+  if (!summary.ok()) return Fail(summary.status());
+  (*summary)["capture"] = in.input.capture;
+  (*summary)["out"] = out.out.out;
+  std::cout << summary->dump(2) << "\n";
+  return (*writer)->failed() > 0 ? 1 : 0;
+}
+
+int RunStream(ScapeClient& client, const InputFlags& in, const FitFlags& fit,
+              const OutputFlags& out, bool progress_bar) {
+  auto seq = LoadSequence(in.input);
+  if (!seq.ok()) return Fail(Local(seq.status()));
+  auto writer = MakeWriter(client, out, &*seq);
+  if (!writer.ok()) return Fail(writer.status());
+  v1::Rig rig;
+  RigToProto(seq->rig, &rig);
+  v1::FitOptions options = fit.Options();
+  out.out.Request(&options, !out.no_evaluate && seq->ground_truth.has_value());
+  const int64_t n = static_cast<int64_t>(seq->frames.size());
+  Progress progress(n, progress_bar);
+  absl::Status write_error;
+  const auto t0 = SteadyClock::now();
+  auto stats = client.StreamSequence(
+      rig, options, v1::BodyParams(), n,
+      [&](int64_t i) -> absl::StatusOr<v1::Frame> {
+        auto f = ReadFrame(*seq, static_cast<int>(i), in.fps);
+        if (!f.ok()) return Local(f.status());
+        return f;
+      },
+      [&](const v1::FrameResult& r) {
+        absl::Status s = (*writer)->Add(r);
+        if (!s.ok() && write_error.ok()) write_error = s;
+        progress.Line((*writer)->Describe(r));
+      },
+      [&](int64_t sent, int64_t done) { progress.Update(sent, done); });
+  progress.End();
+  if (!stats.ok()) return Fail(stats.status());
+  if (!write_error.ok()) return Fail(write_error);
+  auto summary = (*writer)->Finish();
+  if (!summary.ok()) return Fail(summary.status());
+  const double seconds = std::chrono::duration<double>(SteadyClock::now() - t0).count();
+  (*summary)["capture"] = in.input.capture;
+  (*summary)["out"] = out.out.out;
+  (*summary)["wall_seconds"] = seconds;
+  (*summary)["frames_per_second"] = seconds > 0 ? n / seconds : 0;
+  (*summary)["servers"] = stats->servers;
+  (*summary)["resumes"] = stats->resumes;
+  std::cout << summary->dump(2) << "\n";
+  return (*writer)->failed() > 0 ? 1 : 0;
+}
+
+int RunJobSubmit(ScapeClient& client, const InputFlags& in, const FitFlags& fit,
+                 const std::string& label, const OutputFlags& out) {
+  auto seq = LoadSequence(in.input);
+  if (!seq.ok()) return Fail(Local(seq.status()));
+  v1::SubmitJobRequest request;
+  RigToProto(seq->rig, request.mutable_rig());
+  *request.mutable_options() = fit.Options();
+  out.out.Request(request.mutable_options(), !out.no_evaluate && seq->ground_truth.has_value());
+  request.set_label(label);
+  for (int i = 0; i < static_cast<int>(seq->frames.size()); ++i) {
+    auto frame = ReadFrame(*seq, i, in.fps);
+    if (!frame.ok()) return Fail(Local(frame.status()));
+    *request.add_frames() = std::move(*frame);
+  }
+  auto job = client.SubmitJob(request);
+  if (!job.ok()) return Fail(job.status());
+  std::cout << ToJson(*job);
+  return 0;
+}
+
+int JobExit(const v1::Job& job) {
+  switch (job.state()) {
+    case v1::JOB_STATE_SUCCEEDED:
+      return 0;
+    case v1::JOB_STATE_CANCELLED:
+      return 8;
+    case v1::JOB_STATE_FAILED:
+      return 1;
+    default:
+      return 0;
+  }
+}
+
+absl::StatusOr<std::optional<LocalSequence>> OptionalSequence(const InputFlags& in) {
+  if (in.input.capture.empty() && in.input.frames.empty()) return std::optional<LocalSequence>();
+  auto seq = LoadSequence(in.input);
+  if (!seq.ok()) return seq.status();
+  return std::optional<LocalSequence>(std::move(*seq));
+}
+
+int RunJobWatch(ScapeClient& client, const std::string& id, const InputFlags& in,
+                const OutputFlags& out) {
+  auto seq = OptionalSequence(in);
+  if (!seq.ok()) return Fail(Local(seq.status()));
+  const LocalSequence* s = *seq ? &**seq : nullptr;
+  std::unique_ptr<ResultWriter> writer;
+  const bool want_results = !out.out.out.empty() || (s && s->ground_truth && !out.no_evaluate);
+  if (want_results) {
+    auto w = MakeWriter(client, out, s);
+    if (!w.ok()) return Fail(w.status());
+    writer = std::move(*w);
+  }
+  absl::Status write_error;
+  Progress progress(0, false);
+  auto job = client.WatchJob(id, want_results, [&](const v1::JobUpdate& u) {
+    for (const v1::FrameResult& r : u.new_results()) {
+      absl::Status st = writer->Add(r);
+      if (!st.ok() && write_error.ok()) write_error = st;
+      progress.Line(writer->Describe(r));
+    }
+    const v1::Job& j = u.job();
+    progress.Line(
+        absl::StrFormat("job %s: %s, %d/%d frames; frame %d %s layer %d/%d, best cost %.4f",
+                        j.job_id(), v1::JobState_Name(j.state()), j.frames_done(), j.frames_total(),
+                        j.progress().frame_index(), j.progress().stage(), j.progress().layer(),
+                        j.progress().layers(), j.progress().best_cost()));
+  });
+  if (!job.ok()) return Fail(job.status());
+  if (!write_error.ok()) return Fail(write_error);
+  json summary = json::object();
+  if (writer) {
+    auto sum = writer->Finish();
+    if (!sum.ok()) return Fail(sum.status());
+    summary = *sum;
+  }
+  summary["job"] = json::parse(ToJson(*job));
+  std::cout << summary.dump(2) << "\n";
+  return JobExit(*job);
+}
+
+int RunJobGet(ScapeClient& client, const std::string& id, bool results, const InputFlags& in,
+              const OutputFlags& out) {
+  auto seq = OptionalSequence(in);
+  if (!seq.ok()) return Fail(Local(seq.status()));
+  const LocalSequence* s = *seq ? &**seq : nullptr;
+  const bool write = !out.out.out.empty();
+  auto job = client.GetJob(id, results || write);
+  if (!job.ok()) return Fail(job.status());
+  if (!write) {
+    std::cout << ToJson(*job);
+    return 0;
+  }
+  auto writer = MakeWriter(client, out, s);
+  if (!writer.ok()) return Fail(writer.status());
+  for (const v1::FrameResult& r : job->results())
+    if (absl::Status st = (*writer)->Add(r); !st.ok()) return Fail(st);
+  auto summary = (*writer)->Finish();
+  if (!summary.ok()) return Fail(summary.status());
+  job->clear_results();
+  (*summary)["job"] = json::parse(ToJson(*job));
+  std::cout << summary->dump(2) << "\n";
+  return 0;
+}
+
+absl::StatusOr<v1::JobState> ParseState(const std::string& s) {
+  if (s.empty() || s == "all") return v1::JOB_STATE_UNSPECIFIED;
+  std::string upper = "JOB_STATE_";
+  for (char c : s) upper += static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+  v1::JobState state;
+  if (!v1::JobState_Parse(upper, &state))
+    return absl::InvalidArgumentError(absl::StrCat(
+        "--state: \"", s, "\" is not queued, running, succeeded, failed, cancelled or all"));
+  return state;
+}
+
+int RunRender(ScapeClient& client, const InputFlags& in, const std::string& body_file,
+              const std::string& out) {
+  auto rig = ReadRig(in.input.rig, in.input.intri, in.input.extri);
+  if (!rig.ok()) return Fail(Local(rig.status()));
+  v1::BodyParams body;
+  if (!body_file.empty()) {
+    auto b = ReadBodyJson(body_file);
+    if (!b.ok()) return Fail(Local(b.status()));
+    body = std::move(*b);
+  }
+  v1::Rig r;
+  RigToProto(*rig, &r);
+  auto response = client.Render(r, body);
+  if (!response.ok()) return Fail(response.status());
+  std::error_code ec;
+  fs::create_directories(out, ec);
+  json views = json::array();
+  for (const v1::Silhouette& v : response->views()) {
+    const std::string path = (fs::path(out) / (v.camera() + ".png")).string();
+    if (absl::Status s = WriteFileBytes(path, v.png()); !s.ok()) return Fail(s);
+    views.push_back(
+        {{"camera", v.camera()}, {"file", path}, {"foreground_pixels", v.foreground_pixels()}});
+  }
+  std::cout << json({{"views", views}}).dump(2) << "\n";
+  return 0;
+}
+
+}  // namespace
+
+int Main(int argc, char** argv) {
+  CLI::App app{"scape-client: fit bodies to silhouettes on scaped daemons"};
+  app.require_subcommand(1);
+  ClientOptions options;
+  std::vector<std::string> servers;
+  std::string token_file;
+  app.add_option("--server", servers,
+                 "daemon host:port (repeat or comma-separate for several, "
+                 "used round robin)")
+      ->delimiter(',');
+  app.add_option("--token", options.token, "bearer token");
+  app.add_option("--token-file", token_file, "file whose first line is the bearer token");
+  app.add_flag("--tls", options.tls, "TLS with the system's roots");
+  app.add_option("--tls-ca", options.tls_ca_file, "CA of the daemon's certificate (PEM)");
+  app.add_option("--tls-cert", options.tls_cert_file, "client certificate (PEM, mutual TLS)");
+  app.add_option("--tls-key", options.tls_key_file, "client key (PEM)");
+  app.add_option("--tls-server-name", options.tls_server_name,
+                 "name to check the daemon's certificate against");
+  app.add_option("--timeout", options.timeout_s, "deadline of each call, seconds (0: none)")
+      ->capture_default_str();
+  app.add_option("--retries", options.retries, "further tries of safe calls on other daemons")
+      ->capture_default_str();
+
+  CLI::App* info = app.add_subcommand("info", "the daemon's model and limits (JSON)");
+  bool with_template = false;
+  info->add_flag("--template", with_template, "include the template mesh");
+  CLI::App* metrics = app.add_subcommand("metrics", "the daemon's counters (JSON)");
+
+  CLI::App* fit = app.add_subcommand("fit", "fit a sequence with one Fit call");
+  InputFlags fit_in;
+  FitFlags fit_opts;
+  OutputFlags fit_out;
+  fit_in.Add(fit, true);
+  fit_opts.Add(fit);
+  fit_out.Add(fit);
+
+  CLI::App* stream = app.add_subcommand("stream", "fit a sequence through StreamFit");
+  InputFlags stream_in;
+  FitFlags stream_opts;
+  OutputFlags stream_out;
+  bool no_progress = false;
+  stream_in.Add(stream, true);
+  stream_opts.Add(stream);
+  stream_out.Add(stream);
+  stream->add_flag("--no-progress", no_progress, "no progress bar");
+
+  CLI::App* job = app.add_subcommand("job", "batch jobs");
+  job->require_subcommand(1);
+  CLI::App* submit = job->add_subcommand("submit", "submit a sequence as a job");
+  InputFlags submit_in;
+  FitFlags submit_opts;
+  OutputFlags submit_out;
+  std::string label;
+  submit_in.Add(submit, true);
+  submit_opts.Add(submit);
+  submit->add_option("--label", label, "free text");
+  // The results a job keeps on the daemon carry meshes and silhouettes only when asked for.
+  submit->add_flag("--meshes", submit_out.out.meshes, "results carry meshes (for job watch/get)");
+  submit->add_flag("--bvh", submit_out.out.bvh, "results carry the BVH skeleton's offsets");
+  submit->add_flag("--overlays", submit_out.out.overlays, "results carry the fitted silhouettes");
+  std::string job_id;
+  CLI::App* watch = job->add_subcommand("watch", "follow a job until it ends");
+  InputFlags watch_in;
+  OutputFlags watch_out;
+  watch->add_option("job_id", job_id, "the job")->required();
+  watch_in.Add(watch, false);
+  watch_out.Add(watch);
+  CLI::App* get = job->add_subcommand("get", "a job's state (and results)");
+  InputFlags get_in;
+  OutputFlags get_out;
+  bool results = false;
+  get->add_option("job_id", job_id, "the job")->required();
+  get->add_flag("--results", results, "include the results");
+  get_in.Add(get, false);
+  get_out.Add(get);
+  CLI::App* cancel = job->add_subcommand("cancel", "cancel a job");
+  cancel->add_option("job_id", job_id, "the job")->required();
+  CLI::App* list = job->add_subcommand("list", "the daemons' jobs");
+  std::string state = "all";
+  int limit = 0;
+  list->add_option("--state", state, "queued, running, succeeded, failed, cancelled or all")
+      ->capture_default_str();
+  list->add_option("--limit", limit, "at most this many per daemon (0: all)");
+
+  CLI::App* render = app.add_subcommand("render", "silhouettes of a body in a rig");
+  InputFlags render_in;
+  std::string body_file, render_out;
+  render->add_option("--rig", render_in.input.rig, "rig.json");
+  render->add_option("--intri", render_in.input.intri, "OpenCV intri.yml (with --extri)");
+  render->add_option("--extri", render_in.input.extri, "OpenCV extri.yml");
+  render->add_option("--body", body_file, "body JSON (betas, body_pose, global_orient, transl)");
+  render->add_option("--out", render_out, "folder for <camera>.png")->required();
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? 0 : 2;
+  }
+  for (OutputFlags* o : {&fit_out, &stream_out, &watch_out, &get_out}) o->Resolve();
+  options.servers = servers.empty() ? std::vector<std::string>{"127.0.0.1:50051"} : servers;
+  if (!token_file.empty()) {
+    auto text = ReadFileBytes(token_file);
+    if (!text.ok()) return Fail(Local(text.status()));
+    options.token = text->substr(0, text->find_first_of("\r\n"));
+  }
+  auto client = ScapeClient::Create(options);
+  if (!client.ok()) return Fail(client.status());
+  ScapeClient& c = **client;
+
+  if (*info) {
+    auto i = c.GetModelInfo(with_template);
+    if (!i.ok()) return Fail(i.status());
+    std::cout << ToJson(*i);
+    return 0;
+  }
+  if (*metrics) {
+    auto m = c.GetMetrics();
+    if (!m.ok()) return Fail(m.status());
+    std::cout << ToJson(*m);
+    return 0;
+  }
+  if (*fit) return RunFit(c, fit_in, fit_opts, fit_out);
+  if (*stream) return RunStream(c, stream_in, stream_opts, stream_out, !no_progress);
+  if (*submit) return RunJobSubmit(c, submit_in, submit_opts, label, submit_out);
+  if (*watch) return RunJobWatch(c, job_id, watch_in, watch_out);
+  if (*get) return RunJobGet(c, job_id, results, get_in, get_out);
+  if (*cancel) {
+    auto j = c.CancelJob(job_id);
+    if (!j.ok()) return Fail(j.status());
+    std::cout << ToJson(*j);
+    return 0;
+  }
+  if (*list) {
+    auto s = ParseState(state);
+    if (!s.ok()) return Fail(s.status());
+    std::vector<std::string> unreachable;
+    auto jobs = c.ListJobs(*s, limit, &unreachable);
+    if (!jobs.ok()) return Fail(jobs.status());
+    json out = json::array();
+    for (const v1::Job& j : *jobs) out.push_back(json::parse(ToJson(j)));
+    for (const std::string& u : unreachable)
+      std::fprintf(stderr, "scape-client: warning: %s did not answer\n", u.c_str());
+    std::cout << out.dump(2) << "\n";
+    return 0;
+  }
+  if (*render) return RunRender(c, render_in, body_file, render_out);
+  return 2;
+}
+
+}  // namespace scape::client
+
+int main(int argc, char** argv) { return scape::client::Main(argc, argv); }

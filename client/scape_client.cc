@@ -1,0 +1,445 @@
+#include "client/scape_client.h"
+
+#include <chrono>
+#include <fstream>
+#include <mutex>
+#include <sstream>
+#include <thread>
+
+#include "absl/strings/match.h"
+#include "absl/strings/str_cat.h"
+
+namespace scape::client {
+namespace {
+
+absl::StatusOr<std::string> ReadFile(const std::string& path, const char* what) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) return absl::InvalidArgumentError(absl::StrCat(what, ": cannot read ", path));
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+}  // namespace
+
+absl::Status ClientOptions::Validate() const {
+  if (servers.empty()) return absl::InvalidArgumentError("--server: no daemon address");
+  for (const std::string& s : servers)
+    if (s.empty() || s.find(':') == std::string::npos)
+      return absl::InvalidArgumentError(absl::StrCat("--server: \"", s, "\" is not host:port"));
+  if (tls_cert_file.empty() != tls_key_file.empty())
+    return absl::InvalidArgumentError("--tls-cert and --tls-key go together");
+  if (!(timeout_s >= 0)) return absl::InvalidArgumentError("--timeout: must be >= 0");
+  if (retries < 0) return absl::InvalidArgumentError("--retries: must be >= 0");
+  if (!(retry_backoff_s >= 0)) return absl::InvalidArgumentError("retry backoff must be >= 0");
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::unique_ptr<ScapeClient>> ScapeClient::Create(const ClientOptions& options) {
+  if (absl::Status s = options.Validate(); !s.ok()) return s;
+  std::unique_ptr<ScapeClient> client(new ScapeClient(options));
+  std::shared_ptr<grpc::ChannelCredentials> credentials;
+  const bool tls = options.tls || !options.tls_ca_file.empty() || !options.tls_cert_file.empty();
+  if (tls) {
+    grpc::SslCredentialsOptions ssl;
+    if (!options.tls_ca_file.empty()) {
+      auto ca = ReadFile(options.tls_ca_file, "--tls-ca");
+      if (!ca.ok()) return ca.status();
+      ssl.pem_root_certs = *ca;
+    }
+    if (!options.tls_cert_file.empty()) {
+      auto cert = ReadFile(options.tls_cert_file, "--tls-cert");
+      if (!cert.ok()) return cert.status();
+      auto key = ReadFile(options.tls_key_file, "--tls-key");
+      if (!key.ok()) return key.status();
+      ssl.pem_cert_chain = *cert;
+      ssl.pem_private_key = *key;
+    }
+    credentials = grpc::SslCredentials(ssl);
+  } else {
+    credentials = grpc::InsecureChannelCredentials();
+  }
+  for (const std::string& address : options.servers) {
+    grpc::ChannelArguments args;
+    args.SetMaxReceiveMessageSize(static_cast<int>(options.max_message_bytes));
+    args.SetMaxSendMessageSize(static_cast<int>(options.max_message_bytes));
+    if (!options.tls_server_name.empty()) args.SetSslTargetNameOverride(options.tls_server_name);
+    Server s;
+    s.address = address;
+    s.channel = grpc::CreateCustomChannel(address, credentials, args);
+    s.stub = v1::ScapeFitter::NewStub(s.channel);
+    client->servers_.push_back(std::move(s));
+  }
+  return client;
+}
+
+size_t ScapeClient::Next() { return next_.fetch_add(1) % servers_.size(); }
+
+void ScapeClient::Prepare(grpc::ClientContext* context, bool deadline) const {
+  if (!options_.token.empty()) context->AddMetadata("authorization", "Bearer " + options_.token);
+  if (deadline && options_.timeout_s > 0)
+    context->set_deadline(std::chrono::system_clock::now() +
+                          std::chrono::duration_cast<std::chrono::system_clock::duration>(
+                              std::chrono::duration<double>(options_.timeout_s)));
+}
+
+bool ScapeClient::Retryable(const grpc::Status& s, Safety safety) const {
+  if (safety == Safety::kIdempotent)
+    return s.error_code() == grpc::StatusCode::UNAVAILABLE ||
+           s.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED;
+  if (s.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED) return true;
+  if (s.error_code() != grpc::StatusCode::UNAVAILABLE) return false;
+  // A call that creates something is tried again only when the daemon cannot have taken it.
+  return absl::StrContains(s.error_message(), "failed to connect") ||
+         absl::StrContains(s.error_message(), "onnection refused") ||
+         absl::StrContains(s.error_message(), "shutting down");
+}
+
+void ScapeClient::Backoff(int attempt) const {
+  const double pause = std::min(2.0, options_.retry_backoff_s * double(1 << std::min(attempt, 10)));
+  std::this_thread::sleep_for(std::chrono::duration<double>(pause));
+}
+
+absl::Status ScapeClient::Error(const Server& server, const grpc::Status& status) const {
+  return absl::Status(static_cast<absl::StatusCode>(status.error_code()),
+                      absl::StrCat(server.address, ": ", status.error_message()));
+}
+
+template <typename Call>
+absl::Status ScapeClient::WithRetries(Safety safety, Call&& call, size_t* used) {
+  grpc::Status last;
+  size_t index = Next();
+  for (int attempt = 0;; ++attempt) {
+    Server& server = servers_[index];
+    last = call(server);
+    if (last.ok()) {
+      if (used) *used = index;
+      return absl::OkStatus();
+    }
+    if (attempt >= options_.retries || !Retryable(last, safety)) return Error(server, last);
+    Backoff(attempt);
+    index = Next();
+  }
+}
+
+template <typename Call>
+absl::Status ScapeClient::OnJobServer(const std::string& job_id, Call&& call) {
+  absl::Status first_error;
+  bool any_answer = false;
+  for (Server& server : servers_) {
+    grpc::Status s = call(server);
+    if (s.ok()) return absl::OkStatus();
+    if (s.error_code() == grpc::StatusCode::NOT_FOUND) {
+      any_answer = true;
+      continue;
+    }
+    if (s.error_code() == grpc::StatusCode::UNAVAILABLE && servers_.size() > 1) {
+      if (first_error.ok()) first_error = Error(server, s);
+      continue;
+    }
+    return Error(server, s);
+  }
+  if (!first_error.ok() && !any_answer) return first_error;
+  if (!first_error.ok())
+    return absl::NotFoundError(absl::StrCat("job_id: no daemon that answered has job \"", job_id,
+                                            "\" (", first_error.message(), ")"));
+  return absl::NotFoundError(absl::StrCat("job_id: no daemon has job \"", job_id, "\""));
+}
+
+absl::StatusOr<v1::ModelInfo> ScapeClient::GetModelInfo(bool include_template) {
+  v1::GetModelInfoRequest request;
+  request.set_include_template(include_template);
+  v1::ModelInfo info;
+  absl::Status s = WithRetries(Safety::kIdempotent, [&](Server& server) {
+    grpc::ClientContext context;
+    Prepare(&context, true);
+    info.Clear();
+    return server.stub->GetModelInfo(&context, request, &info);
+  });
+  if (!s.ok()) return s;
+  return info;
+}
+
+absl::StatusOr<v1::Metrics> ScapeClient::GetMetrics(int server_index) {
+  if (server_index < 0 || server_index >= num_servers())
+    return absl::InvalidArgumentError("server index out of range");
+  grpc::ClientContext context;
+  Prepare(&context, true);
+  v1::Metrics metrics;
+  grpc::Status s = servers_[server_index].stub->GetMetrics(&context, {}, &metrics);
+  if (!s.ok()) return Error(servers_[server_index], s);
+  return metrics;
+}
+
+absl::StatusOr<v1::FitResponse> ScapeClient::Fit(const v1::FitRequest& request) {
+  v1::FitResponse response;
+  absl::Status s = WithRetries(Safety::kIdempotent, [&](Server& server) {
+    grpc::ClientContext context;
+    Prepare(&context, true);
+    response.Clear();
+    return server.stub->Fit(&context, request, &response);
+  });
+  if (!s.ok()) return s;
+  return response;
+}
+
+absl::StatusOr<StreamStats> ScapeClient::StreamSequence(
+    const v1::Rig& rig, const v1::FitOptions& options, const v1::BodyParams& start, int64_t count,
+    const FrameSource& frames, const std::function<void(const v1::FrameResult&)>& on_result,
+    const std::function<void(int64_t, int64_t)>& on_progress) {
+  StreamStats stats;
+  stats.frames = count;
+  v1::BodyParams resume_body = start;
+  int64_t next = 0;  // first frame without a result
+  for (int attempt = 0;; ++attempt) {
+    // A session on the next daemon.
+    v1::CreateSessionRequest create;
+    *create.mutable_rig() = rig;
+    *create.mutable_options() = options;
+    *create.mutable_start() = resume_body;
+    create.set_label("scape-client stream");
+    v1::Session session;
+    size_t index = 0;
+    absl::Status s = WithRetries(
+        Safety::kCreates,
+        [&](Server& server) {
+          grpc::ClientContext context;
+          Prepare(&context, true);
+          session.Clear();
+          return server.stub->CreateSession(&context, create, &session);
+        },
+        &index);
+    if (!s.ok()) return s;
+    Server& server = servers_[index];
+    stats.servers.push_back(server.address);
+
+    grpc::ClientContext context;
+    Prepare(&context, false);
+    std::unique_ptr<grpc::ClientReaderWriter<v1::StreamFitRequest, v1::StreamFitResponse>> stream =
+        server.stub->StreamFit(&context);
+    std::mutex mu;
+    int64_t sent = next;
+    absl::Status source_error;
+    const int64_t first = next;
+    // The writer: frames as fast as flow control lets them go.
+    std::thread writer([&] {
+      for (int64_t i = first; i < count; ++i) {
+        absl::StatusOr<v1::Frame> frame = frames(i);
+        if (!frame.ok()) {
+          std::lock_guard<std::mutex> lock(mu);
+          source_error = frame.status();
+          context.TryCancel();
+          return;
+        }
+        v1::StreamFitRequest request;
+        if (i == first) request.set_session_id(session.session_id());
+        *request.mutable_frame() = std::move(*frame);
+        if (!stream->Write(request)) return;
+        {
+          std::lock_guard<std::mutex> lock(mu);
+          sent = i + 1;
+        }
+      }
+      stream->WritesDone();
+    });
+    v1::StreamFitResponse response;
+    v1::BodyParams last_body;
+    bool have_body = false;
+    while (stream->Read(&response)) {
+      const v1::FrameResult& r = response.result();
+      if (!r.has_error()) {
+        last_body = r.params();
+        have_body = true;
+      }
+      on_result(r);
+      ++next;
+      ++stats.results;
+      if (on_progress) {
+        std::lock_guard<std::mutex> lock(mu);
+        on_progress(sent, stats.results);
+      }
+    }
+    writer.join();
+    grpc::Status status = stream->Finish();
+    {
+      // Best effort: the daemon closes idle sessions anyway.
+      grpc::ClientContext close_context;
+      Prepare(&close_context, true);
+      v1::CloseSessionRequest close;
+      close.set_session_id(session.session_id());
+      v1::CloseSessionResponse closed;
+      server.stub->CloseSession(&close_context, close, &closed);
+    }
+    if (!source_error.ok()) return source_error;
+    if (status.ok()) {
+      if (next != count)
+        return absl::InternalError(absl::StrCat(server.address, ": the stream ended after ", next,
+                                                " of ", count, " results"));
+      return stats;
+    }
+    // A daemon that shut down answered every frame it accepted: the rest go elsewhere.
+    const bool resumable =
+        (status.error_code() == grpc::StatusCode::UNAVAILABLE && next < count) ||
+        (status.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED && next == first);
+    if (!resumable || attempt >= options_.retries) return Error(server, status);
+    ++stats.resumes;
+    if (have_body) resume_body = last_body;
+    Backoff(attempt);
+  }
+}
+
+absl::StatusOr<v1::Job> ScapeClient::SubmitJob(const v1::SubmitJobRequest& request) {
+  v1::Job job;
+  absl::Status s = WithRetries(Safety::kCreates, [&](Server& server) {
+    grpc::ClientContext context;
+    Prepare(&context, true);
+    job.Clear();
+    return server.stub->SubmitJob(&context, request, &job);
+  });
+  if (!s.ok()) return s;
+  return job;
+}
+
+absl::StatusOr<v1::Job> ScapeClient::GetJob(const std::string& job_id, bool include_results) {
+  v1::GetJobRequest request;
+  request.set_job_id(job_id);
+  request.set_include_results(include_results);
+  v1::Job job;
+  absl::Status s = OnJobServer(job_id, [&](Server& server) {
+    grpc::ClientContext context;
+    Prepare(&context, true);
+    job.Clear();
+    return server.stub->GetJob(&context, request, &job);
+  });
+  if (!s.ok()) return s;
+  return job;
+}
+
+absl::StatusOr<v1::Job> ScapeClient::CancelJob(const std::string& job_id) {
+  v1::CancelJobRequest request;
+  request.set_job_id(job_id);
+  v1::Job job;
+  absl::Status s = OnJobServer(job_id, [&](Server& server) {
+    grpc::ClientContext context;
+    Prepare(&context, true);
+    job.Clear();
+    return server.stub->CancelJob(&context, request, &job);
+  });
+  if (!s.ok()) return s;
+  return job;
+}
+
+absl::StatusOr<v1::Job> ScapeClient::WatchJob(
+    const std::string& job_id, bool include_results,
+    const std::function<void(const v1::JobUpdate&)>& on_update) {
+  v1::WatchJobRequest request;
+  request.set_job_id(job_id);
+  request.set_include_results(include_results);
+  v1::Job last;
+  absl::Status s = OnJobServer(job_id, [&](Server& server) {
+    grpc::ClientContext context;
+    Prepare(&context, true);
+    std::unique_ptr<grpc::ClientReader<v1::JobUpdate>> reader =
+        server.stub->WatchJob(&context, request);
+    v1::JobUpdate update;
+    while (reader->Read(&update)) {
+      last = update.job();
+      on_update(update);
+    }
+    return reader->Finish();
+  });
+  if (!s.ok()) return s;
+  return last;
+}
+
+absl::StatusOr<std::vector<v1::Job>> ScapeClient::ListJobs(v1::JobState state, int limit,
+                                                           std::vector<std::string>* unreachable) {
+  v1::ListJobsRequest request;
+  request.set_state(state);
+  request.set_limit(limit);
+  std::vector<v1::Job> out;
+  absl::Status first_error;
+  int answered = 0;
+  for (Server& server : servers_) {
+    grpc::ClientContext context;
+    Prepare(&context, true);
+    v1::ListJobsResponse response;
+    grpc::Status s = server.stub->ListJobs(&context, request, &response);
+    if (!s.ok()) {
+      if (s.error_code() != grpc::StatusCode::UNAVAILABLE) return Error(server, s);
+      if (first_error.ok()) first_error = Error(server, s);
+      if (unreachable) unreachable->push_back(server.address);
+      continue;
+    }
+    ++answered;
+    for (v1::Job& j : *response.mutable_jobs()) out.push_back(std::move(j));
+  }
+  if (answered == 0) return first_error;
+  return out;
+}
+
+absl::StatusOr<v1::RenderResponse> ScapeClient::Render(const v1::Rig& rig,
+                                                       const v1::BodyParams& body) {
+  v1::CreateSessionRequest create;
+  *create.mutable_rig() = rig;
+  create.set_label("scape-client render");
+  v1::Session session;
+  size_t index = 0;
+  absl::Status s = WithRetries(
+      Safety::kCreates,
+      [&](Server& server) {
+        grpc::ClientContext context;
+        Prepare(&context, true);
+        session.Clear();
+        return server.stub->CreateSession(&context, create, &session);
+      },
+      &index);
+  if (!s.ok()) return s;
+  Server& server = servers_[index];
+  v1::RenderRequest request;
+  request.set_session_id(session.session_id());
+  *request.mutable_body() = body;
+  v1::RenderResponse response;
+  grpc::Status status;
+  {
+    grpc::ClientContext context;
+    Prepare(&context, true);
+    status = server.stub->Render(&context, request, &response);
+  }
+  grpc::ClientContext close_context;
+  Prepare(&close_context, true);
+  v1::CloseSessionRequest close;
+  close.set_session_id(session.session_id());
+  v1::CloseSessionResponse closed;
+  server.stub->CloseSession(&close_context, close, &closed);
+  if (!status.ok()) return Error(server, status);
+  return response;
+}
+
+int ExitCode(const absl::Status& status) {
+  switch (status.code()) {
+    case absl::StatusCode::kOk:
+      return 0;
+    case absl::StatusCode::kInvalidArgument:
+    case absl::StatusCode::kOutOfRange:
+      return 2;
+    case absl::StatusCode::kNotFound:
+      return 3;
+    case absl::StatusCode::kUnavailable:
+    case absl::StatusCode::kDeadlineExceeded:
+      return 4;
+    case absl::StatusCode::kUnauthenticated:
+    case absl::StatusCode::kPermissionDenied:
+      return 5;
+    case absl::StatusCode::kResourceExhausted:
+      return 6;
+    case absl::StatusCode::kFailedPrecondition:
+      return 7;
+    case absl::StatusCode::kCancelled:
+      return 8;
+    default:
+      return 1;
+  }
+}
+
+}  // namespace scape::client

@@ -1,0 +1,130 @@
+#pragma once
+
+// The thin client library of scaped (scape/v1/fitting_service.proto): channels to one or more
+// daemons picked round robin per unit of work (a Fit call, a job, a whole stream with its session,
+// which live on one daemon), TLS and bearer-token credentials, deadlines, and retries where they
+// are safe:
+//   - calls that only read (GetModelInfo, GetJob, ListJobs, GetMetrics) and Fit (a pure function
+//     of its request) are retried on UNAVAILABLE and RESOURCE_EXHAUSTED on the next daemon;
+//   - calls that create something (CreateSession, SubmitJob) only when the daemon did not take the
+//     call: it could not be reached, was shutting down, or was at capacity;
+//   - a stream cut by a daemon's shutdown resumes on the next daemon from the first frame without a
+//     result, started from the last fitted body (the results the stream delivered stay valid).
+// Errors are absl::Status with the gRPC code and the daemon's message prefixed by its address.
+
+#include <atomic>
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include <grpcpp/grpcpp.h>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "scape/v1/fitting_service.grpc.pb.h"
+
+namespace scape::client {
+
+struct ClientOptions {
+  // host:port of each daemon, at least one.
+  std::vector<std::string> servers;
+  // Bearer token sent as `authorization: Bearer <token>` ("" = none).
+  std::string token;
+  // TLS: on with `tls`, or when any of the files is given. CA of the daemon's certificate (PEM;
+  // "" = the system's roots); client certificate chain and key for mutual TLS (both or neither);
+  // the name to check the certificate against instead of the host ("" = the host).
+  bool tls = false;
+  std::string tls_ca_file, tls_cert_file, tls_key_file, tls_server_name;
+  // Deadline of each unary call and of waiting for a job, seconds (0 = none); streams have none.
+  double timeout_s = 0;
+  // Further tries of a safe call (see the file comment), each on the next daemon, >= 0.
+  int retries = 2;
+  // First pause between tries, seconds, doubled per try.
+  double retry_backoff_s = 0.2;
+  // Largest message sent or received, bytes.
+  int64_t max_message_bytes = 64 << 20;
+
+  absl::Status Validate() const;
+};
+
+// What a stream did.
+struct StreamStats {
+  int64_t frames = 0;                // frames of the sequence
+  int64_t results = 0;               // results delivered
+  int resumes = 0;                   // times it moved to another daemon
+  std::vector<std::string> servers;  // the daemons it used, in order
+};
+
+// Produces frame i (0-based) of a sequence for StreamSequence (e.g. reading its PNGs from disk).
+using FrameSource = std::function<absl::StatusOr<v1::Frame>(int64_t i)>;
+
+class ScapeClient {
+ public:
+  static absl::StatusOr<std::unique_ptr<ScapeClient>> Create(const ClientOptions& options);
+
+  absl::StatusOr<v1::ModelInfo> GetModelInfo(bool include_template);
+  absl::StatusOr<v1::Metrics> GetMetrics(int server_index = 0);
+  absl::StatusOr<v1::FitResponse> Fit(const v1::FitRequest& request);
+
+  // Streams frames 0..count−1 through a new session (rig, options, start) with StreamFit and calls
+  // `on_result` with each result in frame order; closes the session at the end. `on_progress`
+  // (may be empty) gets (frames sent, results) as they change.
+  absl::StatusOr<StreamStats> StreamSequence(
+      const v1::Rig& rig, const v1::FitOptions& options, const v1::BodyParams& start, int64_t count,
+      const FrameSource& frames, const std::function<void(const v1::FrameResult&)>& on_result,
+      const std::function<void(int64_t, int64_t)>& on_progress = {});
+
+  // Jobs live on the daemon that took them; the calls on a job id ask each daemon in turn.
+  absl::StatusOr<v1::Job> SubmitJob(const v1::SubmitJobRequest& request);
+  absl::StatusOr<v1::Job> GetJob(const std::string& job_id, bool include_results);
+  absl::StatusOr<v1::Job> CancelJob(const std::string& job_id);
+  // Calls `on_update` with each update until the job ends; returns the last job state.
+  absl::StatusOr<v1::Job> WatchJob(const std::string& job_id, bool include_results,
+                                   const std::function<void(const v1::JobUpdate&)>& on_update);
+  // The jobs of every daemon, newest first per daemon (a daemon that cannot be reached is an
+  // error unless another answers; its address is then in `unreachable`).
+  absl::StatusOr<std::vector<v1::Job>> ListJobs(v1::JobState state, int limit,
+                                                std::vector<std::string>* unreachable = nullptr);
+
+  // Silhouettes of a body in a rig, through a temporary session.
+  absl::StatusOr<v1::RenderResponse> Render(const v1::Rig& rig, const v1::BodyParams& body);
+
+  int num_servers() const { return static_cast<int>(servers_.size()); }
+
+ private:
+  struct Server {
+    std::string address;
+    std::shared_ptr<grpc::Channel> channel;
+    std::unique_ptr<v1::ScapeFitter::Stub> stub;
+  };
+  enum class Safety { kIdempotent, kCreates };
+
+  explicit ScapeClient(const ClientOptions& options) : options_(options) {}
+  // The next daemon, round robin.
+  size_t Next();
+  void Prepare(grpc::ClientContext* context, bool deadline) const;
+  bool Retryable(const grpc::Status& status, Safety safety) const;
+  void Backoff(int attempt) const;
+  absl::Status Error(const Server& server, const grpc::Status& status) const;
+  // Runs call(server) on successive daemons while it fails in a retryable way.
+  template <typename Call>
+  absl::Status WithRetries(Safety safety, Call&& call, size_t* used = nullptr);
+  // Runs call(server) on each daemon (first `first`) until one answers other than NOT_FOUND.
+  template <typename Call>
+  absl::Status OnJobServer(const std::string& job_id, Call&& call);
+
+  ClientOptions options_;
+  std::vector<Server> servers_;
+  std::atomic<size_t> next_{0};
+};
+
+// Exit code of scape-client for a status (a script can rely on these):
+//   0 OK, 1 other failure, 2 bad input (INVALID_ARGUMENT, OUT_OF_RANGE), 3 NOT_FOUND,
+//   4 no daemon could do it (UNAVAILABLE, DEADLINE_EXCEEDED), 5 UNAUTHENTICATED or
+//   PERMISSION_DENIED, 6 RESOURCE_EXHAUSTED, 7 FAILED_PRECONDITION, 8 CANCELLED (e.g. a job
+//   cancelled while watched).
+int ExitCode(const absl::Status& status);
+
+}  // namespace scape::client

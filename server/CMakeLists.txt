@@ -1,0 +1,20 @@
+# server: `scaped`, the fitting daemon (issue 6) — the service, sessions, jobs, pools, metrics — as a
+# library (scape_server, which tests start in-process) and a thin main. Depends on everything below.
+add_library(scape_server
+  config.cc
+  fitting_service.cc
+  job_manager.cc
+  metrics.cc
+  request_validation.cc
+  server.cc
+  session.cc
+  worker_pool.cc)
+target_include_directories(scape_server PUBLIC ${PROJECT_SOURCE_DIR})
+target_compile_definitions(scape_server PRIVATE SCAPE_VERSION="${PROJECT_VERSION}")
+target_link_libraries(scape_server
+  PUBLIC scape_core scape_render scape_proto scape_service_proto gRPC::grpc++ gRPC::grpc++_reflection
+         spdlog::spdlog Threads::Threads)
+
+add_executable(scaped scaped_main.cc)
+target_link_libraries(scaped PRIVATE scape_server CLI11::CLI11)
+target_compile_definitions(scaped PRIVATE SCAPE_VERSION_STRING="${PROJECT_VERSION}")

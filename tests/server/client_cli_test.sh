@@ -1,0 +1,72 @@
+#!/usr/bin/env bash
+# scape-client against a scaped subprocess on an ephemeral loopback port: info, stream and fit
+# (outputs in the layout of `scape fit`, readable by `scape evaluate`), jobs, render, and the exit
+# codes scripts rely on.
+set -euo pipefail
+scape=${1:?usage: client_cli_test.sh SCAPE SCAPED SCAPE_CLIENT}
+scaped=${2:?}
+client=${3:?}
+tmp=$(mktemp -d)
+pid=
+cleanup() {
+  [[ -n $pid ]] && kill -9 "$pid" 2> /dev/null || true
+  rm -rf "$tmp"
+}
+trap cleanup EXIT
+fail() { echo "client_cli_test: FAIL: $*" >&2; exit 1; }
+expect_code() {  # expect_code CODE command...
+  local want=$1; shift
+  set +e; "$@" > /dev/null 2> "$tmp/err"; local got=$?; set -e
+  [[ $got -eq $want ]] || fail "exit $got (want $want): $* ($(cat "$tmp/err"))"
+}
+
+"$scape" tube-model --out "$tmp/tube.scape" --rings 30 --segments 20 --parts 3 --betas 3 > /dev/null
+"$scape" synth --model "$tmp/tube.scape" --motion random --frames 3 --width 80 --height 60 \
+  --camera-height 1.0 --target-height 0.5 --fov 50 --out "$tmp/cap" > /dev/null
+"$scaped" --model "$tmp/tube.scape" --listen-address 127.0.0.1:0 --port-file "$tmp/port" \
+  --worker-threads 1 --log-level warn &
+pid=$!
+for _ in $(seq 600); do [[ -s $tmp/port ]] && break; sleep 0.1; done
+[[ -s $tmp/port ]] || fail "scaped wrote no port file"
+c=("$client" --server "127.0.0.1:$(cat "$tmp/port")")
+search=(--particles 40 --layers 5 --track-particles 24 --track-layers 3 --threads 1)
+
+"${c[@]}" info | grep -q '"betas": 3' || fail "info"
+"${c[@]}" stream --capture "$tmp/cap" --out "$tmp/s" "${search[@]}" --overlays \
+  --no-progress > "$tmp/s.json" 2> /dev/null
+[[ $(wc -l < "$tmp/s/frames.jsonl") -eq 3 ]] || fail "stream: frames.jsonl"
+for f in meshes/000000.ply meshes/000002.ply motion.bvh overlays/000001/cam00.png summary.json; do
+  [[ -s $tmp/s/$f ]] || fail "stream: no $f"
+done
+grep -q '"mpjpe_mm"' "$tmp/s.json" || fail "stream: no accuracy against the ground truth"
+# The same JSON lines as `scape fit`: `scape evaluate` reads them.
+"$scape" evaluate --capture "$tmp/cap" --fits "$tmp/s/frames.jsonl" --model "$tmp/tube.scape" \
+  > /dev/null || fail "scape evaluate cannot read the client's frames.jsonl"
+
+"${c[@]}" fit --capture "$tmp/cap" --out "$tmp/f" "${search[@]}" --no-meshes > /dev/null 2>&1
+[[ $(wc -l < "$tmp/f/frames.jsonl") -eq 3 ]] || fail "fit: frames.jsonl"
+[[ -s $tmp/f/motion.bvh && ! -e $tmp/f/meshes/000000.ply ]] || fail "fit: --no-meshes"
+
+job=$("${c[@]}" job submit --capture "$tmp/cap" "${search[@]}" --label cli --meshes | \
+  sed -n 's/.*"job_id": "\([^"]*\)".*/\1/p')
+[[ -n $job ]] || fail "job submit printed no job_id"
+"${c[@]}" job watch "$job" --out "$tmp/j" > /dev/null 2>&1 || fail "job watch"
+[[ $(wc -l < "$tmp/j/frames.jsonl") -eq 3 ]] || fail "job watch: frames.jsonl"
+[[ -s $tmp/j/meshes/000002.ply ]] || fail "job watch: meshes"
+"${c[@]}" job list --state succeeded | grep -q "$job" || fail "job list"
+
+head -1 "$tmp/s/frames.jsonl" > "$tmp/body.json"
+"${c[@]}" render --rig "$tmp/cap/rig.json" --body "$tmp/body.json" --out "$tmp/r" > /dev/null
+[[ -s $tmp/r/cam03.png ]] || fail "render"
+
+expect_code 3 "${c[@]}" job get j-nope
+expect_code 7 "${c[@]}" job cancel "$job"
+expect_code 2 "${c[@]}" stream --capture "$tmp/nonexistent" --no-progress
+expect_code 2 "${c[@]}" stream --capture "$tmp/cap" --particles 2 --no-progress
+expect_code 4 "$client" --server 127.0.0.1:1 --retries 0 info
+expect_code 2 "$client" --bogus-flag info
+
+kill -TERM "$pid"
+wait "$pid" || fail "scaped exited $? after SIGTERM"
+pid=
+echo "client_cli_test: ok"
