@@ -33,6 +33,9 @@ print("main_job.sh: fitted %d frames, %.1f s and %d evaluations per frame: preci
          s["recall"], a.get("mpjpe_mm", float("nan")), a.get("vertex_error_mm", float("nan")),
          a.get("height_error_mm", float("nan"))))
 PY
+# The same capture through the daemon: scaped on a loopback port, streamed by scape-client, the
+# accuracy printed, overlays in $OUT/daemon/overlays, scaped stopped with SIGTERM.
+scripts/daemon_demo.sh "$BUILD_DIR" "$OUT"
 echo "main_job.sh: learned $OUT/default.scape (report $OUT/default_report.json);" \
   "wrote $OUT/body.ply, $OUT/body.png, a synthetic capture in $OUT/capture and its fit in" \
-  "$OUT/fit (frames.jsonl, meshes/, overlays/, motion.bvh)"
+  "$OUT/fit (frames.jsonl, meshes/, overlays/, motion.bvh) and through scaped in $OUT/daemon"
