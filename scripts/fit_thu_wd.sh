@@ -15,11 +15,11 @@ if [[ ! -f "$DATA/calibParamsI.txt" ]]; then
   echo "fit_thu_wd.sh: no thu-wd data at $DATA; nothing to do" >&2
   exit 0
 fi
-# The calibration is in decimetres with the up direction along file (-0.054, -0.916, -0.398).
+# The calibration is in decimetres (libpng's warning about the masks' colour profile is dropped) with the up direction along file (-0.054, -0.916, -0.398).
 "$SCAPE" --log-level warn capture import --projections "$DATA/calibParamsI.txt" \
   --masks "$DATA/silhouettes/WD2_{camera}_00020_segmented.png" --width 1024 --height 768 \
   --unit-scale 0.1 --up=-0.054,-0.916,-0.398 --center --scale 0.25 --out "$OUT/thu-wd/capture" \
-  > /dev/null
+  > /dev/null 2> >(grep -v 'iCCP: known incorrect sRGB profile' >&2)
 "$SCAPE" --log-level warn fit --model "$OUT/default.scape" --capture "$OUT/thu-wd/capture" \
   --out "$OUT/thu-wd/fit" --overlays --particles 200 --layers 10 --track-particles 200 \
   --track-layers 8 --refine-sweeps 2 > /dev/null
