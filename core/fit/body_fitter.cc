@@ -407,18 +407,16 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
       break;
     }
   }
-  // The best branch at full detail.
-  double best_full = std::numeric_limits<double>::infinity();
-  Eigen::VectorXd best_x = branches[0].current;
-  for (const Branch& b : branches) {
-    current = b.current;
-    const double c = make_cost({0, false}, {})(Eigen::VectorXd());
-    if (c < best_full) {
-      best_full = c;
-      best_x = b.current;
-    }
+  // The best branch at full detail; the others are reported as alternatives.
+  std::vector<std::pair<double, int>> ranked;
+  for (size_t i = 0; i < branches.size(); ++i) {
+    current = branches[i].current;
+    ranked.emplace_back(make_cost({0, false}, {})(Eigen::VectorXd()), static_cast<int>(i));
   }
-  current = best_x;
+  std::stable_sort(ranked.begin(), ranked.end());
+  for (size_t i = 1; i < ranked.size(); ++i)
+    fit.alternatives.push_back(layout.FromVector(branches[ranked[i].second].current));
+  current = branches[ranked[0].second].current;
   if (start != nullptr) {
     // Never worse than the starting body (the coarse stages judge at low resolution).
     const Eigen::VectorXd s = layout.ToVector(*start).cwiseMax(lower).cwiseMin(upper);

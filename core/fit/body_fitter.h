@@ -90,6 +90,9 @@ struct BodyFit {
   int64_t evaluations = 0;
   int64_t refine_evaluations = 0;  // of those, spent by the local refinement
   double search_cost = 0;          // full-detail cost before the refinement
+  // A cold start's other surviving heading branches (e.g. the body turned by π, which casts
+  // nearly the same silhouettes), best first, before refinement; empty otherwise.
+  std::vector<BodyParams> alternatives;
   double seconds = 0;
   bool stopped = false;  // cancelled or out of time
 };

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <numbers>
+#include <optional>
 
 #include <nlohmann/json.hpp>
 
@@ -140,14 +141,26 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
     if (o.initial_pose.size() == 0) o.initial_pose = RelaxedPose(model_->skeleton);
     SCAPE_ASSIGN_OR_RETURN(fit, FitBody(*evaluator_, o, nullptr, centre, ctl));
     if (options_.polish_cold && !fit.stopped) {
-      // A tracked search from the cold answer, as if it were the previous frame: it never makes
-      // the fit worse (FitBody keeps its start when nothing better turns up).
-      BodyFitOptions t = options_.track;
-      t.beta_prior_mean = fit.params.betas;
-      SCAPE_ASSIGN_OR_RETURN(BodyFit polished,
-                             FitBody(*evaluator_, t, &fit.params, Eigen::Vector3d::Zero(), ctl));
-      polished.evaluations += fit.evaluations;
-      fit = std::move(polished);
+      // A tracked search from the cold answer and from each other surviving heading branch, as
+      // if it were the previous frame; the best polished one wins. A polished fit is never worse
+      // than its start (FitBody keeps its start when nothing better turns up), and polishing the
+      // runner-up too lets a front/back flip lose on the evidence of the whole search.
+      std::vector<BodyParams> starts = {fit.params};
+      starts.insert(starts.end(), fit.alternatives.begin(), fit.alternatives.end());
+      int64_t evaluations = fit.evaluations;
+      std::optional<BodyFit> best;
+      for (const BodyParams& s : starts) {
+        BodyFitOptions t = options_.track;
+        t.beta_prior_mean = s.betas;
+        SCAPE_ASSIGN_OR_RETURN(BodyFit polished,
+                               FitBody(*evaluator_, t, &s, Eigen::Vector3d::Zero(), ctl));
+        evaluations += polished.evaluations;
+        const bool stopped = polished.stopped;
+        if (!best || polished.cost < best->cost) best = std::move(polished);
+        if (stopped) break;
+      }
+      best->evaluations = evaluations;
+      fit = std::move(*best);
     }
   }
 

@@ -78,6 +78,9 @@ TEST_F(BodyFitterTest, RecoversASyntheticFrameFromTheSilhouettesAlone) {
   // go through the 10 remaining layers (the empty limb stage's layers move to the fine one).
   EXPECT_EQ(fit->evaluations - fit->refine_evaluations, 150 * (4 * 6 + 2 * 10));
   EXPECT_GT(fit->refine_evaluations, 0);
+  // The runner-up heading branch is reported for the caller to polish too.
+  ASSERT_EQ(fit->alternatives.size(), 1u);
+  EXPECT_EQ(fit->alternatives[0].body_pose.size(), fit->params.body_pose.size());
   EXPECT_LE(fit->cost, fit->search_cost);  // the refinement never loses (the prior is ≥ 0)
   ASSERT_EQ(fit->per_view.size(), 4u);
   for (const SilhouetteScore& s : fit->per_view) {
@@ -104,6 +107,7 @@ TEST_F(BodyFitterTest, RecoversASyntheticFrameFromTheSilhouettesAlone) {
   track.search.layers = 4;
   auto again = FitBody(*evaluator_, track, &fit->params, c);
   ASSERT_TRUE(again.ok());
+  EXPECT_TRUE(again->alternatives.empty());  // a started fit searches one heading
   EXPECT_LE(again->cost, 1.5 * fit->cost + 1e-3);
 }
 
