@@ -200,15 +200,7 @@ absl::StatusOr<StreamStats> ScapeClient::StreamSequence(
     create.set_label("scape-client stream");
     v1::Session session;
     size_t index = 0;
-    absl::Status s = WithRetries(
-        Safety::kCreates,
-        [&](Server& server) {
-          grpc::ClientContext context;
-          Prepare(&context, true);
-          session.Clear();
-          return server.stub->CreateSession(&context, create, &session);
-        },
-        &index);
+    absl::Status s = CreateSessionOnNext(create, &session, &index);
     if (!s.ok()) return s;
     Server& server = servers_[index];
     stats.servers.push_back(server.address);
@@ -378,6 +370,19 @@ absl::StatusOr<std::vector<v1::Job>> ScapeClient::ListJobs(v1::JobState state, i
   return out;
 }
 
+absl::Status ScapeClient::CreateSessionOnNext(const v1::CreateSessionRequest& create,
+                                              v1::Session* session, size_t* index) {
+  return WithRetries(
+      Safety::kCreates,
+      [&](Server& server) {
+        grpc::ClientContext context;
+        Prepare(&context, true);
+        session->Clear();
+        return server.stub->CreateSession(&context, create, session);
+      },
+      index);
+}
+
 absl::StatusOr<v1::RenderResponse> ScapeClient::Render(const v1::Rig& rig,
                                                        const v1::BodyParams& body) {
   v1::CreateSessionRequest create;
@@ -385,15 +390,7 @@ absl::StatusOr<v1::RenderResponse> ScapeClient::Render(const v1::Rig& rig,
   create.set_label("scape-client render");
   v1::Session session;
   size_t index = 0;
-  absl::Status s = WithRetries(
-      Safety::kCreates,
-      [&](Server& server) {
-        grpc::ClientContext context;
-        Prepare(&context, true);
-        session.Clear();
-        return server.stub->CreateSession(&context, create, &session);
-      },
-      &index);
+  absl::Status s = CreateSessionOnNext(create, &session, &index);
   if (!s.ok()) return s;
   Server& server = servers_[index];
   v1::RenderRequest request;

@@ -111,6 +111,10 @@ class ScapeClient {
   // Runs call(server) on successive daemons while it fails in a retryable way.
   template <typename Call>
   absl::Status WithRetries(Safety safety, Call&& call, size_t* used = nullptr);
+  // CreateSession on the next daemon that takes it (retried only where the daemon clearly did
+  // not); `index` receives that daemon's index.
+  absl::Status CreateSessionOnNext(const v1::CreateSessionRequest& create, v1::Session* session,
+                                   size_t* index);
   // Runs call(server) on each daemon (first `first`) until one answers other than NOT_FOUND.
   template <typename Call>
   absl::Status OnJobServer(const std::string& job_id, Call&& call);
