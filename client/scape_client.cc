@@ -150,12 +150,8 @@ absl::StatusOr<v1::ModelInfo> ScapeClient::GetModelInfo(bool include_template) {
   v1::GetModelInfoRequest request;
   request.set_include_template(include_template);
   v1::ModelInfo info;
-  absl::Status s = WithRetries(Safety::kIdempotent, [&](Server& server) {
-    grpc::ClientContext context;
-    Prepare(&context, true);
-    info.Clear();
-    return server.stub->GetModelInfo(&context, request, &info);
-  });
+  absl::Status s = WithRetries(Safety::kIdempotent,
+                               UnaryCall(&v1::ScapeFitter::Stub::GetModelInfo, request, &info));
   if (!s.ok()) return s;
   return info;
 }
@@ -173,12 +169,8 @@ absl::StatusOr<v1::Metrics> ScapeClient::GetMetrics(int server_index) {
 
 absl::StatusOr<v1::FitResponse> ScapeClient::Fit(const v1::FitRequest& request) {
   v1::FitResponse response;
-  absl::Status s = WithRetries(Safety::kIdempotent, [&](Server& server) {
-    grpc::ClientContext context;
-    Prepare(&context, true);
-    response.Clear();
-    return server.stub->Fit(&context, request, &response);
-  });
+  absl::Status s =
+      WithRetries(Safety::kIdempotent, UnaryCall(&v1::ScapeFitter::Stub::Fit, request, &response));
   if (!s.ok()) return s;
   return response;
 }
@@ -282,12 +274,8 @@ absl::StatusOr<StreamStats> ScapeClient::StreamSequence(
 
 absl::StatusOr<v1::Job> ScapeClient::SubmitJob(const v1::SubmitJobRequest& request) {
   v1::Job job;
-  absl::Status s = WithRetries(Safety::kCreates, [&](Server& server) {
-    grpc::ClientContext context;
-    Prepare(&context, true);
-    job.Clear();
-    return server.stub->SubmitJob(&context, request, &job);
-  });
+  absl::Status s =
+      WithRetries(Safety::kCreates, UnaryCall(&v1::ScapeFitter::Stub::SubmitJob, request, &job));
   if (!s.ok()) return s;
   return job;
 }
@@ -297,12 +285,7 @@ absl::StatusOr<v1::Job> ScapeClient::GetJob(const std::string& job_id, bool incl
   request.set_job_id(job_id);
   request.set_include_results(include_results);
   v1::Job job;
-  absl::Status s = OnJobServer(job_id, [&](Server& server) {
-    grpc::ClientContext context;
-    Prepare(&context, true);
-    job.Clear();
-    return server.stub->GetJob(&context, request, &job);
-  });
+  absl::Status s = OnJobServer(job_id, UnaryCall(&v1::ScapeFitter::Stub::GetJob, request, &job));
   if (!s.ok()) return s;
   return job;
 }
@@ -311,12 +294,7 @@ absl::StatusOr<v1::Job> ScapeClient::CancelJob(const std::string& job_id) {
   v1::CancelJobRequest request;
   request.set_job_id(job_id);
   v1::Job job;
-  absl::Status s = OnJobServer(job_id, [&](Server& server) {
-    grpc::ClientContext context;
-    Prepare(&context, true);
-    job.Clear();
-    return server.stub->CancelJob(&context, request, &job);
-  });
+  absl::Status s = OnJobServer(job_id, UnaryCall(&v1::ScapeFitter::Stub::CancelJob, request, &job));
   if (!s.ok()) return s;
   return job;
 }
@@ -372,15 +350,8 @@ absl::StatusOr<std::vector<v1::Job>> ScapeClient::ListJobs(v1::JobState state, i
 
 absl::Status ScapeClient::CreateSessionOnNext(const v1::CreateSessionRequest& create,
                                               v1::Session* session, size_t* index) {
-  return WithRetries(
-      Safety::kCreates,
-      [&](Server& server) {
-        grpc::ClientContext context;
-        Prepare(&context, true);
-        session->Clear();
-        return server.stub->CreateSession(&context, create, session);
-      },
-      index);
+  return WithRetries(Safety::kCreates,
+                     UnaryCall(&v1::ScapeFitter::Stub::CreateSession, create, session), index);
 }
 
 absl::StatusOr<v1::RenderResponse> ScapeClient::Render(const v1::Rig& rig,

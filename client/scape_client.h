@@ -108,6 +108,17 @@ class ScapeClient {
   bool Retryable(const grpc::Status& status, Safety safety) const;
   void Backoff(int attempt) const;
   absl::Status Error(const Server& server, const grpc::Status& status) const;
+  // One call of the unary stub method on a server, with a fresh prepared context and the response
+  // cleared first (for WithRetries and OnJobServer).
+  template <typename Method, typename Request, typename Response>
+  auto UnaryCall(Method method, const Request& request, Response* response) {
+    return [this, method, &request, response](Server& server) {
+      grpc::ClientContext context;
+      Prepare(&context, true);
+      response->Clear();
+      return ((*server.stub).*method)(&context, request, response);
+    };
+  }
   // Runs call(server) on successive daemons while it fails in a retryable way.
   template <typename Call>
   absl::Status WithRetries(Safety safety, Call&& call, size_t* used = nullptr);
