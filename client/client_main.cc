@@ -54,7 +54,7 @@ struct FitFlags {
            betas_v = 0, shape_frames_v = 0, refine_v = 0;
   uint64_t seed_v = 0;
   double time_budget_v = 0;
-  bool plain = false;
+  bool plain = false, no_jumps = false;
 
   void Add(CLI::App* c) {
     particles = c->add_option("--particles", particles_v, "particles per layer, cold frames");
@@ -71,6 +71,7 @@ struct FitFlags {
         c->add_option("--shape-frames", shape_frames_v, "frames whose shapes make the sequence's");
     refine = c->add_option("--refine-sweeps", refine_v, "local refinement sweeps");
     c->add_flag("--plain", plain, "search every parameter from the first layer");
+    c->add_flag("--no-jumps", no_jumps, "no kinematic jumps (arms or legs swapped, root untwisted)");
   }
   // Only the flags given are set: the daemon's defaults fill the rest.
   v1::FitOptions Options() const {
@@ -86,6 +87,7 @@ struct FitFlags {
     if (shape_frames->count()) o.set_shape_frames(shape_frames_v);
     if (refine->count()) o.set_refine_sweeps(refine_v);
     if (plain) o.set_hierarchical(false);
+    if (no_jumps) o.set_kinematic_jumps(false);
     return o;
   }
 };

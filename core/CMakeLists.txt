@@ -14,6 +14,7 @@ add_library(scape_core
   databases/tube_model.cc
   fit/annealed_search.cc
   fit/body_fitter.cc
+  fit/kinematic_jumps.cc
   fit/bvh.cc
   fit/camera.cc
   fit/camera_io.cc

@@ -220,6 +220,7 @@ absl::StatusOr<SequenceFitOptions> FitOptionsFromProto(const v1::FitOptions& o,
     out.cold.refine_sweeps = out.track.refine_sweeps = static_cast<int>(o.refine_sweeps());
   }
   if (o.has_hierarchical()) out.cold.hierarchical = out.track.hierarchical = o.hierarchical();
+  if (o.has_kinematic_jumps()) out.kinematic_jumps = o.kinematic_jumps();
   if (o.has_cost_a()) {
     if (!(o.cost_a() > 0 && o.cost_a() < 1))
       return Bad(field + ".cost_a", absl::StrCat(o.cost_a(), " is not in (0, 1)"));
@@ -248,6 +249,7 @@ void FitOptionsToProto(const SequenceFitOptions& o, v1::FitOptions* out) {
   out->set_lost_threshold(o.lost_threshold);
   out->set_refine_sweeps(o.cold.refine_sweeps);
   out->set_hierarchical(o.cold.hierarchical);
+  out->set_kinematic_jumps(o.kinematic_jumps);
   out->set_cost_a(o.evaluator.cost.a);
   out->set_low_detail_faces(o.evaluator.low_detail_faces);
 }

@@ -80,6 +80,7 @@ struct SearchArgs {
   int heading_branches = BodyFitOptions().heading_branches;
   double prior_weight = BodyFitOptions().prior_weight;
   bool plain = false;  // no hierarchical partition
+  bool no_jumps = false;
   uint64_t seed = 1;
   double time_budget_s = 0;
   bool cold_every_frame = false;  // no tracking: every frame from the silhouettes alone
@@ -112,6 +113,8 @@ struct SearchArgs {
     c->add_option("--prior-weight", prior_weight, "weight of the pose and shape prior")
         ->capture_default_str();
     c->add_flag("--plain", plain, "search every parameter from the first layer (not hierarchical)");
+    c->add_flag("--no-jumps", no_jumps,
+                "no kinematic jumps (each frame's body with arms or legs swapped, root untwisted)");
     c->add_option("--seed", seed, "search seed")->capture_default_str();
     c->add_option("--time-budget", time_budget_s, "seconds per frame (0: none)")
         ->capture_default_str();
@@ -141,6 +144,7 @@ struct SearchArgs {
       b->prior_weight = prior_weight;
     }
     o.shape_frames = shape_frames;
+    o.kinematic_jumps = !no_jumps;
     o.evaluator.cost.a = cost_a;
     return o;
   }
@@ -491,11 +495,13 @@ absl::StatusOr<json> RunBenchFit(const BenchFitArgs& a) {
       conditions.push_back({"cold", cold});
       conditions.push_back({"track", track});
       if (!noisy && !a.quick) {
-        SearchArgs plain = cold, norefine = cold;
+        SearchArgs plain = cold, norefine = cold, nojumps = track;
         plain.plain = true;
         norefine.refine_sweeps = 0;
+        nojumps.no_jumps = true;
         conditions.push_back({"cold_plain", plain});
         conditions.push_back({"cold_no_refine", norefine});
+        conditions.push_back({"track_no_jumps", nojumps});
       }
       for (const Condition& c : conditions) {
         // Each subject is its own sequence: fit them separately.

@@ -11,6 +11,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "core/fit/kinematic_jumps.h"
 #include "core/util/status_macros.h"
 
 namespace scape {
@@ -153,6 +154,8 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
   SCAPE_RETURN_IF_ERROR(options.Validate());
   if (options.fix_betas && start == nullptr)
     return absl::InvalidArgumentError("BodyFitOptions.fix_betas needs a starting body");
+  if (options.refine_only && start == nullptr)
+    return absl::InvalidArgumentError("BodyFitOptions.refine_only needs a starting body");
   const auto t0 = Clock::now();
   const ScapeModel& model = evaluator.synthesizer().model();
   const Skeleton& skel = model.skeleton;
@@ -211,30 +214,18 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
   std::vector<char> is_torso(d, 0), is_beta(d, 0);
   for (int i = 0; i < 6; ++i) is_torso[i] = 1;
   for (int j = 1; j < skel.NumJoints(); ++j) {
-    const std::string& name = skel.joint(j).name;
-    const bool limb = name.rfind("l_", 0) == 0 || name.rfind("r_", 0) == 0;
+    const bool limb = IsSideJointName(skel.joint(j).name);
     for (size_t k = 0; k < skel.joint(j).dofs.size(); ++k)
       is_torso[6 + skel.DofOffset(j) + k] = limb ? 0 : 1;
   }
   for (int b = 0; b < nb; ++b) is_beta[6 + nd + b] = 1;
-  // The limb chains (partitioned sampling searches each on its own with the rest held): a chain
-  // starts at a side-named joint whose parent is not side-named.
+  // The limb chains (partitioned sampling searches each on its own with the rest held).
   std::vector<std::vector<int>> chains;
-  {
-    std::vector<int> chain_of(skel.NumJoints(), -1);
-    for (int j = 1; j < skel.NumJoints(); ++j) {
-      const int parent = skel.joint(j).parent;
-      const std::string& name = skel.joint(j).name;
-      if (!(name.rfind("l_", 0) == 0 || name.rfind("r_", 0) == 0)) continue;
-      if (parent >= 0 && chain_of[parent] >= 0) {
-        chain_of[j] = chain_of[parent];
-      } else {
-        chain_of[j] = static_cast<int>(chains.size());
-        chains.emplace_back();
-      }
+  for (const std::vector<int>& joints : LimbChains(skel)) {
+    chains.emplace_back();
+    for (const int j : joints)
       for (size_t k = 0; k < skel.joint(j).dofs.size(); ++k)
-        chains[chain_of[j]].push_back(6 + skel.DofOffset(j) + static_cast<int>(k));
-    }
+        chains.back().push_back(6 + skel.DofOffset(j) + static_cast<int>(k));
   }
   enum class Free { kTorso, kLimbs, kAll };
   const auto free_dims = [&](Free f) {
@@ -359,6 +350,7 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
   int carried = 0;  // layers of a stage with nothing to search go to the next one
   bool first_stage = true;
   for (const Stage& stage : stages) {
+    if (options.refine_only) break;
     const std::vector<int> dims = free_dims(stage.free);
     if (stage.layers + carried <= 0) continue;
     if (dims.empty()) {

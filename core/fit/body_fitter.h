@@ -56,6 +56,8 @@ struct BodyFitOptions {
   // none). Steps start at refine_step_scale · (1 cm, 0.05 rad, 0.1 σ) and halve 3 times.
   int refine_sweeps = 1;
   double refine_step_scale = 1.0;
+  // Skip the particle search: only refine the starting body (needs a start).
+  bool refine_only = false;
   // The cold start's mean joint angles (#DOF; empty: the rest pose).
   Eigen::VectorXd initial_pose;
   // Hold the betas at the start's (tracking with the sequence's shape); needs a start.

@@ -66,6 +66,7 @@ absl::StatusOr<std::unique_ptr<SequenceFitter>> SequenceFitter::Create(
                          HypothesisEvaluator::Create(model, rig, renderer, options.evaluator));
   SynthesizerOptions so;
   SCAPE_ASSIGN_OR_RETURN(f->synthesizer_, Synthesizer::Create(model, so));
+  f->limbs_ = FindLimbSymmetry(model->skeleton, model->up);
   return f;
 }
 
@@ -162,6 +163,37 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
       best->evaluations = evaluations;
       fit = std::move(*best);
     }
+  }
+  if (options_.kinematic_jumps && !fit.stopped) {
+    // The kinematic jumps of the answer, each refined like a tracked frame's answer (with the
+    // shape held as the frame's own search held it); the lowest cost wins. The refinement's steps
+    // carry a jump into its new mode: a short particle search from each jump did no better in the
+    // benchmark, for more evaluations.
+    BodyFitOptions t = options_.track;
+    t.refine_only = true;
+    t.refine_sweeps = std::max(1, t.refine_sweeps);
+    if (shape_settled) {
+      t.fix_betas = true;
+    } else {
+      t.beta_prior_mean = shape_.size() > 0 ? shape_ : fit.params.betas;
+    }
+    int64_t evaluations = fit.evaluations;
+    bool stopped = false;
+    for (const BodyParams& jump :
+         KinematicJumps(model_->skeleton, limbs_, model_->up, fit.params)) {
+      SCAPE_ASSIGN_OR_RETURN(BodyFit refined,
+                             FitBody(*evaluator_, t, &jump, Eigen::Vector3d::Zero(), ctl));
+      evaluations += refined.evaluations;
+      stopped = refined.stopped;
+      if (refined.cost < fit.cost) {
+        spdlog::debug("frame {}: a kinematic jump lowers the cost from {:.5f} to {:.5f}", frame,
+                      fit.cost, refined.cost);
+        fit = std::move(refined);
+      }
+      if (stopped) break;
+    }
+    fit.evaluations = evaluations;
+    fit.stopped = fit.stopped || stopped;
   }
 
   // The shared shape: a quality-weighted running mean of the frames' betas (a settled shape is held

@@ -27,6 +27,7 @@
 #include "core/fit/body_fitter.h"
 #include "core/fit/camera.h"
 #include "core/fit/hypothesis_evaluator.h"
+#include "core/fit/kinematic_jumps.h"
 #include "core/fit/silhouette_renderer.h"
 #include "core/geometry/mesh.h"
 
@@ -54,6 +55,12 @@ struct SequenceFitOptions {
   int shape_frames = 3;
   // After a cold fit, a tracked search from its answer (polishing it at the tracking cost).
   bool polish_cold = true;
+  // Kinematic jumps (core/fit/kinematic_jumps.h): after each frame's search, its body with the
+  // root turned back to its children, and with the arms, the legs, or both exchanged left for
+  // right, is refined too, and the lowest cost wins. Silhouettes hardly tell a walk's left leg
+  // forward from its right. (Turning those by π as well never won in the benchmark: the polished
+  // runner-up heading branch of a cold start covers that.)
+  bool kinematic_jumps = true;
   // A tracked frame whose mean recall or precision drops below this is fitted again cold.
   double lost_threshold = 0.5;
   // The evaluator; its cost weighs the body outside the silhouettes and the silhouettes outside
@@ -125,6 +132,7 @@ class SequenceFitter {
   SequenceFitOptions options_;
   std::unique_ptr<HypothesisEvaluator> evaluator_;
   std::unique_ptr<Synthesizer> synthesizer_;  // for meshes and measurements
+  LimbSymmetry limbs_;                         // for the kinematic jumps
   bool have_previous_ = false;
   BodyParams previous_;
   Eigen::VectorXd shape_;

@@ -1,0 +1,179 @@
+#include "core/fit/kinematic_jumps.h"
+
+#include <cmath>
+
+#include "core/body/rotation.h"
+
+namespace scape {
+
+bool IsSideJointName(const std::string& name) {
+  return name.rfind("l_", 0) == 0 || name.rfind("r_", 0) == 0;
+}
+
+std::vector<std::vector<int>> LimbChains(const Skeleton& skeleton) {
+  std::vector<std::vector<int>> chains;
+  std::vector<int> chain_of(skeleton.NumJoints(), -1);
+  for (int j = 1; j < skeleton.NumJoints(); ++j) {
+    if (!IsSideJointName(skeleton.joint(j).name)) continue;
+    const int parent = skeleton.joint(j).parent;
+    if (parent >= 0 && chain_of[parent] >= 0) {
+      chain_of[j] = chain_of[parent];
+    } else {
+      chain_of[j] = static_cast<int>(chains.size());
+      chains.emplace_back();
+    }
+    chains[chain_of[j]].push_back(j);
+  }
+  return chains;
+}
+
+LimbSymmetry FindLimbSymmetry(const Skeleton& skeleton, const Eigen::Vector3d& up) {
+  LimbSymmetry out;
+  const int nj = skeleton.NumJoints();
+  out.chains = LimbChains(skeleton);
+  std::vector<int> chain_of(nj, -1);
+  for (size_t c = 0; c < out.chains.size(); ++c)
+    for (const int j : out.chains[c]) chain_of[j] = static_cast<int>(c);
+  out.mirror_dof.assign(skeleton.NumPoseDofs(), -1);
+  out.mirror_sign.assign(skeleton.NumPoseDofs(), 0.0);
+
+  // The lateral axis: from the right joints to the left ones, across the up axis.
+  const Eigen::Vector3d u = up.normalized();
+  Eigen::Vector3d lateral = Eigen::Vector3d::Zero();
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  int paired = 0;
+  for (int j = 1; j < nj; ++j) {
+    const std::string& name = skeleton.joint(j).name;
+    if (name.rfind("l_", 0) != 0) continue;
+    const int r = skeleton.FindJoint("r_" + name.substr(2));
+    if (r < 0) continue;
+    lateral += skeleton.joint(j).rest_position - skeleton.joint(r).rest_position;
+    centre += skeleton.joint(j).rest_position + skeleton.joint(r).rest_position;
+    ++paired;
+  }
+  lateral -= u * u.dot(lateral);
+  if (paired == 0 || lateral.norm() < 1e-6) return out;
+  const Eigen::Vector3d n = lateral.normalized();
+  centre /= 2.0 * paired;
+  const Eigen::Matrix3d m = Eigen::Matrix3d::Identity() - 2.0 * n * n.transpose();
+
+  for (size_t a = 0; a < out.chains.size(); ++a) {
+    const std::vector<int>& left = out.chains[a];
+    const std::string& root = skeleton.joint(left[0]).name;
+    if (root.rfind("l_", 0) != 0) continue;
+    const int right_root = skeleton.FindJoint("r_" + root.substr(2));
+    if (right_root < 0 || chain_of[right_root] < 0) continue;
+    const int b = chain_of[right_root];
+    const std::vector<int>& right = out.chains[b];
+    if (right.size() != left.size() || right[0] != right_root) continue;
+    // Joint by joint (same names after the side), DOF by DOF.
+    std::vector<std::pair<int, double>> map;  // for each left DOF: right DOF, sign
+    bool mirrors = true;
+    for (size_t i = 0; i < left.size() && mirrors; ++i) {
+      const Joint& jl = skeleton.joint(left[i]);
+      const int ri = skeleton.FindJoint("r_" + jl.name.substr(2));
+      if (ri != right[i]) {
+        mirrors = false;
+        break;
+      }
+      const Joint& jr = skeleton.joint(ri);
+      const Eigen::Vector3d pl = m * (jl.rest_position - centre) + centre;
+      if ((pl - jr.rest_position).norm() > 0.02 || jl.dofs.size() != jr.dofs.size()) {
+        mirrors = false;
+        break;
+      }
+      for (size_t k = 0; k < jl.dofs.size(); ++k) {
+        const Eigen::Vector3d al = m * jl.frame.col(jl.dofs[k].axis);
+        const double s = jr.frame.col(jr.dofs[k].axis).dot(al);
+        if (std::abs(std::abs(s) - 1.0) > 1e-3) {
+          mirrors = false;
+          break;
+        }
+        map.emplace_back(skeleton.DofOffset(ri) + static_cast<int>(k), s > 0 ? -1.0 : 1.0);
+      }
+    }
+    if (!mirrors) continue;
+    size_t next = 0;
+    for (const int j : left) {
+      for (size_t k = 0; k < skeleton.joint(j).dofs.size(); ++k, ++next) {
+        const int dl = skeleton.DofOffset(j) + static_cast<int>(k);
+        const auto [dr, sign] = map[next];
+        out.mirror_dof[dl] = dr;
+        out.mirror_dof[dr] = dl;
+        out.mirror_sign[dl] = sign;
+        out.mirror_sign[dr] = sign;
+      }
+    }
+    out.mirror_pairs.emplace_back(static_cast<int>(a), b);
+  }
+  return out;
+}
+
+Eigen::VectorXd SwapLimbs(const Skeleton& skeleton, const LimbSymmetry& symmetry,
+                          const Eigen::VectorXd& body_pose, const std::vector<int>& pairs) {
+  Eigen::VectorXd out = body_pose;
+  for (const int p : pairs) {
+    const auto [a, b] = symmetry.mirror_pairs[p];
+    for (const int chain : {a, b})
+      for (const int j : symmetry.chains[chain])
+        for (size_t k = 0; k < skeleton.joint(j).dofs.size(); ++k) {
+          const int d = skeleton.DofOffset(j) + static_cast<int>(k);
+          out[symmetry.mirror_dof[d]] = symmetry.mirror_sign[d] * body_pose[d];
+        }
+  }
+  skeleton.ClampToLimits(&out);
+  return out;
+}
+
+std::vector<BodyParams> LimbSwapJumps(const Skeleton& skeleton, const LimbSymmetry& symmetry,
+                                      const BodyParams& body) {
+  std::vector<BodyParams> out;
+  const int n = static_cast<int>(symmetry.mirror_pairs.size());
+  if (n == 0 || n > 8 || body.body_pose.size() != skeleton.NumPoseDofs()) return out;
+  for (unsigned mask = 1; mask < (1u << n); ++mask) {
+    std::vector<int> pairs;
+    for (int p = 0; p < n; ++p)
+      if (mask & (1u << p)) pairs.push_back(p);
+    BodyParams jump = body;
+    jump.body_pose = SwapLimbs(skeleton, symmetry, body.body_pose, pairs);
+    out.push_back(std::move(jump));
+  }
+  return out;
+}
+
+std::optional<BodyParams> RootTwistJump(const Skeleton& skeleton, const Eigen::Vector3d& up,
+                                        const BodyParams& body) {
+  if (body.body_pose.size() != skeleton.NumPoseDofs()) return std::nullopt;
+  const Eigen::Vector3d u = up.normalized();
+  std::vector<std::pair<int, double>> twists;  // body_pose entry, sign of its axis against up
+  for (const int c : skeleton.Children(0)) {
+    const Joint& j = skeleton.joint(c);
+    for (size_t k = 0; k < j.dofs.size(); ++k) {
+      const double s = j.frame.col(j.dofs[k].axis).dot(u);
+      if (std::abs(s) > 0.99) twists.emplace_back(skeleton.DofOffset(c) + static_cast<int>(k), s);
+    }
+  }
+  if (twists.empty()) return std::nullopt;
+  double delta = 0;
+  for (const auto& [d, s] : twists) delta += s * body.body_pose[d];
+  delta /= static_cast<double>(twists.size());
+  if (std::abs(delta) < 0.05) return std::nullopt;
+  BodyParams out = body;
+  out.global_orient =
+      MatrixToAxisAngle(AxisAngleToMatrix(delta * u) * AxisAngleToMatrix(body.global_orient));
+  for (const auto& [d, s] : twists) out.body_pose[d] -= s * delta;
+  skeleton.ClampToLimits(&out.body_pose);
+  return out;
+}
+
+std::vector<BodyParams> KinematicJumps(const Skeleton& skeleton, const LimbSymmetry& symmetry,
+                                       const Eigen::Vector3d& up, const BodyParams& body) {
+  std::vector<BodyParams> out;
+  const std::optional<BodyParams> untwisted = RootTwistJump(skeleton, up, body);
+  if (untwisted) out.push_back(*untwisted);
+  const BodyParams& base = untwisted ? *untwisted : body;
+  for (BodyParams& swap : LimbSwapJumps(skeleton, symmetry, base)) out.push_back(std::move(swap));
+  return out;
+}
+
+}  // namespace scape

@@ -1,0 +1,159 @@
+#include "core/fit/kinematic_jumps.h"
+
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "core/body/human_skeleton.h"
+
+namespace scape {
+namespace {
+
+class KinematicJumpsTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    skel_ = Skeleton::Create(HumanJoints()).value();
+    symmetry_ = FindLimbSymmetry(skel_, Eigen::Vector3d::UnitZ());
+  }
+
+  int Dof(const std::string& joint, int k) const {
+    return skel_.DofOffset(skel_.FindJoint(joint)) + k;
+  }
+
+  // A random pose inside the limits with the spine and head straight (a left–right symmetric
+  // torso), seeded.
+  Eigen::VectorXd RandomLimbPose(uint32_t seed) const {
+    std::mt19937 rng(seed);
+    Eigen::VectorXd pose(skel_.NumPoseDofs());
+    for (int j = 1; j < skel_.NumJoints(); ++j) {
+      const Joint& joint = skel_.joint(j);
+      for (size_t k = 0; k < joint.dofs.size(); ++k) {
+        std::uniform_real_distribution<double> u(joint.dofs[k].min_angle, joint.dofs[k].max_angle);
+        pose[skel_.DofOffset(j) + k] = IsSideJointName(joint.name) ? u(rng) : 0.0;
+      }
+    }
+    return pose;
+  }
+
+  Eigen::Vector3d Position(const BodyParams& p, const std::string& joint) const {
+    return skel_.Pose(p).joint_positions.row(skel_.FindJoint(joint)).transpose();
+  }
+
+  Skeleton skel_;
+  LimbSymmetry symmetry_;
+};
+
+TEST_F(KinematicJumpsTest, FindsTheLimbChainsAndTheirMirrorImages) {
+  ASSERT_EQ(symmetry_.chains.size(), 4u);
+  std::vector<std::string> roots;
+  for (const auto& chain : symmetry_.chains) {
+    ASSERT_EQ(chain.size(), 3u);
+    roots.push_back(skel_.joint(chain[0]).name);
+  }
+  EXPECT_EQ(roots, (std::vector<std::string>{"l_upper_arm", "r_upper_arm", "l_thigh", "r_thigh"}));
+  ASSERT_EQ(symmetry_.mirror_pairs.size(), 2u);
+  EXPECT_EQ(symmetry_.mirror_pairs[0], std::make_pair(0, 1));
+  EXPECT_EQ(symmetry_.mirror_pairs[1], std::make_pair(2, 3));
+  // An involution on the limbs' DOFs; the spine and head have none.
+  for (int d = 0; d < skel_.NumPoseDofs(); ++d) {
+    const int m = symmetry_.mirror_dof[d];
+    if (m < 0) {
+      EXPECT_EQ(symmetry_.mirror_sign[d], 0.0) << skel_.DofName(d);
+      continue;
+    }
+    EXPECT_EQ(symmetry_.mirror_dof[m], d) << skel_.DofName(d);
+    EXPECT_EQ(symmetry_.mirror_sign[m], symmetry_.mirror_sign[d]) << skel_.DofName(d);
+  }
+  EXPECT_EQ(symmetry_.mirror_dof[Dof("chest", 2)], -1);
+  // Angles about the lateral axis (flexion of the hip and knee) keep their sign; the others
+  // (abduction, rotation, the elbow's flexion about z) change it.
+  EXPECT_EQ(symmetry_.mirror_dof[Dof("l_thigh", 0)], Dof("r_thigh", 0));
+  EXPECT_EQ(symmetry_.mirror_sign[Dof("l_thigh", 0)], 1.0);
+  EXPECT_EQ(symmetry_.mirror_sign[Dof("l_thigh", 1)], -1.0);
+  EXPECT_EQ(symmetry_.mirror_sign[Dof("l_thigh", 2)], -1.0);
+  EXPECT_EQ(symmetry_.mirror_sign[Dof("l_shin", 0)], 1.0);
+  EXPECT_EQ(symmetry_.mirror_sign[Dof("l_forearm", 0)], -1.0);
+}
+
+TEST_F(KinematicJumpsTest, SwappedLimbsAreTheMirrorImagesOfTheOtherSide) {
+  for (uint32_t seed = 1; seed <= 5; ++seed) {
+    BodyParams body;
+    body.body_pose = RandomLimbPose(seed);
+    BodyParams swapped = body;
+    swapped.body_pose = SwapLimbs(skel_, symmetry_, body.body_pose, {0, 1});
+    const Eigen::Vector3d mirror(-1, 1, 1);  // the body frame's sagittal plane is x = 0
+    for (const char* joint : {"forearm", "hand", "shin", "foot"}) {
+      const std::string l = std::string("l_") + joint, r = std::string("r_") + joint;
+      EXPECT_LT((Position(swapped, l) - mirror.cwiseProduct(Position(body, r))).norm(), 1e-9)
+          << l << " seed " << seed;
+      EXPECT_LT((Position(swapped, r) - mirror.cwiseProduct(Position(body, l))).norm(), 1e-9)
+          << r << " seed " << seed;
+    }
+    // Twice is the identity; one pair leaves the other pair's limbs alone.
+    EXPECT_LT((SwapLimbs(skel_, symmetry_, swapped.body_pose, {0, 1}) - body.body_pose).norm(),
+              1e-12);
+    BodyParams legs = body;
+    legs.body_pose = SwapLimbs(skel_, symmetry_, body.body_pose, {1});
+    EXPECT_LT((Position(legs, "l_hand") - Position(body, "l_hand")).norm(), 1e-12);
+    EXPECT_GT((Position(legs, "l_foot") - Position(body, "l_foot")).norm(), 1e-3);
+  }
+}
+
+TEST_F(KinematicJumpsTest, TheRootTwistJumpTurnsThePelvisBackToTheBody) {
+  // The pelvis turned 0.5 rad away, the spine and the hips twisted back: every part but the
+  // pelvis faces the original way.
+  BodyParams body;
+  body.transl = Eigen::Vector3d(0.3, -0.2, 0.01);
+  body.global_orient = Eigen::Vector3d(0, 0, 1.2 + 0.5);
+  body.body_pose = RandomLimbPose(3);
+  for (const char* joint : {"chest", "l_thigh", "r_thigh"}) body.body_pose[Dof(joint, 2)] = -0.5;
+  body.body_pose[Dof("chest", 0)] = body.body_pose[Dof("chest", 1)] = 0.0;
+  body.body_pose[Dof("l_thigh", 0)] = body.body_pose[Dof("l_thigh", 1)] = 0.0;
+  body.body_pose[Dof("r_thigh", 0)] = body.body_pose[Dof("r_thigh", 1)] = 0.0;
+  const std::optional<BodyParams> jump = RootTwistJump(skel_, Eigen::Vector3d::UnitZ(), body);
+  ASSERT_TRUE(jump.has_value());
+  EXPECT_LT((jump->global_orient - Eigen::Vector3d(0, 0, 1.2)).norm(), 1e-9);
+  for (const char* joint : {"chest", "l_thigh", "r_thigh"})
+    EXPECT_NEAR(jump->body_pose[Dof(joint, 2)], 0.0, 1e-12) << joint;
+  EXPECT_EQ(jump->transl, body.transl);
+  // The torso, the arms and the head stay where they were and the legs point the same way (these
+  // twists commute with the pelvis's heading); only the hip joints on the pelvis move.
+  for (const char* joint : {"head", "l_hand", "r_forearm"})
+    EXPECT_LT((Position(*jump, joint) - Position(body, joint)).norm(), 1e-9) << joint;
+  for (const char* side : {"l_", "r_"}) {
+    const std::string hip = std::string(side) + "thigh", foot = std::string(side) + "foot";
+    EXPECT_LT(((Position(*jump, foot) - Position(*jump, hip)) -
+               (Position(body, foot) - Position(body, hip)))
+                  .norm(),
+              1e-9)
+        << side;
+    EXPECT_GT((Position(*jump, hip) - Position(body, hip)).norm(), 0.02) << side;
+  }
+
+  // No jump without a twist; the full list is the untwisted body and its three limb swaps.
+  EXPECT_FALSE(RootTwistJump(skel_, Eigen::Vector3d::UnitZ(), *jump).has_value());
+  EXPECT_EQ(KinematicJumps(skel_, symmetry_, Eigen::Vector3d::UnitZ(), body).size(), 4u);
+  EXPECT_EQ(KinematicJumps(skel_, symmetry_, Eigen::Vector3d::UnitZ(), *jump).size(), 3u);
+}
+
+TEST(KinematicJumps, NoMirrorPairsWithoutSideNamesOrMatchingDofs) {
+  std::vector<Joint> joints = HumanJoints();
+  // The right leg's knee bends about another axis: the legs are no longer mirror images.
+  joints[kRightShin].dofs[0].axis = 1;
+  const Skeleton skel = Skeleton::Create(joints).value();
+  const LimbSymmetry sym = FindLimbSymmetry(skel, Eigen::Vector3d::UnitZ());
+  EXPECT_EQ(sym.chains.size(), 4u);
+  ASSERT_EQ(sym.mirror_pairs.size(), 1u);
+  EXPECT_EQ(skel.joint(sym.chains[sym.mirror_pairs[0].first][0]).name, "l_upper_arm");
+  for (Joint& j : joints)
+    if (IsSideJointName(j.name)) j.name = "side_" + j.name;
+  const Skeleton plain = Skeleton::Create(joints).value();
+  const LimbSymmetry none = FindLimbSymmetry(plain, Eigen::Vector3d::UnitZ());
+  EXPECT_TRUE(none.chains.empty());
+  BodyParams body;
+  body.body_pose = Eigen::VectorXd::Zero(plain.NumPoseDofs());
+  EXPECT_TRUE(LimbSwapJumps(plain, none, body).empty());
+}
+
+}  // namespace
+}  // namespace scape
