@@ -74,6 +74,11 @@ absl::StatusOr<ScapeModel> ModelFromProto(const scape::v1::ScapeModelFile& file)
   if (file.magic() != "scape-model") {
     return absl::InvalidArgumentError("magic: not a scape model file");
   }
+  if (file.format_version() == 1) {
+    return absl::InvalidArgumentError(
+        "format_version: 1 (pose regressors on axis-angle twists) is no longer supported; this "
+        "build reads version 2 (pose regressors on R − I): re-learn the model with `scape learn`");
+  }
   if (file.format_version() != kModelFormatVersion) {
     return absl::InvalidArgumentError(absl::StrCat("format_version: ", file.format_version(),
                                                    " is not supported (this build reads ",

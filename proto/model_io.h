@@ -9,8 +9,10 @@
 
 namespace scape {
 
-// Version of the model file format this build writes and reads.
-inline constexpr uint32_t kModelFormatVersion = 1;
+// Version of the model file format this build writes and reads. Version 2: pose regressors linear
+// in R − I (9 features per pose joint); version 1 (axis-angle twists, 3 per joint) is refused with
+// a message to re-learn the model.
+inline constexpr uint32_t kModelFormatVersion = 2;
 
 // Converts a model to its file message (the model is assumed valid).
 scape::v1::ScapeModelFile ModelToProto(const ScapeModel& model);

@@ -104,7 +104,7 @@ absl::Status ScapeModel::Validate() const {
       }
     }
   }
-  const size_t expected_coeffs = 9 * (static_cast<size_t>(nf) + 3 * pose_joints.size());
+  const size_t expected_coeffs = NumPoseCoeffs();
   if (pose_coeffs.size() != expected_coeffs) {
     return Invalid(
         absl::StrCat("pose_coeffs: ", pose_coeffs.size(), " values (need ", expected_coeffs, ")"));
@@ -173,10 +173,10 @@ void SetIdentityPoseRegressors(ScapeModel* model, int joints_per_face) {
     model->pose_joints.insert(model->pose_joints.end(), adj.begin(), adj.begin() + n);
     model->pose_joint_offsets[f + 1] = static_cast<int>(model->pose_joints.size());
   }
-  model->pose_coeffs.assign(9 * (static_cast<size_t>(nf) + 3 * model->pose_joints.size()), 0.0);
+  model->pose_coeffs.assign(model->NumPoseCoeffs(), 0.0);
   for (int f = 0; f < nf; ++f) {
     const size_t base = model->PoseCoeffOffset(f);
-    const int cols = 1 + 3 * model->NumPoseJoints(f);
+    const int cols = model->NumPoseFeatures(f);
     // Constant column of rows (0,0), (1,1), (2,2) of Q.
     for (int d = 0; d < 3; ++d) model->pose_coeffs[base + static_cast<size_t>(4 * d) * cols] = 1.0;
   }

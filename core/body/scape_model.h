@@ -3,7 +3,8 @@
 // The SCAPE body model's data (seed: scape-shape-and-pose-from-images §3; Anguelov et al. 2005):
 // instance triangle edges y_{k,j} = R_{p[k]} · D_k · Q_k · x_{k,j}, j = 2, 3, with
 //   R_p  the rigid rotation of part p (forward kinematics of the joint angles),
-//   Q_k  the pose-dependent deformation, linear in the twists of the joints adjacent to the part,
+//   Q_k  the pose-dependent deformation, linear in the relative rotations of the joints adjacent
+//        to the part (the entries of R_j − I, as SMPL's pose blend shapes; the seed uses twists),
 //   D_k  the shape deformation, stacked over triangles and approximated by PCA: U·β + μ.
 // The data is loaded once and read-only; synthesis (core/body/synthesizer.h) is a function of it.
 
@@ -22,6 +23,15 @@ namespace scape {
 
 // Most joints one triangle's pose deformation may depend on.
 inline constexpr int kMaxPoseJointsPerFace = 8;
+// Pose features per pose joint: the 9 entries of R_j − I.
+inline constexpr int kPoseFeaturesPerJoint = 9;
+
+// The pose features of one joint: R_j − I row-major (9 values), R_j its parent_from_part rotation;
+// all zero in the rest pose.
+inline void PoseFeatures(const Eigen::Matrix3d& local_rotation, double* out) {
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) out[3 * r + c] = local_rotation(r, c) - (r == c ? 1.0 : 0.0);
+}
 
 struct ScapeModel {
   // Template mesh in the canonical rest pose, body frame, metres (#V by 3, #F by 3). Must be
@@ -34,13 +44,17 @@ struct ScapeModel {
 
   // Pose regressors. Face k depends on the joints pose_joints[pose_joint_offsets[k] ..
   // pose_joint_offsets[k+1]) (a subset of Skeleton::AdjacentJoints of its part) and has a 9 × n_k
-  // row-major block W_k, n_k = 1 + 3·(number of those joints), at PoseCoeffOffset(k) in
-  // pose_coeffs:
-  //   vec(Q_k) (row-major) = W_k · [1, r_{a}, r_{b}, …]
-  // where r_j is the axis-angle vector (radians) of joint j's parent_from_part rotation.
+  // row-major block W_k, n_k = NumPoseFeatures(k) = 1 + 9·(number of those joints), at
+  // PoseCoeffOffset(k) in pose_coeffs:
+  //   vec(Q_k) (row-major) = W_k · [1, vec(R_a − I), vec(R_b − I), …]
+  // where R_j is joint j's parent_from_part rotation and vec is row-major (PoseFeatures). Linear
+  // blend skinning is linear in these matrices, so Q_k can express skinning-like deformation
+  // exactly; the identity pose has all features 0 and Q_k = W_k's first column. For a face on the
+  // child side of a joint the parent turns by R_jᵀ in the face's frame, and vec(R_jᵀ − I) is a
+  // permutation of vec(R_j − I): one feature set serves both sides.
   std::vector<int> pose_joint_offsets;  // #F + 1, non-decreasing, starting at 0
   std::vector<int> pose_joints;         // pose_joint_offsets.back() joint indices
-  std::vector<double> pose_coeffs;      // Σ_k 9·n_k
+  std::vector<double> pose_coeffs;      // NumPoseCoeffs() = Σ_k 9·n_k
 
   // Shape PCA: vec(D) (9 values per face, row-major, faces in order) = mean + basis · (stddev ∘ β).
   Eigen::VectorXd shape_mean;    // 9·#F
@@ -61,9 +75,16 @@ struct ScapeModel {
   int NumFaces() const { return template_mesh.NumFaces(); }
   int NumBetas() const { return static_cast<int>(shape_stddev.size()); }
   int NumPoseJoints(int k) const { return pose_joint_offsets[k + 1] - pose_joint_offsets[k]; }
-  // Offset of face k's W_k in pose_coeffs: 9·(k + 3·pose_joint_offsets[k]).
+  // n_k, the columns of face k's W_k: 1 + 9·NumPoseJoints(k).
+  int NumPoseFeatures(int k) const { return 1 + kPoseFeaturesPerJoint * NumPoseJoints(k); }
+  // Offset of face k's W_k in pose_coeffs: 9·(k + 9·pose_joint_offsets[k]).
   size_t PoseCoeffOffset(int k) const {
-    return 9 * (static_cast<size_t>(k) + 3 * static_cast<size_t>(pose_joint_offsets[k]));
+    return 9 * (static_cast<size_t>(k) +
+                kPoseFeaturesPerJoint * static_cast<size_t>(pose_joint_offsets[k]));
+  }
+  // Length of pose_coeffs the joint lists call for: 9·(#F + 9·pose_joints.size()).
+  size_t NumPoseCoeffs() const {
+    return 9 * (static_cast<size_t>(NumFaces()) + kPoseFeaturesPerJoint * pose_joints.size());
   }
 
   // Checks every field: consistent sizes, finite numbers, indices in range, a valid skeleton, a

@@ -11,7 +11,6 @@
 #include <Eigen/SparseCore>
 
 #include "absl/strings/str_cat.h"
-#include "core/body/rotation.h"
 #include "core/util/status_macros.h"
 
 namespace scape {
@@ -88,16 +87,16 @@ struct Scratch {
   std::vector<Row4<S>> x;  // n + 1 rows, permuted order; row n: the pinned vertex, then 0 (pads)
   std::vector<S> soa;  // 3 × (the tallest supernode's rows, at least kMaxWidth): x, y, z planes
   std::vector<Eigen::Matrix<S, 3, 3, Eigen::RowMajor>> part_rot;  // #J world_from_part rotations
-  std::vector<S> twist;                                           // 3 × #J joint twists
-  std::vector<S> betas;                                           // K, zero-padded
+  std::vector<S> features;  // kPoseFeaturesPerJoint × #J: each joint's PoseFeatures
+  std::vector<S> betas;     // K, zero-padded
 };
 
-// Faces with the same part and the same pose joints: within a run R_p and the twist features are
+// Faces with the same part and the same pose joints: within a run R_p and the pose features are
 // constant, so the per-face work is plain arithmetic on arrays.
 struct FaceRun {
   int begin = 0, end = 0;  // internal face indices
   int part = 0;
-  int cols = 1;  // 1 + 3·(number of pose joints)
+  int cols = 1;  // 1 + 9·(number of pose joints): ScapeModel::NumPoseFeatures
   int joints[kMaxPoseJointsPerFace] = {};
   size_t m_offset = 0;  // start of the run's regressor block in m_
 };
@@ -136,7 +135,7 @@ class KernelImpl final : public Synthesizer::Kernel {
   absl::Status Factor(const SparseD& a);
   // Adds Gᵀe, the scatter of the target edges of every face, to x.
   void AccumulateEdges(const std::vector<Eigen::Matrix<S, 3, 3, Eigen::RowMajor>>& part_rot,
-                       const S* twist, const S* betas, Row4<S>* x) const;
+                       const S* features, const S* betas, Row4<S>* x) const;
   void Solve(Row4<S>* x, S* soa) const;
 
   uint64_t id_ = next_kernel_id++;
@@ -148,7 +147,7 @@ class KernelImpl final : public Synthesizer::Kernel {
   std::vector<FaceRun> runs_;
   std::vector<int> face_slot_;  // 3 × #F internal order: slots of each face's corners
   // Per run, per row (e, r) of M_{k,e} = W_k contracted with x_{k,e}, per feature i: an array over
-  // the run's faces. Edge q_{k,e} = M_{k,e} · [1, r_a, r_b, …].
+  // the run's faces. Edge q_{k,e} = M_{k,e} · [1, vec(R_a − I), vec(R_b − I), …].
   std::vector<S> m_;
   std::vector<S> shape_mean_;  // 9 × #F, entry c of face f at c·#F + f
   // K × 9 × #F, basis·diag(σ), component b entry c of f at (9b + c)·#F + f.
@@ -204,7 +203,7 @@ absl::StatusOr<std::unique_ptr<KernelImpl<S>>> KernelImpl<S>::Create(const Scape
     run.begin = i;
     run.part = model.face_part[order[i]];
     const std::vector<int> js = joints_of(order[i]);
-    run.cols = 1 + 3 * static_cast<int>(js.size());
+    run.cols = model.NumPoseFeatures(order[i]);
     std::copy(js.begin(), js.end(), run.joints);
     while (i < nf && model.face_part[order[i]] == run.part && joints_of(order[i]) == js) ++i;
     run.end = i;
@@ -426,7 +425,7 @@ absl::Status KernelImpl<S>::Factor(const SparseD& a) {
 
 template <typename S>
 void KernelImpl<S>::AccumulateEdges(
-    const std::vector<Eigen::Matrix<S, 3, 3, Eigen::RowMajor>>& part_rot, const S* twist,
+    const std::vector<Eigen::Matrix<S, 3, 3, Eigen::RowMajor>>& part_rot, const S* features,
     const S* betas, Row4<S>* x) const {
   constexpr int kChunk = 128;
   alignas(64) S d[9][kChunk];
@@ -435,10 +434,11 @@ void KernelImpl<S>::AccumulateEdges(
   const size_t nf = static_cast<size_t>(num_faces_);
   for (const FaceRun& run : runs_) {
     const int len = run.end - run.begin;
-    S t[1 + 3 * kMaxPoseJointsPerFace];
+    constexpr int kF = kPoseFeaturesPerJoint;
+    S t[1 + kF * kMaxPoseJointsPerFace];
     t[0] = S(1);
-    for (int i = 0; 3 * i + 1 < run.cols; ++i) {
-      for (int c = 0; c < 3; ++c) t[1 + 3 * i + c] = twist[3 * run.joints[i] + c];
+    for (int i = 0; kF * i + 1 < run.cols; ++i) {
+      for (int c = 0; c < kF; ++c) t[1 + kF * i + c] = features[kF * run.joints[i] + c];
     }
     const Eigen::Matrix<S, 3, 3, Eigen::RowMajor>& r = part_rot[run.part];
     for (int c0 = run.begin; c0 < run.end; c0 += kChunk) {
@@ -582,20 +582,23 @@ void KernelImpl<S>::Run(const ScapeModel& model, const SkeletonPose& pose,
     scratch.x.resize(static_cast<size_t>(n_ + 1));
     scratch.soa.resize(3 * static_cast<size_t>(std::max(max_height_, kMaxWidth)));
     scratch.part_rot.resize(model.skeleton.NumJoints());
-    scratch.twist.resize(3 * static_cast<size_t>(model.skeleton.NumJoints()));
+    scratch.features.resize(kPoseFeaturesPerJoint *
+                            static_cast<size_t>(model.skeleton.NumJoints()));
     scratch.betas.resize(num_betas_);
   }
 
   const Skeleton& skel = model.skeleton;
   const int nj = skel.NumJoints();
   auto& part_rot = scratch.part_rot;
-  S* twist = scratch.twist.data();
-  std::fill(scratch.twist.begin(), scratch.twist.end(), S(0));
+  S* features = scratch.features.data();
+  std::fill(scratch.features.begin(), scratch.features.end(), S(0));
   for (int j = 0; j < nj; ++j) {
     part_rot[j] = pose.world_rotations[j].cast<S>();
     if (j > 0) {
-      const Eigen::Vector3d r = MatrixToAxisAngle(pose.local_rotations[j]);
-      for (int c = 0; c < 3; ++c) twist[3 * j + c] = static_cast<S>(r[c]);
+      double f[kPoseFeaturesPerJoint];
+      PoseFeatures(pose.local_rotations[j], f);
+      for (int c = 0; c < kPoseFeaturesPerJoint; ++c)
+        features[kPoseFeaturesPerJoint * j + c] = static_cast<S>(f[c]);
     }
   }
   std::vector<S>& betas = scratch.betas;
@@ -605,7 +608,7 @@ void KernelImpl<S>::Run(const ScapeModel& model, const SkeletonPose& pose,
   // Target edges scattered into the permuted right-hand side, then the two triangular solves.
   Row4<S>* x = scratch.x.data();
   std::fill(scratch.x.begin(), scratch.x.end(), Row4<S>{});
-  AccumulateEdges(part_rot, twist, betas.data(), x);
+  AccumulateEdges(part_rot, features, betas.data(), x);
   x[n_] = Row4<S>{};  // the pinned vertex stays at the origin; its row pads the dense supernodes
   Solve(x, scratch.soa.data());
 

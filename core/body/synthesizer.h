@@ -57,7 +57,7 @@ class Synthesizer {
 
   // Synthesizes from part rotations given directly (world_from_part per part and parent_from_part
   // per joint, e.g. estimated from a registered scan by Procrustes alignment) instead of joint
-  // angles; the twists are the axis-angle vectors of the local rotations. The root part's rest
+  // angles; the pose features are those of the local rotations (R_j − I). The root part's rest
   // joint moves by `transl`. Joints are regressed from the mesh.
   absl::Status SynthesizeFromPose(const SkeletonPose& pose, const Eigen::VectorXd& betas,
                                   const Eigen::Vector3d& transl, BodyMesh* out) const;

@@ -101,12 +101,13 @@ absl::StatusOr<ScapeModel> MakeTubeModel(const TubeModelOptions& o) {
         static_cast<int>(std::floor(centroid[f].z() / o.length * o.parts)), 0, o.parts - 1);
   }
 
-  // Pose regressors, linear in each joint's twist r (seed §3): the Jacobian of a first-order
-  // skinning map around the joint, y = x + w(x)·[r]×(x − J), so that triangles near a joint turn
-  // part of the way with the neighbouring part and their edges stay compatible (Q = I + w[r]× +
-  // ([r]×(x − J))·∇wᵀ on the parent side, Rot(−r)·that ≈ I − (1 − w)[r]× + ([r]×(x − J))·∇wᵀ on the
-  // child side), plus a random symmetric bulge (flesh swelling and flattening with flexion) near
-  // the joint.
+  // Pose regressors, linear in each joint's F = R − I (ScapeModel's features): the Jacobian of a
+  // linear-blend-skinning map around the joint, y = x + w(x)·F·(x − J), so that triangles near a
+  // joint turn part of the way with the neighbouring part and their edges stay compatible
+  // (Q = I + w·F + (F·(x − J))·∇wᵀ on the parent side; in the child's frame, where the parent turns
+  // by Rᵀ, Q = I + (1 − w)·Fᵀ − (Fᵀ·(x − J))·∇wᵀ), plus a random symmetric bulge (flesh swelling
+  // and flattening with flexion) near the joint, linear in the rotation vector's first-order part
+  // ½·crossᵀ·vec(F) (= sin θ · axis).
   const double falloff = o.length / o.parts * 0.35;
   std::vector<Eigen::Matrix<double, 9, 3>> bulge(o.parts);
   for (auto& b : bulge) {
@@ -136,10 +137,16 @@ absl::StatusOr<ScapeModel> MakeTubeModel(const TubeModelOptions& o) {
     model.pose_joints.insert(model.pose_joints.end(), adj.begin(), adj.end());
     model.pose_joint_offsets[f + 1] = static_cast<int>(model.pose_joints.size());
   }
-  model.pose_coeffs.assign(9 * (static_cast<size_t>(nf) + 3 * model.pose_joints.size()), 0.0);
+  model.pose_coeffs.assign(model.NumPoseCoeffs(), 0.0);
+  constexpr int kF = kPoseFeaturesPerJoint;
   for (int f = 0; f < nf; ++f) {
     const size_t base = model.PoseCoeffOffset(f);
-    const int cols = 1 + 3 * model.NumPoseJoints(f);
+    const int cols = model.NumPoseFeatures(f);
+    // Coefficient of feature F(fr, fc) of pose joint i in entry (qr, qc) of Q.
+    const auto coeff = [&](int qr, int qc, int i, int fr, int fc) -> double& {
+      return model
+          .pose_coeffs[base + static_cast<size_t>(3 * qr + qc) * cols + 1 + kF * i + 3 * fr + fc];
+    };
     for (int d = 0; d < 3; ++d) model.pose_coeffs[base + static_cast<size_t>(4 * d) * cols] = 1.0;
     for (int i = 0; i < model.NumPoseJoints(f); ++i) {
       const int j = model.pose_joints[model.pose_joint_offsets[f] + i];
@@ -149,19 +156,29 @@ absl::StatusOr<ScapeModel> MakeTubeModel(const TubeModelOptions& o) {
       const double x = std::clamp(0.5 + 0.5 * dz / falloff, 0.0, 1.0);
       const double w_child = x * x * (3 - 2 * x);
       const double dw_dz = (x > 0 && x < 1) ? 6 * x * (1 - x) * 0.5 / falloff : 0.0;
-      const double blend = j == model.face_part[f] ? -(1 - w_child) : w_child;
+      const bool child_side = j == model.face_part[f];
       const double near = std::exp(-(dz * dz) / (falloff * falloff));
-      // ([r]× a) ∇wᵀ = −([a]× r) ∇wᵀ with a = x − J and ∇w = (0, 0, dw/dz): only column 2 of Q.
+      // ∇w = (0, 0, dw/dz): the gradient term touches only column 2 of Q.
       const Eigen::Vector3d a = centroid[f] - model.skeleton.joint(j).rest_position;
-      Eigen::Matrix3d a_cross;
-      a_cross << 0, -a.z(), a.y(), a.z(), 0, -a.x(), -a.y(), a.x(), 0;
-      for (int r = 0; r < 9; ++r) {
-        for (int c = 0; c < 3; ++c) {
-          const double shear = (r % 3 == 2) ? -a_cross(r / 3, c) * dw_dz : 0.0;
-          model.pose_coeffs[base + r * cols + 1 + 3 * i + c] =
-              blend * cross(r, c) + shear + near * bulge[j](r, c);
+      for (int qr = 0; qr < 3; ++qr) {
+        for (int qc = 0; qc < 3; ++qc) {
+          if (child_side) {
+            coeff(qr, qc, i, qc, qr) += 1 - w_child;
+          } else {
+            coeff(qr, qc, i, qr, qc) += w_child;
+          }
+        }
+        for (int d = 0; d < 3; ++d) {
+          if (child_side) {
+            coeff(qr, 2, i, d, qr) -= a[d] * dw_dz;
+          } else {
+            coeff(qr, 2, i, qr, d) += a[d] * dw_dz;
+          }
         }
       }
+      const Eigen::Matrix<double, 9, 9> bulge_of_f = near * bulge[j] * 0.5 * cross.transpose();
+      for (int r = 0; r < 9; ++r)
+        for (int c = 0; c < 9; ++c) coeff(r / 3, r % 3, i, c / 3, c % 3) += bulge_of_f(r, c);
     }
   }
 

@@ -299,14 +299,15 @@ absl::StatusOr<ScapeModel> LearnScapeModel(const Database& db, const LearnOption
   TriangleMatrixSolver q_solver;
   SCAPE_RETURN_IF_ERROR(q_solver.Factor(x, part_pairs, options.pose_smoothness * edge2,
                                         options.identity_pull * edge2));
-  const int max_n = 1 + 3 * options.joints_per_face;
+  constexpr int kF = kPoseFeaturesPerJoint;
+  const int max_n = 1 + kF * options.joints_per_face;
   std::vector<Eigen::MatrixXd> tt(nf, Eigen::MatrixXd::Zero(max_n, max_n));
   std::vector<Eigen::MatrixXd> tq(nf, Eigen::MatrixXd::Zero(max_n, 9));
-  std::vector<Eigen::Vector3d> twist(nj);
+  Eigen::MatrixXd features = Eigen::MatrixXd::Zero(kF, nj);  // column j: joint j's PoseFeatures
   for (size_t n = 0; n < pose_train.size(); ++n) {
     const int i = pose_train[n];
     const SkeletonPose& pose = poses[i];
-    for (int j = 1; j < nj; ++j) twist[j] = MatrixToAxisAngle(pose.local_rotations[j]);
+    for (int j = 1; j < nj; ++j) PoseFeatures(pose.local_rotations[j], features.col(j).data());
     const FaceEdges y = Edges(faces, db.meshes[i].vertices);
     FaceEdges b(nf, 6);
     for (int k = 0; k < nf; ++k) {
@@ -316,20 +317,21 @@ absl::StatusOr<ScapeModel> LearnScapeModel(const Database& db, const LearnOption
     }
     const FaceMatrices q = q_solver.Solve(b);
     for (int k = 0; k < nf; ++k) {
-      const int nk = 1 + 3 * model.NumPoseJoints(k);
+      const int nk = model.NumPoseFeatures(k);
       Eigen::VectorXd t(nk);
       t[0] = 1.0;
       for (int a = 0; a < model.NumPoseJoints(k); ++a)
-        t.segment<3>(1 + 3 * a) = twist[model.pose_joints[model.pose_joint_offsets[k] + a]];
+        t.segment<kF>(1 + kF * a) =
+            features.col(model.pose_joints[model.pose_joint_offsets[k] + a]);
       tt[k].topLeftCorner(nk, nk) += t * t.transpose();
       tq[k].topRows(nk) += t * q.row(k);
     }
     tick("pose deformations", (n + 1.0) / pose_train.size());
   }
-  model.pose_coeffs.assign(9 * (static_cast<size_t>(nf) + 3 * model.pose_joints.size()), 0.0);
+  model.pose_coeffs.assign(model.NumPoseCoeffs(), 0.0);
   const double ridge = options.pose_ridge * pose_train.size();
   for (int k = 0; k < nf; ++k) {
-    const int nk = 1 + 3 * model.NumPoseJoints(k);
+    const int nk = model.NumPoseFeatures(k);
     Eigen::MatrixXd a = tt[k].topLeftCorner(nk, nk);
     Eigen::MatrixXd rhs = tq[k].topRows(nk);
     for (int c = 1; c < nk; ++c) a(c, c) += ridge;
@@ -348,7 +350,7 @@ absl::StatusOr<ScapeModel> LearnScapeModel(const Database& db, const LearnOption
   FaceEdges qx(nf, 6);
   for (int k = 0; k < nf; ++k) {
     const size_t base = model.PoseCoeffOffset(k);
-    const int nk = 1 + 3 * model.NumPoseJoints(k);
+    const int nk = model.NumPoseFeatures(k);
     Mat39 q0;
     for (int r = 0; r < 9; ++r) q0(r / 3, r % 3) = model.pose_coeffs[base + r * nk];
     qx.block<1, 3>(k, 0) = (q0 * x.block<1, 3>(k, 0).transpose()).transpose();

@@ -9,7 +9,11 @@
 //        min Σ_k Σ_j ‖R_{p[k]} Q_k x_{k,j} − y_{k,j}‖² + ρ_Q Σ_{k~k', same part} ‖Q_k − Q_k'‖²
 //      (plus a small pull towards I for the direction no edge constrains): one sparse system
 //      per row of Q, the same matrix for every pose and row, factored once;
-//   3. per triangle, ridge regression of vec(Q_k) on [1, twists of its nearest adjacent joints];
+//   3. per triangle, ridge regression of vec(Q_k) on [1, vec(R_j − I) of its nearest adjacent
+//      joints j] (R_j the joint's parent_from_part rotation). The seed (§3, after Anguelov et al.)
+//      regresses on the joints' twists (axis-angle); we use the rotation matrices as SMPL's pose
+//      blend shapes do (Loper et al. 2015), because skinning, which the databases' poses largely
+//      are, is linear in them: on MakeHuman the held-out pose error fell from 9.3 to 7.9 mm;
 //   4. per shape-set mesh (standard pose), the shape deformations D_k with the smoothness term
 //      ρ_D Σ_{k~k'} ‖D_k − D_k'‖² between all adjacent triangles;
 //   5. PCA of the stacked D over subjects (Gram-matrix eigendecomposition), components chosen by
@@ -40,7 +44,8 @@ struct LearnOptions {
   double pose_smoothness = 0.05;
   double shape_smoothness = 0.05;
   double identity_pull = 1e-3;
-  // Ridge weight on the twist slopes of the pose regressors, relative to the number of poses.
+  // Ridge weight on the slopes (the R − I coefficients) of the pose regressors, relative to the
+  // number of poses.
   double pose_ridge = 1e-3;
   // Every holdout_every-th mesh of each set (offset 1) is held out for evaluation; 0 holds out
   // none.

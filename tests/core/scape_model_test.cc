@@ -4,6 +4,7 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <Eigen/Geometry>
 
 #include "core/databases/tube_model.h"
 
@@ -106,6 +107,37 @@ INSTANTIATE_TEST_SUITE_P(
         Corruption{"regressor_sum", [](ScapeModel* m) { m->joint_regressor.coeffs()[0] += 0.5; },
                    "sum to"}),
     [](const ::testing::TestParamInfo<Corruption>& info) { return info.param.name; });
+
+TEST(ScapeModel, PoseFeaturesAreRMinusIdentityRowMajor) {
+  double f[kPoseFeaturesPerJoint];
+  PoseFeatures(Eigen::Matrix3d::Identity(), f);
+  for (double v : f) EXPECT_EQ(v, 0.0);
+  const Eigen::Matrix3d r =
+      Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, -2, 0.5).normalized()).toRotationMatrix();
+  PoseFeatures(r, f);
+  for (int i = 0; i < 9; ++i) EXPECT_EQ(f[i], r(i / 3, i % 3) - (i % 4 == 0 ? 1.0 : 0.0)) << i;
+}
+
+TEST(ScapeModel, PoseCoeffLayoutHasNineFeaturesPerJoint) {
+  ScapeModel m = Small();
+  for (int joints : {0, 1, 2}) {
+    SetIdentityPoseRegressors(&m, joints);
+    ASSERT_TRUE(m.Validate().ok()) << m.Validate();
+    size_t offset = 0;
+    for (int k = 0; k < m.NumFaces(); ++k) {
+      EXPECT_EQ(m.NumPoseFeatures(k), 1 + 9 * m.NumPoseJoints(k));
+      ASSERT_EQ(m.PoseCoeffOffset(k), offset) << "face " << k;
+      const int nk = m.NumPoseFeatures(k);
+      // Identity regressors: the constant column holds vec(I), the slopes are 0.
+      for (int r = 0; r < 9; ++r)
+        for (int c = 0; c < nk; ++c)
+          EXPECT_EQ(m.pose_coeffs[offset + r * nk + c], (c == 0 && r % 4 == 0) ? 1.0 : 0.0);
+      offset += 9 * static_cast<size_t>(nk);
+    }
+    EXPECT_EQ(m.NumPoseCoeffs(), offset);
+    EXPECT_EQ(m.pose_coeffs.size(), offset);
+  }
+}
 
 TEST(ScapeModel, AffineWeightsReproduceThePointAndFollowAffineMaps) {
   Vertices v(6, 3);

@@ -158,7 +158,10 @@ TEST(Synthesizer, BendingOneJointMovesOnlyItsSubtreeAndFarPartsRigidly) {
 }
 
 TEST(Synthesizer, PoseRegressorsDeformNearTheJointOnly) {
-  auto model = Tube(100, 48, 5);
+  // The tube's Q are the skinning map's Jacobian at each face's centroid, constant per face: on a
+  // coarse tube (100 rings) that discretisation leaves ~2 mm the global solve spreads far from the
+  // joint at this bend; 200 rings (5 mm apart) bring it to ~0.1 mm.
+  auto model = Tube(200, 48, 5);
   ScapeModel rigid = *model;
   SetIdentityPoseRegressors(&rigid, 2);
   auto with_q = Make(model);
@@ -189,6 +192,66 @@ TEST(Synthesizer, PoseRegressorsDeformNearTheJointOnly) {
   far = RigidFit(pa, pb).second;
   EXPECT_GT(near, 2e-3);      // the bulge is there (metres)
   EXPECT_LT(far, near / 10);  // and it is local
+}
+
+// The pose features are the entries of R − I (row-major), so regressors can make Q an exact
+// rotation: on a two-part tube where every face depends on joint 1, Q = R_1 on the root part turns
+// the whole body by R_1 (the child part turns with R_1 rigidly), and Q = R_1ᵀ on the child part
+// instead cancels the bend (the template again).
+TEST(Synthesizer, PoseRegressorsLinearInTheRotationExpressItExactly) {
+  ScapeModel base = *Tube(40, 24, 2);  // mean shape: D = I
+  SetIdentityPoseRegressors(&base, 1);
+  const auto set_slopes = [](ScapeModel* m, int part, bool transposed) {
+    for (int k = 0; k < m->NumFaces(); ++k) {
+      if (m->face_part[k] != part) continue;
+      ASSERT_EQ(m->NumPoseJoints(k), 1);
+      ASSERT_EQ(m->pose_joints[m->pose_joint_offsets[k]], 1);
+      const int nk = m->NumPoseFeatures(k);
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c)
+          m->pose_coeffs[m->PoseCoeffOffset(k) + (3 * r + c) * nk + 1 +
+                         (transposed ? 3 * c + r : 3 * r + c)] = 1.0;
+    }
+  };
+  ScapeModel turns = base, cancels = base;
+  set_slopes(&turns, 0, false);
+  set_slopes(&cancels, 1, true);
+  BodyParams bent = Zero(base);
+  bent.body_pose[base.skeleton.DofOffset(1)] = 0.7;
+  bent.body_pose[base.skeleton.DofOffset(1) + 1] = -0.4;
+  bent.body_pose[base.skeleton.DofOffset(1) + 2] = 0.3;
+  const Eigen::Matrix3d r = base.skeleton.Pose(bent).local_rotations[1];
+  Eigen::RowVector3d root_centroid = Eigen::RowVector3d::Zero();
+  int root_vertices = 0;
+  std::vector<char> is_root(base.NumVertices(), 0);
+  for (int k = 0; k < base.NumFaces(); ++k)
+    if (base.face_part[k] == 0)
+      for (int c = 0; c < 3; ++c) is_root[base.template_mesh.faces(k, c)] = 1;
+  for (int v = 0; v < base.NumVertices(); ++v) {
+    if (!is_root[v]) continue;
+    root_centroid += base.template_mesh.vertices.row(v);
+    ++root_vertices;
+  }
+  root_centroid /= root_vertices;
+  const Vertices turned =
+      ((base.template_mesh.vertices.rowwise() - root_centroid) * r.transpose()).rowwise() +
+      root_centroid;
+  const double extent = Extent(base.template_mesh.vertices);
+  for (SynthesisPrecision precision : {SynthesisPrecision::kDouble, SynthesisPrecision::kFloat}) {
+    const double tol = precision == SynthesisPrecision::kDouble ? 1e-9 : 2e-5;
+    BodyMesh out;
+    ASSERT_TRUE(
+        Make(std::make_shared<const ScapeModel>(turns), precision)->Synthesize(bent, &out).ok());
+    EXPECT_LE((out.vertices - turned).cwiseAbs().maxCoeff() / extent, tol);
+    ASSERT_TRUE(
+        Make(std::make_shared<const ScapeModel>(cancels), precision)->Synthesize(bent, &out).ok());
+    EXPECT_LE((out.vertices - base.template_mesh.vertices).cwiseAbs().maxCoeff() / extent, tol);
+    // Rigid parts (identity regressors) bend instead: far from both.
+    ASSERT_TRUE(
+        Make(std::make_shared<const ScapeModel>(base), precision)->Synthesize(bent, &out).ok());
+    EXPECT_GT((out.vertices - turned).cwiseAbs().maxCoeff() / extent, 0.05);
+    EXPECT_GT((out.vertices - base.template_mesh.vertices).cwiseAbs().maxCoeff() / extent, 0.05);
+  }
 }
 
 TEST(Synthesizer, BetasChangeShapeAndMissingOnesAreZero) {

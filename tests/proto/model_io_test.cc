@@ -38,6 +38,9 @@ TEST(ModelIo, SaveLoadGivesIdenticalSynthesis) {
   ASSERT_TRUE(loaded.ok()) << loaded.status();
   EXPECT_EQ(loaded->metadata, model.metadata);
   EXPECT_EQ(loaded->skeleton.NumPoseDofs(), model.skeleton.NumPoseDofs());
+  EXPECT_EQ(loaded->pose_joint_offsets, model.pose_joint_offsets);
+  EXPECT_EQ(loaded->pose_joints, model.pose_joints);
+  EXPECT_EQ(loaded->pose_coeffs, model.pose_coeffs);
   auto a = Synthesizer::Create(std::make_shared<const ScapeModel>(model)).value();
   auto b = Synthesizer::Create(std::make_shared<const ScapeModel>(*loaded)).value();
   std::mt19937_64 rng(1);
@@ -102,6 +105,8 @@ TEST(ModelIo, EachBadFileFieldHasItsOwnMessage) {
   };
   expect([](auto* f) { f->set_magic("png"); }, "magic: not a scape model file");
   expect([](auto* f) { f->set_format_version(7); }, "format_version: 7 is not supported");
+  // A version-1 file (pose regressors on twists) asks for the model to be learned again.
+  expect([](auto* f) { f->set_format_version(1); }, "re-learn the model with `scape learn`");
   expect([](auto* f) { f->mutable_up()->RemoveLast(); }, "up: 2 values");
   expect([](auto* f) { f->mutable_template_mesh()->mutable_vertices()->RemoveLast(); },
          "not a multiple of 3");
