@@ -80,6 +80,19 @@ class DaemonTest : public ::testing::Test {
   CameraRig rig_ = SmallRing();
 };
 
+TEST_F(DaemonTest, SessionOptionsReportTheKinematicJumps) {
+  for (const bool jumps : {true, false}) {
+    v1::FitOptions o = FastOptions();
+    if (!jumps) o.set_kinematic_jumps(false);
+    grpc::ClientContext context;
+    v1::Session session;
+    const grpc::Status s = stub_->CreateSession(&context, SessionRequest(rig_, o), &session);
+    ASSERT_TRUE(s.ok()) << s.error_message();
+    ASSERT_TRUE(session.options().has_kinematic_jumps());  // the default is filled in
+    EXPECT_EQ(session.options().kinematic_jumps(), jumps);
+  }
+}
+
 TEST_F(DaemonTest, ModelInfoHealthAndReflection) {
   grpc::ClientContext context;
   v1::GetModelInfoRequest request;
