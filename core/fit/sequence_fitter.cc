@@ -104,6 +104,7 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
 
   BodyFit fit;
   bool tracked = false;
+  std::vector<BodyParams> runners_up;  // a cold start's other polished heading branches
   if (have_previous_) {
     BodyFitOptions o = options_.track;
     BodyParams start = previous_;
@@ -157,7 +158,12 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
                                FitBody(*evaluator_, t, &s, Eigen::Vector3d::Zero(), ctl));
         evaluations += polished.evaluations;
         const bool stopped = polished.stopped;
-        if (!best || polished.cost < best->cost) best = std::move(polished);
+        if (!best || polished.cost < best->cost) {
+          if (best) runners_up.push_back(best->params);
+          best = std::move(polished);
+        } else {
+          runners_up.push_back(polished.params);
+        }
         if (stopped) break;
       }
       best->evaluations = evaluations;
@@ -165,8 +171,9 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
     }
   }
   if (options_.kinematic_jumps && !fit.stopped) {
-    // The kinematic jumps of the answer, each refined like a tracked frame's answer (with the
-    // shape held as the frame's own search held it); the lowest cost wins. The refinement's steps
+    // The kinematic jumps of the answer and of a cold start's polished runners-up, each refined
+    // like a tracked frame's answer (with the shape held as the frame's own search held it); the
+    // lowest cost wins. The refinement's steps
     // carry a jump into its new mode: a short particle search from each jump did no better in the
     // benchmark, for more evaluations.
     BodyFitOptions t = options_.track;
@@ -179,8 +186,11 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
     }
     int64_t evaluations = fit.evaluations;
     bool stopped = false;
-    for (const BodyParams& jump :
-         KinematicJumps(model_->skeleton, limbs_, model_->up, fit.params)) {
+    std::vector<BodyParams> jumps = KinematicJumps(model_->skeleton, limbs_, model_->up, fit.params);
+    for (const BodyParams& r : runners_up)
+      for (BodyParams& j : KinematicJumps(model_->skeleton, limbs_, model_->up, r))
+        jumps.push_back(std::move(j));
+    for (const BodyParams& jump : jumps) {
       SCAPE_ASSIGN_OR_RETURN(BodyFit refined,
                              FitBody(*evaluator_, t, &jump, Eigen::Vector3d::Zero(), ctl));
       evaluations += refined.evaluations;

@@ -55,11 +55,11 @@ struct SequenceFitOptions {
   int shape_frames = 3;
   // After a cold fit, a tracked search from its answer (polishing it at the tracking cost).
   bool polish_cold = true;
-  // Kinematic jumps (core/fit/kinematic_jumps.h): after each frame's search, its body with the
-  // root turned back to its children, and with the arms, the legs, or both exchanged left for
-  // right, is refined too, and the lowest cost wins. Silhouettes hardly tell a walk's left leg
-  // forward from its right. (Turning those by π as well never won in the benchmark: the polished
-  // runner-up heading branch of a cold start covers that.)
+  // Kinematic jumps (core/fit/kinematic_jumps.h): after each frame's search, its body (and on a
+  // cold frame each polished runner-up heading branch) with the root turned back to its children,
+  // and with the arms, the legs, or both exchanged left for right, is refined too, and the lowest
+  // cost wins. Silhouettes hardly tell a walk's left leg forward from its right. (Turning those
+  // by π as well never won in the benchmark: the polished runner-up heading branch covers that.)
   bool kinematic_jumps = true;
   // A tracked frame whose mean recall or precision drops below this is fitted again cold.
   double lost_threshold = 0.5;
