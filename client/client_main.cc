@@ -71,7 +71,8 @@ struct FitFlags {
         c->add_option("--shape-frames", shape_frames_v, "frames whose shapes make the sequence's");
     refine = c->add_option("--refine-sweeps", refine_v, "local refinement sweeps");
     c->add_flag("--plain", plain, "search every parameter from the first layer");
-    c->add_flag("--no-jumps", no_jumps, "no kinematic jumps (arms or legs swapped, root untwisted)");
+    c->add_flag("--no-jumps", no_jumps,
+                "no kinematic jumps (arms or legs swapped, root untwisted)");
   }
   // Only the flags given are set: the daemon's defaults fill the rest.
   v1::FitOptions Options() const {

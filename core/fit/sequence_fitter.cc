@@ -173,9 +173,8 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
   if (options_.kinematic_jumps && !fit.stopped) {
     // The kinematic jumps of the answer and of a cold start's polished runners-up, each refined
     // like a tracked frame's answer (with the shape held as the frame's own search held it); the
-    // lowest cost wins. The refinement's steps
-    // carry a jump into its new mode: a short particle search from each jump did no better in the
-    // benchmark, for more evaluations.
+    // lowest cost wins. The refinement's steps carry a jump into its new mode: a short particle
+    // search from each jump did no better in the benchmark, for more evaluations.
     BodyFitOptions t = options_.track;
     t.refine_only = true;
     t.refine_sweeps = std::max(1, t.refine_sweeps);
@@ -186,7 +185,8 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
     }
     int64_t evaluations = fit.evaluations;
     bool stopped = false;
-    std::vector<BodyParams> jumps = KinematicJumps(model_->skeleton, limbs_, model_->up, fit.params);
+    std::vector<BodyParams> jumps =
+        KinematicJumps(model_->skeleton, limbs_, model_->up, fit.params);
     for (const BodyParams& r : runners_up)
       for (BodyParams& j : KinematicJumps(model_->skeleton, limbs_, model_->up, r))
         jumps.push_back(std::move(j));
