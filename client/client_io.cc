@@ -26,14 +26,6 @@ bool AllDigits(const std::string& s) {
   return !s.empty() && std::all_of(s.begin(), s.end(), [](char c) { return c >= '0' && c <= '9'; });
 }
 
-json AccuracyJson(const SequenceAccuracy& s) {
-  json j = {{"frames", s.frames}, {"precision", s.precision}, {"recall", s.recall}};
-  if (s.mpjpe_mm) j["mpjpe_mm"] = *s.mpjpe_mm;
-  if (s.vertex_error_mm) j["vertex_error_mm"] = *s.vertex_error_mm;
-  if (s.height_error_mm) j["height_error_mm"] = *s.height_error_mm;
-  return j;
-}
-
 }  // namespace
 
 absl::Status SequenceInput::Validate() const {
@@ -260,7 +252,7 @@ absl::StatusOr<json> ResultWriter::Finish() {
     for (const auto& [name, v] : fits_.back().measurements) m[name] = v;
     j["measurements"] = m;
   }
-  if (!accuracy_.empty()) j["accuracy"] = AccuracyJson(Summarize(accuracy_));
+  if (!accuracy_.empty()) j["accuracy"] = AccuracyToJson(Summarize(accuracy_));
   if (!options_.out.empty()) {
     jsonl_.flush();
     if (!jsonl_) return absl::InternalError(options_.out + "/frames.jsonl: cannot write");

@@ -192,14 +192,6 @@ absl::StatusOr<std::optional<FrameAccuracy>> Compare(const Capture& cap, const F
   return std::optional<FrameAccuracy>();
 }
 
-json AccuracyJson(const SequenceAccuracy& s) {
-  json j = {{"frames", s.frames}, {"precision", s.precision}, {"recall", s.recall}};
-  if (s.mpjpe_mm) j["mpjpe_mm"] = *s.mpjpe_mm;
-  if (s.vertex_error_mm) j["vertex_error_mm"] = *s.vertex_error_mm;
-  if (s.height_error_mm) j["height_error_mm"] = *s.height_error_mm;
-  return j;
-}
-
 // Fits every frame of a capture. Writes the outputs under `out` when it is not empty.
 absl::StatusOr<Fitted> FitCapture(std::shared_ptr<const ScapeModel> model, const Capture& cap,
                                   const SearchArgs& search, const std::string& out,
@@ -311,7 +303,7 @@ json FittedSummary(const Fitted& f) {
     for (const auto& [name, v] : f.frames.back().measurements) m[name] = v;
     j["measurements"] = m;
   }
-  if (!f.accuracy.empty()) j["accuracy"] = AccuracyJson(Summarize(f.accuracy));
+  if (!f.accuracy.empty()) j["accuracy"] = AccuracyToJson(Summarize(f.accuracy));
   return j;
 }
 
@@ -369,7 +361,7 @@ absl::StatusOr<json> RunEvaluate(const EvaluateArgs& a) {
   if (acc.empty())
     return absl::FailedPreconditionError(
         absl::StrCat(a.fits, ": no fitted frame has ground truth in ", a.capture));
-  json out = AccuracyJson(Summarize(acc));
+  json out = AccuracyToJson(Summarize(acc));
   out["per_frame"] = frames;
   if (!a.out.empty()) SCAPE_RETURN_IF_ERROR(WriteJsonFile(a.out, out));
   return out;

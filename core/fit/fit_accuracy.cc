@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include <nlohmann/json.hpp>
+
 namespace scape {
 
 FrameAccuracy CompareFrame(const FrameFit& fit, const TriMesh* fitted,
@@ -56,6 +58,14 @@ SequenceAccuracy Summarize(const std::vector<FrameAccuracy>& frames) {
   if (n_vertex > 0) s.vertex_error_mm = vertex / n_vertex;
   if (n_height > 0) s.height_error_mm = height / n_height;
   return s;
+}
+
+nlohmann::json AccuracyToJson(const SequenceAccuracy& s) {
+  nlohmann::json j = {{"frames", s.frames}, {"precision", s.precision}, {"recall", s.recall}};
+  if (s.mpjpe_mm) j["mpjpe_mm"] = *s.mpjpe_mm;
+  if (s.vertex_error_mm) j["vertex_error_mm"] = *s.vertex_error_mm;
+  if (s.height_error_mm) j["height_error_mm"] = *s.height_error_mm;
+  return j;
 }
 
 }  // namespace scape

@@ -10,6 +10,8 @@
 #include <string>
 #include <vector>
 
+#include <nlohmann/json_fwd.hpp>
+
 #include "absl/status/statusor.h"
 #include "core/fit/capture.h"
 #include "core/fit/sequence_fitter.h"
@@ -37,5 +39,9 @@ struct SequenceAccuracy {
   double precision = 0, recall = 0;                                  // means over the frames
 };
 SequenceAccuracy Summarize(const std::vector<FrameAccuracy>& frames);
+
+// {frames, precision, recall} and those of mpjpe_mm, vertex_error_mm, height_error_mm that are
+// known: the "accuracy" object of scape fit's and scape-client's summary.json.
+nlohmann::json AccuracyToJson(const SequenceAccuracy& accuracy);
 
 }  // namespace scape
