@@ -7,6 +7,7 @@
 //   report scape preview --mesh F ... --out P.png  flat-shaded views of meshes, for looking at them
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -21,6 +22,7 @@
 #include <CLI/CLI.hpp>
 #include <nlohmann/json.hpp>
 
+#include "absl/strings/str_format.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
 #include "core/body/synthesizer.h"
@@ -60,7 +62,7 @@ struct DatabaseSource {
   std::string folder;                 // --database
   std::string source = "procedural";  // --source procedural | makehuman
   std::string makehuman;              // --makehuman-data
-  int poses = 80;
+  int poses = 0;     // 0: the generator's default
   int subjects = 0;  // 0: the generator's default
   uint64_t seed = 1;
 
@@ -71,8 +73,9 @@ struct DatabaseSource {
     app->add_option("--makehuman-data", makehuman,
                     "MakeHuman data folder (3dobjs, targets, rigs, poses), for --source makehuman")
         ->capture_default_str();
-    app->add_option("--poses", poses, "pose-set size of a generated database")
-        ->capture_default_str();
+    app->add_option("--poses", poses,
+                    "pose-set size of a generated database (0: default, procedural 80, MakeHuman "
+                    "320)");
     app->add_option("--subjects", subjects, "shape-set size of a generated database (0: default)");
     app->add_option("--seed", seed, "random seed of a generated database")->capture_default_str();
   }
@@ -81,7 +84,7 @@ struct DatabaseSource {
     if (!folder.empty()) return scape::ReadDatabase(folder);
     if (source == "procedural") {
       scape::ProceduralBodyOptions o;
-      o.pose_count = poses;
+      if (poses != 0) o.pose_count = poses;
       if (subjects > 0) o.shape_subjects = subjects;
       o.seed = seed;
       return scape::MakeProceduralDatabase(o);
@@ -91,7 +94,7 @@ struct DatabaseSource {
         return absl::InvalidArgumentError("--source makehuman needs --makehuman-data DIR");
       scape::MakeHumanOptions o;
       o.data_dir = makehuman;
-      o.pose_count = poses;
+      if (poses != 0) o.pose_count = poses;
       if (subjects > 0) o.shape_subjects = subjects;
       o.seed = seed;
       return scape::MakeMakeHumanDatabase(o);
@@ -107,6 +110,13 @@ json ReportJson(const scape::LearnReport& r, const std::string& model_path) {
   json by_k = json::array();
   for (size_t k = 0; k < r.shape_error_by_components_mm.size(); ++k)
     by_k.push_back({{"components", k + 1}, {"vertex_error_mm", r.shape_error_by_components_mm[k]}});
+  json per_pose = json::array();
+  for (const auto& e : r.heldout_pose_errors) {
+    per_pose.push_back({{"pose", e.pose},
+                        {"scape_mm", e.scape_mm},
+                        {"rigid_mm", e.rigid_mm},
+                        {"skinning_mm", e.skinning_mm < 0 ? json(nullptr) : json(e.skinning_mm)}});
+  }
   return json{
       {"model", model_path},
       {"components", r.components},
@@ -116,6 +126,7 @@ json ReportJson(const scape::LearnReport& r, const std::string& model_path) {
       {"skinning_pose_vertex_error_mm",
        r.skinning_pose_vertex_error_mm < 0 ? json(nullptr) : json(r.skinning_pose_vertex_error_mm)},
       {"max_pose_vertex_error_mm", r.max_pose_vertex_error_mm},
+      {"heldout_pose_errors", per_pose},
       {"heldout_shape_vertex_error_mm", r.heldout_shape_vertex_error_mm},
       {"shape_error_by_components", by_k},
       {"pose_meshes", {{"train", r.pose_meshes_train}, {"heldout", r.pose_meshes_heldout}}},
@@ -490,6 +501,14 @@ int main(int argc, char** argv) {
               : (*out)["skinning_pose_vertex_error_mm"].get<double>(),
           (*out)["heldout_shape_vertex_error_mm"].get<double>(), (*out)["components"].get<int>(),
           (*out)["seconds"].get<double>());
+      std::vector<std::pair<double, std::string>> worst;
+      for (const json& e : (*out)["heldout_pose_errors"])
+        worst.emplace_back(e["scape_mm"].get<double>(), e["pose"].get<std::string>());
+      std::sort(worst.rbegin(), worst.rend());
+      worst.resize(std::min<size_t>(worst.size(), 3));
+      std::string line;
+      for (const auto& [mm, pose] : worst) line += absl::StrFormat("  %s %.2f mm", pose, mm);
+      std::fprintf(stderr, "%-10s  worst held-out poses:%s\n", "", line.c_str());
     }
     const json out = {{"benchmark", "learn"}, {"results", results}};
     if (auto st = WriteJson(bench_learn_dir + "/bench_learn.json", out); !st.ok()) return Fail(st);

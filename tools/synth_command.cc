@@ -330,9 +330,10 @@ absl::StatusOr<Source> MakeHumanSource(const SynthArgs& a, MotionKind kind) {
     const BodyParams& p = sub.motion[i % frames];
     SCAPE_ASSIGN_OR_RETURN(MakeHumanPose pose, gen->PoseFromParams(p));
     Body b;
-    SCAPE_ASSIGN_OR_RETURN(b.vertices, gen->PoseBody(sub.body, pose));
+    Vertices joints;
+    SCAPE_ASSIGN_OR_RETURN(b.vertices, gen->PoseBody(sub.body, pose, &joints));
     b.params = p;
-    b.joints = NamedJoints(*sub.skeleton, sub.skeleton->Pose(p).joint_positions);
+    b.joints = NamedJoints(*sub.skeleton, joints);  // the generator's, shoulders on the clavicles
     b.subject = absl::StrFormat("makehuman_%03d", i / frames);
     b.height_m = sub.body.vertices.col(2).maxCoeff() - sub.body.vertices.col(2).minCoeff();
     return b;

@@ -532,6 +532,7 @@ struct Data {
   std::array<int, kNumHumanParts> driver{};
   int root_bone = 0;
   std::array<int, 2> hand_tip{};  // finger3-1.L/R (hand direction)
+  std::array<int, 2> clavicle{};  // clavicle.L/R: ancestors of the upper arms in the chest part
   SkinWeights weights;
   std::vector<ModifierDef> modifiers;
   std::map<std::string, int> modifier_index;
@@ -741,6 +742,21 @@ absl::Status LoadSkeleton(const std::string& path, Data* d) {
       return absl::InvalidArgumentError(absl::StrCat(path, ": bone '", tips[s], "' not found"));
     }
     d->hand_tip[s] = it->second;
+  }
+  const char* const clavicles[2] = {"clavicle.L", "clavicle.R"};
+  for (int s = 0; s < 2; ++s) {
+    const auto it = d->bone_index.find(clavicles[s]);
+    bool ancestor = false;
+    if (it != d->bone_index.end()) {
+      const int arm = d->driver[s == 0 ? kLeftUpperArm : kRightUpperArm];
+      for (int b = d->bone_parent[arm]; b >= 0; b = d->bone_parent[b]) ancestor |= b == it->second;
+    }
+    if (!ancestor || d->bone_part[it->second] != kChest) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          path, ": bone '", clavicles[s], "' ",
+          it == d->bone_index.end() ? "not found" : "is not an ancestor of the upper arm in the chest"));
+    }
+    d->clavicle[s] = it->second;
   }
   return absl::OkStatus();
 }
@@ -1259,6 +1275,15 @@ absl::StatusOr<MakeHumanPose> MakeHumanGenerator::PoseFromParams(const BodyParam
   for (int j = 1; j < kNumHumanParts; ++j) {
     pose.bone_rotations[d.driver[j]] = d.skeleton.LocalRotation(j, params.body_pose);
   }
+  // Shoulder rhythm: the clavicle takes kShoulderRhythm of the shoulder's rotation (same axis,
+  // about its own head) and the upper arm the rest, so the arm keeps its orientation while the
+  // shoulder rises and swings with it.
+  for (int s = 0; s < 2; ++s) {
+    Eigen::Matrix3d& arm = pose.bone_rotations[d.driver[s == 0 ? kLeftUpperArm : kRightUpperArm]];
+    const Eigen::Matrix3d clavicle = AxisAngleToMatrix(kShoulderRhythm * MatrixToAxisAngle(arm));
+    pose.bone_rotations[d.clavicle[s]] = clavicle;
+    arm = clavicle.transpose() * arm;
+  }
   pose.transl = params.transl;
   pose.params = params;
   return pose;
@@ -1272,7 +1297,8 @@ MakeHumanPose MakeHumanGenerator::SamplePose(std::mt19937_64& rng) const {
   return pose;
 }
 
-absl::StatusOr<Vertices> MakeHumanGenerator::PoseBody(const Body& body, const Pose& pose) const {
+absl::StatusOr<Vertices> MakeHumanGenerator::PoseBody(const Body& body, const Pose& pose,
+                                                      Vertices* joints) const {
   const Data& d = *data_;
   const int nb = static_cast<int>(d.bone_names.size());
   if (static_cast<int>(pose.bone_rotations.size()) != nb) {
@@ -1315,6 +1341,11 @@ absl::StatusOr<Vertices> MakeHumanGenerator::PoseBody(const Body& body, const Po
       body.joints.row(kPelvis).transpose() + pose.transl - head[d.driver[kPelvis]];
   for (int b = 0; b < nb; ++b) {
     trans[b] = head[b] + shift - rot[b] * body.bone_heads.row(b).transpose();
+  }
+  if (joints != nullptr) {
+    joints->resize(kNumHumanParts, 3);
+    for (int p = 0; p < kNumHumanParts; ++p)
+      joints->row(p) = (head[d.driver[p]] + shift).transpose();
   }
   Vertices out(d.num_body, 3);
   const SkinWeights& sw = d.weights;

@@ -77,7 +77,7 @@ struct Data;  // the loaded files (makehuman.cc)
 // Options of the MakeHuman database generator.
 struct MakeHumanOptions {
   std::string data_dir;      // MakeHuman data folder (3dobjs/, targets/, modifiers/, rigs/, poses/)
-  int pose_count = 80;       // pose-set size (shipped BVH poses first, then sampled poses), >= 1
+  int pose_count = 320;      // pose-set size (shipped BVH poses first, then sampled poses), >= 1
   int shape_subjects = 160;  // shape-set size, >= 1
   uint64_t seed = 1;         // everything deterministic for a given seed
 
@@ -118,6 +118,12 @@ struct MakeHumanBody {
   Vertices joints;      // kNumHumanParts by 3, rest positions of our joints (HumanPart order)
 };
 
+// The share of a shoulder's rotation that its clavicle takes in poses made from our DOFs. The
+// scapulohumeral rhythm (Inman, Saunders & Abbott 1944) gives the shoulder girdle about a third of
+// an arm's elevation; 0.3 also measured best among 0.2 and 0.3 on held-out BVH poses (scape bench
+// learn).
+inline constexpr double kShoulderRhythm = 0.3;
+
 // A pose of MakeHuman's skeleton.
 struct MakeHumanPose {
   std::string name;  // e.g. "bvh/sit01" or "sampled/017"
@@ -126,8 +132,9 @@ struct MakeHumanPose {
   std::vector<Eigen::Matrix3d> bone_rotations;
   // Displacement of the pelvis joint from its rest position, metres, body frame.
   Eigen::Vector3d transl = Eigen::Vector3d::Zero();
-  // The same pose in the template skeleton's DOFs when it is exactly expressible there (poses made
-  // from BodyParams); empty for BVH poses.
+  // The params it was made from (PoseFromParams); empty for BVH poses. Every part's rotation is
+  // exactly that of the template skeleton's forward kinematics; the shoulder joints, which ride on
+  // the clavicles, are not where the skeleton puts them (PoseBody returns the joints).
   std::optional<BodyParams> params;
 };
 
@@ -193,11 +200,15 @@ class MakeHumanGenerator {
   // raises, random joint angles within the limits), with params filled; upright, transl 0.
   Pose SamplePose(std::mt19937_64& rng) const;
   // The MakeHuman pose that realizes `params` (body_pose in TemplateSkeleton()'s DOFs,
-  // global_orient, transl; betas are ignored).
+  // global_orient, transl; betas are ignored): each of our joints' rotation on its driving bone,
+  // except that each clavicle takes kShoulderRhythm of its shoulder's rotation (the upper arm the
+  // rest), as the shoulder girdle does in a real body.
   absl::StatusOr<Pose> PoseFromParams(const BodyParams& params) const;
   // Linear blend skinning of a rest body by a pose: #V by 3, body frame, metres. The pelvis joint
-  // ends at its rest position plus pose.transl.
-  absl::StatusOr<Vertices> PoseBody(const Body& body, const Pose& pose) const;
+  // ends at its rest position plus pose.transl. `joints`, when given, receives our joints' posed
+  // positions (kNumHumanParts by 3, HumanPart order: the heads of their driving bones).
+  absl::StatusOr<Vertices> PoseBody(const Body& body, const Pose& pose,
+                                    Vertices* joints = nullptr) const;
 
  private:
   explicit MakeHumanGenerator(std::unique_ptr<makehuman_internal::Data> data);

@@ -437,11 +437,13 @@ absl::StatusOr<ScapeModel> LearnScapeModel(const Database& db, const LearnOption
       SCAPE_RETURN_IF_ERROR(
           pose_synth->SynthesizeFromPose(pose, {}, Eigen::Vector3d::Zero(), &out));
       auto [e, w] = VertexError(out.vertices, m.vertices);
+      LearnReport::PoseError pe{m.pose, 1000 * e};
       err += e;
       worst = std::max(worst, w);
       SCAPE_RETURN_IF_ERROR(
           rigid_synth->SynthesizeFromPose(pose, {}, Eigen::Vector3d::Zero(), &out));
-      base += VertexError(out.vertices, m.vertices).first;
+      pe.rigid_mm = 1000 * VertexError(out.vertices, m.vertices).first;
+      base += pe.rigid_mm / 1000;
       if (db.skin_weights.size() > 0) {
         // Plain skinning with per-part rigid transforms fitted to the mesh.
         std::vector<Eigen::Matrix3d> r(nj, Eigen::Matrix3d::Identity());
@@ -456,8 +458,10 @@ absl::StatusOr<ScapeModel> LearnScapeModel(const Database& db, const LearnOption
                it; ++it)
             lbs.row(v) += it.value() * (r[it.col()] * p + t[it.col()]).transpose();
         }
-        skin += VertexError(lbs, m.vertices).first;
+        pe.skinning_mm = 1000 * VertexError(lbs, m.vertices).first;
+        skin += pe.skinning_mm / 1000;
       }
+      report.heldout_pose_errors.push_back(std::move(pe));
     }
     if (!pose_test.empty()) {
       const double n = static_cast<double>(pose_test.size());

@@ -66,6 +66,13 @@ struct LearnReport {
   double baseline_pose_vertex_error_mm = 0;   // rigid parts (Q = I), same poses
   double skinning_pose_vertex_error_mm = -1;  // linear blend skinning, when weights exist; else −1
   double max_pose_vertex_error_mm = 0;        // worst vertex over held-out poses (SCAPE)
+  // Each held-out pose: its name and mean vertex errors of SCAPE, rigid parts and skinning (−1 when
+  // there are no weights), mm.
+  struct PoseError {
+    std::string pose;
+    double scape_mm = 0, rigid_mm = 0, skinning_mm = -1;
+  };
+  std::vector<PoseError> heldout_pose_errors;
   double heldout_shape_vertex_error_mm = 0;   // held-out subjects with the chosen components
   std::vector<double> shape_error_by_components_mm;  // k = 1 .. max_components (as available)
   std::string rotation_source;                       // "ground truth" or "procrustes"

@@ -206,20 +206,52 @@ TEST_F(MakeHumanTest, BvhPoseMovesTheArmsAndKeepsThePelvisRigid) {
   EXPECT_LT(sitting->col(2).maxCoeff() - sitting->col(2).minCoeff(), 1.2);
 }
 
+TEST_F(MakeHumanTest, ShouldersRideOnTheClavicles) {
+  const Skeleton& skeleton = gen_->TemplateSkeleton();
+  BodyParams params;
+  params.body_pose = Eigen::VectorXd::Zero(skeleton.NumPoseDofs());
+  params.body_pose[skeleton.DofOffset(kLeftUpperArm) + 1] = 0.9;  // raise the left arm
+  params.body_pose[skeleton.DofOffset(kLeftForearm)] = -0.5;       // and bend its elbow
+  const auto pose = gen_->PoseFromParams(params);
+  ASSERT_TRUE(pose.ok()) << pose.status();
+  Vertices joints;
+  ASSERT_TRUE(gen_->PoseBody(gen_->TemplateBody(), *pose, &joints).ok());
+  const SkeletonPose fk = skeleton.Pose(params);
+  // The left shoulder rises with the clavicle's share of the raise; the right one stays.
+  const double rise = joints(kLeftUpperArm, 2) - fk.joint_positions(kLeftUpperArm, 2);
+  EXPECT_GT(rise, 0.01);
+  EXPECT_LT(rise, 0.08);
+  EXPECT_LT((joints.row(kRightUpperArm) - fk.joint_positions.row(kRightUpperArm)).norm(), 1e-9);
+  // The arm keeps the orientation our skeleton gives it: the bones point the same way.
+  for (int j : {kLeftForearm, kLeftHand}) {
+    const Eigen::Vector3d bone = (joints.row(j) - joints.row(j - 1)).transpose();
+    const Eigen::Vector3d ours = (fk.joint_positions.row(j) - fk.joint_positions.row(j - 1)).transpose();
+    EXPECT_LT((bone - ours).norm(), 1e-9) << skeleton.joint(j).name;
+  }
+}
+
 TEST_F(MakeHumanTest, PosesFromParamsAreTheSkinningOfOurParts) {
   std::mt19937_64 rng(3);
   const Skeleton& skeleton = gen_->TemplateSkeleton();
   for (int i = 0; i < 4; ++i) {
-    const MakeHumanPose pose = gen_->SamplePose(rng);
-    ASSERT_TRUE(pose.params.has_value());
-    ASSERT_EQ(pose.params->body_pose.size(), skeleton.NumPoseDofs());
-    Eigen::VectorXd clamped = pose.params->body_pose;
+    const MakeHumanPose sampled = gen_->SamplePose(rng);
+    ASSERT_TRUE(sampled.params.has_value());
+    ASSERT_EQ(sampled.params->body_pose.size(), skeleton.NumPoseDofs());
+    Eigen::VectorXd clamped = sampled.params->body_pose;
     skeleton.ClampToLimits(&clamped);
-    EXPECT_EQ(clamped, pose.params->body_pose);  // within the limits
-    EXPECT_GT(pose.params->body_pose.cwiseAbs().maxCoeff(), 0.1);
-    const auto posed = gen_->PoseBody(gen_->TemplateBody(), pose);
+    EXPECT_EQ(clamped, sampled.params->body_pose);  // within the limits
+    EXPECT_GT(sampled.params->body_pose.cwiseAbs().maxCoeff(), 0.1);
+    // With the shoulders at rest (the clavicles then stay put), every part moves rigidly with ours.
+    BodyParams params = *sampled.params;
+    for (int j : {kLeftUpperArm, kRightUpperArm})
+      params.body_pose.segment(skeleton.DofOffset(j), skeleton.joint(j).dofs.size()).setZero();
+    const auto pose = gen_->PoseFromParams(params);
+    ASSERT_TRUE(pose.ok()) << pose.status();
+    Vertices joints;
+    const auto posed = gen_->PoseBody(gen_->TemplateBody(), *pose, &joints);
     ASSERT_TRUE(posed.ok()) << posed.status();
-    EXPECT_LT((*posed - SkinTemplate(*pose.params)).cwiseAbs().maxCoeff(), 1e-9);
+    EXPECT_LT((*posed - SkinTemplate(params)).cwiseAbs().maxCoeff(), 1e-9);
+    EXPECT_LT((joints - skeleton.Pose(params).joint_positions).cwiseAbs().maxCoeff(), 1e-9);
   }
   // Global orientation and translation move the whole body.
   BodyParams params;
