@@ -90,6 +90,15 @@ TEST(ScapeLearner, RecoversAKnownModelFromItsOwnMeshes) {
   EXPECT_GT(report.baseline_pose_vertex_error_mm, 1.0);
   EXPECT_LT(report.heldout_pose_vertex_error_mm, 0.2 * report.baseline_pose_vertex_error_mm);
   EXPECT_LT(report.heldout_pose_vertex_error_mm, 0.5);
+  // Each held-out pose is reported by name; their SCAPE errors average to the summary figure.
+  ASSERT_EQ(report.heldout_pose_errors.size(), 8u);
+  double sum = 0;
+  for (const LearnReport::PoseError& e : report.heldout_pose_errors) {
+    EXPECT_FALSE(e.pose.empty());
+    EXPECT_LE(e.scape_mm, e.rigid_mm) << e.pose;
+    sum += e.scape_mm;
+  }
+  EXPECT_NEAR(sum / 8, report.heldout_pose_vertex_error_mm, 1e-9);
 
   // The learned model synthesizes a held-out body like the true one.
   auto learned = Synthesizer::Create(std::make_shared<ScapeModel>(*model)).value();
