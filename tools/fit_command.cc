@@ -216,11 +216,11 @@ absl::StatusOr<Fitted> FitCapture(std::shared_ptr<const ScapeModel> model, const
     std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
     if (!in && text.empty()) return absl::NotFoundError(search.start + ": cannot read");
     const std::string first_line = text.substr(0, text.find('\n'));
-    auto start = FrameFitFromJson(first_line);
+    auto start = BodyParamsFromJson(first_line);
     if (!start.ok())
       return absl::InvalidArgumentError(
           absl::StrCat("--start ", search.start, ": ", start.status().message()));
-    SCAPE_RETURN_IF_ERROR(fitter->SetStart(start->params));
+    SCAPE_RETURN_IF_ERROR(fitter->SetStart(*start));
   }
   Fitted result;
   std::vector<BodyParams> motion;

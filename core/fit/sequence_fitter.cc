@@ -288,14 +288,14 @@ json Vec(const Eigen::VectorXd& v) {
   return a;
 }
 
-absl::StatusOr<Eigen::VectorXd> ReadVec(const json& j, const char* key) {
+absl::StatusOr<Eigen::VectorXd> ReadVec(const json& j, const char* key, const char* what) {
   if (!j.contains(key) || !j[key].is_array())
-    return absl::InvalidArgumentError(absl::StrCat("frame fit JSON: `", key, "` must be an array"));
+    return absl::InvalidArgumentError(absl::StrCat(what, ": `", key, "` must be an array"));
   Eigen::VectorXd v(j[key].size());
   for (size_t i = 0; i < j[key].size(); ++i) {
     if (!j[key][i].is_number())
       return absl::InvalidArgumentError(
-          absl::StrCat("frame fit JSON: `", key, "[", i, "]` must be a number"));
+          absl::StrCat(what, ": `", key, "[", i, "]` must be a number"));
     v[i] = j[key][i].get<double>();
   }
   return v;
@@ -334,6 +334,32 @@ std::string FrameFitToJson(const FrameFit& fit) {
   return j.dump();
 }
 
+namespace {
+
+absl::StatusOr<BodyParams> ParamsFromJson(const json& j, const char* what) {
+  BodyParams p;
+  const auto vec = [&](const char* key) { return ReadVec(j, key, what); };
+  SCAPE_ASSIGN_OR_RETURN(p.betas, vec("betas"));
+  SCAPE_ASSIGN_OR_RETURN(p.body_pose, vec("body_pose"));
+  SCAPE_ASSIGN_OR_RETURN(const Eigen::VectorXd orient, vec("global_orient"));
+  SCAPE_ASSIGN_OR_RETURN(const Eigen::VectorXd transl, vec("transl"));
+  if (orient.size() != 3 || transl.size() != 3)
+    return absl::InvalidArgumentError(
+        absl::StrCat(what, ": `global_orient` and `transl` need 3 numbers"));
+  p.global_orient = orient;
+  p.transl = transl;
+  return p;
+}
+
+}  // namespace
+
+absl::StatusOr<BodyParams> BodyParamsFromJson(const std::string& text) {
+  const json j = json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (j.is_discarded() || !j.is_object())
+    return absl::InvalidArgumentError("body JSON: not a JSON object");
+  return ParamsFromJson(j, "body JSON");
+}
+
 absl::StatusOr<FrameFit> FrameFitFromJson(const std::string& text) {
   const json j = json::parse(text, nullptr, /*allow_exceptions=*/false);
   if (j.is_discarded() || !j.is_object())
@@ -350,15 +376,7 @@ absl::StatusOr<FrameFit> FrameFitFromJson(const std::string& text) {
   SCAPE_RETURN_IF_ERROR(number("frame", &v));
   f.frame = static_cast<int>(v);
   SCAPE_RETURN_IF_ERROR(number("timestamp_s", &f.timestamp_s));
-  SCAPE_ASSIGN_OR_RETURN(f.params.betas, ReadVec(j, "betas"));
-  SCAPE_ASSIGN_OR_RETURN(f.params.body_pose, ReadVec(j, "body_pose"));
-  SCAPE_ASSIGN_OR_RETURN(const Eigen::VectorXd orient, ReadVec(j, "global_orient"));
-  SCAPE_ASSIGN_OR_RETURN(const Eigen::VectorXd transl, ReadVec(j, "transl"));
-  if (orient.size() != 3 || transl.size() != 3)
-    return absl::InvalidArgumentError(
-        "frame fit JSON: `global_orient` and `transl` need 3 numbers");
-  f.params.global_orient = orient;
-  f.params.transl = transl;
+  SCAPE_ASSIGN_OR_RETURN(f.params, ParamsFromJson(j, "frame fit JSON"));
   if (j.contains("joints") && j["joints"].is_object()) {
     for (const auto& [name, p] : j["joints"].items()) {
       if (!p.is_array() || p.size() != 3 || !p[0].is_number() || !p[1].is_number() ||

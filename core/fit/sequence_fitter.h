@@ -153,5 +153,8 @@ Eigen::VectorXd RelaxedPose(const Skeleton& skeleton);
 // precision, recall, cost}], precision, recall, cost, evaluations, seconds, tracked, stopped.
 std::string FrameFitToJson(const FrameFit& fit);
 absl::StatusOr<FrameFit> FrameFitFromJson(const std::string& json);
+// Only the body of such an object: betas, body_pose, global_orient and transl (other fields are
+// ignored), e.g. a start body or one line of a frames.jsonl.
+absl::StatusOr<BodyParams> BodyParamsFromJson(const std::string& json);
 
 }  // namespace scape

@@ -202,6 +202,33 @@ TEST(FrameFitJson, RoundTripsAndNamesBadFields) {
   EXPECT_NE(bad.status().message().find("body_pose"), std::string::npos);
 }
 
+TEST(FrameFitJson, ABodyNeedsOnlyItsFourParameterFields) {
+  // A start body (`scape fit --start`) has no frame or timestamp, and a frames.jsonl line's other
+  // fields are ignored.
+  auto body = BodyParamsFromJson(
+      R"({"betas": [0.5], "body_pose": [0.1, 0.2], "global_orient": [0, 0, 1.5],
+          "transl": [0.1, -0.2, 0.3]})");
+  ASSERT_TRUE(body.ok()) << body.status();
+  EXPECT_EQ(body->betas.size(), 1);
+  EXPECT_DOUBLE_EQ(body->body_pose[1], 0.2);
+  EXPECT_DOUBLE_EQ(body->global_orient[2], 1.5);
+  EXPECT_DOUBLE_EQ(body->transl[1], -0.2);
+  auto short_transl = BodyParamsFromJson(
+      R"({"betas": [], "body_pose": [], "global_orient": [0, 0, 0], "transl": [1, 2]})");
+  ASSERT_FALSE(short_transl.ok());
+  EXPECT_NE(short_transl.status().message().find("body JSON: `global_orient` and `transl`"),
+            std::string::npos)
+      << short_transl.status();
+  auto missing = BodyParamsFromJson(R"({"betas": [], "body_pose": [], "transl": [1, 2, 3]})");
+  ASSERT_FALSE(missing.ok());
+  EXPECT_NE(missing.status().message().find("`global_orient` must be an array"), std::string::npos)
+      << missing.status();
+  // A frame line still needs its frame number.
+  EXPECT_FALSE(FrameFitFromJson(R"({"betas": [], "body_pose": [], "global_orient": [0, 0, 0],
+                                     "transl": [1, 2, 3]})")
+                   .ok());
+}
+
 TEST(FitAccuracy, ComparesJointsVerticesAndHeight) {
   FrameFit fit;
   fit.frame = 3;
