@@ -166,6 +166,19 @@ std::optional<BodyParams> RootTwistJump(const Skeleton& skeleton, const Eigen::V
   return out;
 }
 
+std::vector<BodyParams> HeadingTurns(const Eigen::Vector3d& up, const BodyParams& body,
+                                     const std::vector<double>& angles) {
+  std::vector<BodyParams> out;
+  const Eigen::Vector3d u = up.normalized();
+  for (const double angle : angles) {
+    BodyParams turned = body;
+    turned.global_orient =
+        MatrixToAxisAngle(AxisAngleToMatrix(angle * u) * AxisAngleToMatrix(body.global_orient));
+    out.push_back(std::move(turned));
+  }
+  return out;
+}
+
 std::vector<BodyParams> KinematicJumps(const Skeleton& skeleton, const LimbSymmetry& symmetry,
                                        const Eigen::Vector3d& up, const BodyParams& body) {
   std::vector<BodyParams> out;

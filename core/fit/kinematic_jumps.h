@@ -73,6 +73,13 @@ std::vector<BodyParams> LimbSwapJumps(const Skeleton& skeleton, const LimbSymmet
 std::optional<BodyParams> RootTwistJump(const Skeleton& skeleton, const Eigen::Vector3d& up,
                                         const BodyParams& body);
 
+// The body turned about the up axis through its root by each of `angles` (radians), its pose kept.
+// A cold search sees the heading only through the torso's outline, which hardly changes over
+// 15–30°, and settles that far off with the limbs bent to make up for it; from such a body no
+// small step reaches the right heading, because every limb would have to move with it.
+std::vector<BodyParams> HeadingTurns(const Eigen::Vector3d& up, const BodyParams& body,
+                                     const std::vector<double>& angles);
+
 // Every jump of a body: its root-twist jump (when there is one), then the limb swaps of the
 // untwisted body (mirroring the hip rotations that make up for a twisted root would turn the legs
 // the wrong way).

@@ -48,6 +48,10 @@ absl::Status SequenceFitOptions::Validate() const {
     return absl::InvalidArgumentError("SequenceFitOptions.shape_frames must be >= 1");
   if (!(lost_threshold >= 0 && lost_threshold < 1))
     return absl::InvalidArgumentError("SequenceFitOptions.lost_threshold must be in [0, 1)");
+  for (const double turn : cold_heading_turns)
+    if (!std::isfinite(turn) || std::abs(turn) > std::numbers::pi)
+      return absl::InvalidArgumentError(absl::StrCat(
+          "SequenceFitOptions.cold_heading_turns: ", turn, " is not an angle in [-π, π]"));
   return absl::OkStatus();
 }
 
@@ -171,12 +175,15 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
     }
   }
   if (options_.kinematic_jumps && !fit.stopped) {
-    // The kinematic jumps of the answer and of a cold start's polished runners-up, each refined
-    // like a tracked frame's answer (with the shape held as the frame's own search held it); the
-    // lowest cost wins. The refinement's steps carry a jump into its new mode: a short particle
-    // search from each jump did no better in the benchmark, for more evaluations.
+    // The kinematic jumps of the answer and of a cold start's polished runners-up, each searched
+    // like a tracked frame (with the shape held as the frame's own search held it); the lowest
+    // cost wins. On a tracked frame only the refinement: its steps carry a jump into its new
+    // mode, and a short particle search from each jump did no better in the benchmark there, for
+    // more evaluations. A cold answer can be further off than the refinement's steps reach: with
+    // a search from each jump and the heading turns, bench fit --quick (clean, cold) went from
+    // MPJPE 81.5 to 35.1 mm for 30,900 instead of 16,900 evaluations per cold frame.
     BodyFitOptions t = options_.track;
-    t.refine_only = true;
+    t.refine_only = tracked;
     t.refine_sweeps = std::max(1, t.refine_sweeps);
     if (shape_settled) {
       t.fix_betas = true;
@@ -189,6 +196,9 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
         KinematicJumps(model_->skeleton, limbs_, model_->up, fit.params);
     for (const BodyParams& r : runners_up)
       for (BodyParams& j : KinematicJumps(model_->skeleton, limbs_, model_->up, r))
+        jumps.push_back(std::move(j));
+    if (!tracked)
+      for (BodyParams& j : HeadingTurns(model_->up, fit.params, options_.cold_heading_turns))
         jumps.push_back(std::move(j));
     for (const BodyParams& jump : jumps) {
       SCAPE_ASSIGN_OR_RETURN(BodyFit refined,

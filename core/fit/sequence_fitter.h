@@ -57,10 +57,14 @@ struct SequenceFitOptions {
   bool polish_cold = true;
   // Kinematic jumps (core/fit/kinematic_jumps.h): after each frame's search, its body (and on a
   // cold frame each polished runner-up heading branch) with the root turned back to its children,
-  // and with the arms, the legs, or both exchanged left for right, is refined too, and the lowest
-  // cost wins. Silhouettes hardly tell a walk's left leg forward from its right. (Turning those
-  // by π as well never won in the benchmark: the polished runner-up heading branch covers that.)
+  // and with the arms, the legs, or both exchanged left for right, is searched again, and the
+  // lowest cost wins. Silhouettes hardly tell a walk's left leg forward from its right. A cold
+  // frame also tries its answer turned by each of `cold_heading_turns` (HeadingTurns), and gives
+  // every jump a tracked search (`track`): a cold answer can be far off in more than the jump. A
+  // tracked frame, which starts near its answer, only refines its jumps (5 s per frame).
+  // (Turning by π as well never won in the benchmark: the polished runner-up covers that.)
   bool kinematic_jumps = true;
+  std::vector<double> cold_heading_turns = {0.25, -0.25, 0.5, -0.5};  // radians
   // A tracked frame whose mean recall or precision drops below this is fitted again cold.
   double lost_threshold = 0.5;
   // The evaluator; its cost weighs the body outside the silhouettes and the silhouettes outside

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "core/body/human_skeleton.h"
+#include "core/body/rotation.h"
 
 namespace scape {
 namespace {
@@ -134,6 +135,29 @@ TEST_F(KinematicJumpsTest, TheRootTwistJumpTurnsThePelvisBackToTheBody) {
   EXPECT_FALSE(RootTwistJump(skel_, Eigen::Vector3d::UnitZ(), *jump).has_value());
   EXPECT_EQ(KinematicJumps(skel_, symmetry_, Eigen::Vector3d::UnitZ(), body).size(), 4u);
   EXPECT_EQ(KinematicJumps(skel_, symmetry_, Eigen::Vector3d::UnitZ(), *jump).size(), 3u);
+}
+
+TEST_F(KinematicJumpsTest, AHeadingTurnTurnsTheWholeBodyAboutItsRoot) {
+  BodyParams body;
+  body.transl = Eigen::Vector3d(0.3, -0.2, 0.01);
+  body.global_orient = Eigen::Vector3d(0.05, -0.03, 1.2);
+  body.body_pose = RandomLimbPose(5);
+  const std::vector<BodyParams> turns =
+      HeadingTurns(Eigen::Vector3d::UnitZ(), body, {0.25, -0.5});
+  ASSERT_EQ(turns.size(), 2u);
+  const Eigen::Vector3d root = Position(body, "pelvis");
+  for (size_t t = 0; t < turns.size(); ++t) {
+    const double angle = t == 0 ? 0.25 : -0.5;
+    EXPECT_EQ(turns[t].body_pose, body.body_pose);
+    EXPECT_EQ(turns[t].transl, body.transl);
+    const Eigen::Matrix3d turn = AxisRotation(2, angle);
+    for (const char* joint : {"head", "l_hand", "r_foot", "l_shin"}) {
+      const Eigen::Vector3d expected = root + turn * (Position(body, joint) - root);
+      EXPECT_LT((Position(turns[t], joint) - expected).norm(), 1e-9) << joint << " by " << angle;
+    }
+    for (const char* joint : {"l_hand", "r_foot"})  // off the axis: they do move
+      EXPECT_GT((Position(turns[t], joint) - Position(body, joint)).norm(), 0.02) << joint;
+  }
 }
 
 TEST(KinematicJumps, NoMirrorPairsWithoutSideNamesOrMatchingDofs) {

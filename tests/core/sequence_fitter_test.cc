@@ -1,6 +1,7 @@
 #include "core/fit/sequence_fitter.h"
 
 #include <atomic>
+#include <cmath>
 
 #include <gtest/gtest.h>
 
@@ -122,6 +123,12 @@ TEST_F(SequenceFitterTest, AStartBodyIsTrackedFromAndBadInputIsRejected) {
   auto dropped = fitter->FitFrame(1, 0, three);
   ASSERT_TRUE(dropped.ok());
   EXPECT_EQ(dropped->views, (std::vector<std::string>{"cam00", "cam01", "cam03"}));
+  SequenceFitOptions turned = options_;
+  turned.cold_heading_turns = {0.25, std::nan("")};
+  auto refused = SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, turned);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.status().message().find("cold_heading_turns"), std::string::npos)
+      << refused.status();
 }
 
 TEST_F(SequenceFitterTest, CancellationStopsTheFitAndKeepsTheBestSoFar) {
