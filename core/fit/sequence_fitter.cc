@@ -200,14 +200,14 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
     if (!tracked)
       for (BodyParams& j : HeadingTurns(model_->up, fit.params, options_.cold_heading_turns))
         jumps.push_back(std::move(j));
-    for (const BodyParams& jump : jumps) {
+    for (size_t i = 0; i < jumps.size(); ++i) {
       SCAPE_ASSIGN_OR_RETURN(BodyFit refined,
-                             FitBody(*evaluator_, t, &jump, Eigen::Vector3d::Zero(), ctl));
+                             FitBody(*evaluator_, t, &jumps[i], Eigen::Vector3d::Zero(), ctl));
       evaluations += refined.evaluations;
       stopped = refined.stopped;
       if (refined.cost < fit.cost) {
-        spdlog::debug("frame {}: a kinematic jump lowers the cost from {:.5f} to {:.5f}", frame,
-                      fit.cost, refined.cost);
+        spdlog::debug("frame {}: kinematic jump {} of {} lowers the cost from {:.5f} to {:.5f}",
+                      frame, i + 1, jumps.size(), fit.cost, refined.cost);
         fit = std::move(refined);
       }
       if (stopped) break;
