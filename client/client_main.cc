@@ -72,7 +72,7 @@ struct FitFlags {
     refine = c->add_option("--refine-sweeps", refine_v, "local refinement sweeps");
     c->add_flag("--plain", plain, "search every parameter from the first layer");
     c->add_flag("--no-jumps", no_jumps,
-                "no kinematic jumps (arms or legs swapped, root untwisted)");
+                "no kinematic jumps (arms or legs swapped, root untwisted, cold frames turned)");
   }
   // Only the flags given are set: the daemon's defaults fill the rest.
   v1::FitOptions Options() const {

@@ -114,7 +114,8 @@ struct SearchArgs {
         ->capture_default_str();
     c->add_flag("--plain", plain, "search every parameter from the first layer (not hierarchical)");
     c->add_flag("--no-jumps", no_jumps,
-                "no kinematic jumps (each frame's body with arms or legs swapped, root untwisted)");
+                "no kinematic jumps (each frame's body with arms or legs swapped, root untwisted; "
+                "on cold frames also turned about the up axis)");
     c->add_option("--seed", seed, "search seed")->capture_default_str();
     c->add_option("--time-budget", time_budget_s, "seconds per frame (0: none)")
         ->capture_default_str();
