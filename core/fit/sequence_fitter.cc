@@ -311,6 +311,21 @@ absl::StatusOr<Eigen::VectorXd> ReadVec(const json& j, const char* key, const ch
   return v;
 }
 
+absl::StatusOr<BodyParams> ParamsFromJson(const json& j, const char* what) {
+  BodyParams p;
+  const auto vec = [&](const char* key) { return ReadVec(j, key, what); };
+  SCAPE_ASSIGN_OR_RETURN(p.betas, vec("betas"));
+  SCAPE_ASSIGN_OR_RETURN(p.body_pose, vec("body_pose"));
+  SCAPE_ASSIGN_OR_RETURN(const Eigen::VectorXd orient, vec("global_orient"));
+  SCAPE_ASSIGN_OR_RETURN(const Eigen::VectorXd transl, vec("transl"));
+  if (orient.size() != 3 || transl.size() != 3)
+    return absl::InvalidArgumentError(
+        absl::StrCat(what, ": `global_orient` and `transl` need 3 numbers"));
+  p.global_orient = orient;
+  p.transl = transl;
+  return p;
+}
+
 }  // namespace
 
 std::string FrameFitToJson(const FrameFit& fit) {
@@ -343,25 +358,6 @@ std::string FrameFitToJson(const FrameFit& fit) {
   j["stopped"] = fit.stopped;
   return j.dump();
 }
-
-namespace {
-
-absl::StatusOr<BodyParams> ParamsFromJson(const json& j, const char* what) {
-  BodyParams p;
-  const auto vec = [&](const char* key) { return ReadVec(j, key, what); };
-  SCAPE_ASSIGN_OR_RETURN(p.betas, vec("betas"));
-  SCAPE_ASSIGN_OR_RETURN(p.body_pose, vec("body_pose"));
-  SCAPE_ASSIGN_OR_RETURN(const Eigen::VectorXd orient, vec("global_orient"));
-  SCAPE_ASSIGN_OR_RETURN(const Eigen::VectorXd transl, vec("transl"));
-  if (orient.size() != 3 || transl.size() != 3)
-    return absl::InvalidArgumentError(
-        absl::StrCat(what, ": `global_orient` and `transl` need 3 numbers"));
-  p.global_orient = orient;
-  p.transl = transl;
-  return p;
-}
-
-}  // namespace
 
 absl::StatusOr<BodyParams> BodyParamsFromJson(const std::string& text) {
   const json j = json::parse(text, nullptr, /*allow_exceptions=*/false);
