@@ -283,15 +283,25 @@ absl::StatusOr<Fitted> FitCapture(std::shared_ptr<const ScapeModel> model, const
 }
 
 json FittedSummary(const Fitted& f) {
-  double seconds = 0, evaluations = 0;
+  // All frames, and the tracked ones alone (the tracking speed, without the cold first frame).
+  double seconds = 0, evaluations = 0, tracked_seconds = 0, tracked_evaluations = 0;
+  int tracked = 0;
   for (const FrameFit& x : f.frames) {
     seconds += x.seconds;
     evaluations += static_cast<double>(x.evaluations);
+    if (!x.tracked) continue;
+    ++tracked;
+    tracked_seconds += x.seconds;
+    tracked_evaluations += static_cast<double>(x.evaluations);
   }
   const double n = std::max<size_t>(1, f.frames.size());
+  const double nt = std::max(1, tracked);
   json j = {{"frames", f.frames.size()},
             {"seconds_per_frame", seconds / n},
-            {"evaluations_per_frame", evaluations / n}};
+            {"evaluations_per_frame", evaluations / n},
+            {"tracked_frames", tracked},
+            {"seconds_per_tracked_frame", tracked_seconds / nt},
+            {"evaluations_per_tracked_frame", tracked_evaluations / nt}};
   double p = 0, r = 0;
   for (const FrameFit& x : f.frames) {
     p += x.precision / n;
@@ -515,7 +525,10 @@ absl::StatusOr<json> RunBenchFit(const BenchFitArgs& a) {
                   {"mode", c.name},
                   {"frames", all.frames.size()},
                   {"seconds_per_frame", summary["seconds_per_frame"]},
-                  {"evaluations_per_frame", summary["evaluations_per_frame"]}};
+                  {"evaluations_per_frame", summary["evaluations_per_frame"]},
+                  {"tracked_frames", summary["tracked_frames"]},
+                  {"seconds_per_tracked_frame", summary["seconds_per_tracked_frame"]},
+                  {"evaluations_per_tracked_frame", summary["evaluations_per_tracked_frame"]}};
         for (const auto& [k, v] : summary["accuracy"].items()) r[k] = v;
         std::cout << absl::StrFormat(
                          "%-9s %-6s %-15s MPJPE %6.1f mm  vertex %6.1f mm  height %6.1f mm  "
@@ -525,6 +538,13 @@ absl::StatusOr<json> RunBenchFit(const BenchFitArgs& a) {
                          r.value("precision", 0.0), r.value("recall", 0.0),
                          r["seconds_per_frame"].get<double>(),
                          r["evaluations_per_frame"].get<double>())
+                  << (r["tracked_frames"].get<int>() > 0
+                          ? absl::StrFormat("%-9s %-6s %-15s %d tracked frames: %.2f s and %.0f "
+                                            "evaluations each\n",
+                                            "", "", "", r["tracked_frames"].get<int>(),
+                                            r["seconds_per_tracked_frame"].get<double>(),
+                                            r["evaluations_per_tracked_frame"].get<double>())
+                          : std::string())
                   << std::flush;
         results.push_back(r);
       }

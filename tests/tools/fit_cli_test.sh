@@ -29,6 +29,11 @@ python3 - "$dir/fit/summary.json" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1]))
 assert s["precision"] > 0.6 and s["recall"] > 0.6, s
+# Frame 1 is tracked from frame 0: the tracked-frame figures are that frame's own.
+frames = [json.loads(l) for l in open(sys.argv[1].replace("summary.json", "frames.jsonl"))]
+assert s["tracked_frames"] == 1 and frames[1]["tracked"] and not frames[0]["tracked"], s
+assert s["evaluations_per_tracked_frame"] == frames[1]["evaluations"], s
+assert abs(s["seconds_per_tracked_frame"] - frames[1]["seconds"]) < 1e-9, s
 PY
 
 # Evaluating the JSON lines again gives the same accuracy.
