@@ -13,6 +13,7 @@
 #include "absl/strings/str_cat.h"
 #include "core/fit/kinematic_jumps.h"
 #include "core/util/status_macros.h"
+#include "spdlog/spdlog.h"
 
 namespace scape {
 
@@ -47,6 +48,8 @@ absl::Status BodyFitOptions::Validate() const {
   if (refine_sweeps < 0 || !(refine_step_scale > 0))
     return absl::InvalidArgumentError(
         "BodyFitOptions: refine_sweeps must be >= 0 and refine_step_scale > 0");
+  if (std::isnan(refine_give_up_above))
+    return absl::InvalidArgumentError("BodyFitOptions.refine_give_up_above must not be NaN");
   if (!(beta_prior_stddev > 0))
     return absl::InvalidArgumentError("BodyFitOptions.beta_prior_stddev must be > 0");
   if (!(coarse_fraction >= 0 && coarse_fraction <= medium_fraction && medium_fraction <= 1))
@@ -92,7 +95,7 @@ double Seconds(Clock::time_point since) {
 // A deterministic coordinate pattern search on `cost` over the `free` dimensions of x: each sweep
 // tries x ± step_i along every free dimension in turn (both in parallel when threads allow) and
 // moves to the better one when it lowers the cost; steps halve after each level. Stops early on
-// cancellation or when out of time.
+// cancellation or when out of time, and gives up after a level whose cost is above `give_up`.
 struct RefineResult {
   Eigen::VectorXd x;
   double cost = 0;
@@ -103,9 +106,11 @@ struct RefineResult {
 RefineResult PatternSearch(const SearchCost& cost, Eigen::VectorXd x, double fx,
                            const std::vector<int>& free, const Eigen::VectorXd& steps,
                            const Eigen::VectorXd& lower, const Eigen::VectorXd& upper, int sweeps,
-                           int levels, int threads, const std::function<bool()>& out_of_time) {
+                           int levels, int threads, double give_up,
+                           const std::function<bool()>& out_of_time) {
   RefineResult r;
   for (int level = 0; level < levels && !r.stopped; ++level) {
+    if (level > 0 && fx > give_up) break;
     const double scale = std::ldexp(1.0, -level);
     for (int sweep = 0; sweep < sweeps && !r.stopped; ++sweep) {
       bool moved = false;
@@ -370,6 +375,10 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
         SCAPE_RETURN_IF_ERROR(
             run_stage(stage, stage_layers, dims, 2 * std::numbers::pi * hyp / options.headings,
                       std::numbers::pi / options.headings, options.search.particles, &b));
+        spdlog::debug("frame {}: heading hypothesis {:.2f} rad ends its first stage at heading "
+                      "{:.3f}, cost {:.5f}",
+                      control.frame, 2 * std::numbers::pi * hyp / options.headings,
+                      b.current[5], b.cost);
         out.push_back(std::move(b));
         if (out.back().stopped) break;
       }
@@ -420,6 +429,7 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
     if (cs < cc) current = s;
   }
   fit.search_cost = make_cost({0, false}, {})(Eigen::VectorXd());
+  fit.objective = fit.search_cost;
   if (options.refine_sweeps > 0 && !fit.stopped) {
     std::vector<int> dims = free_dims(Free::kAll);
     Eigen::VectorXd steps(d);
@@ -436,9 +446,11 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
     const Eigen::VectorXd base = current;
     const auto full_cost = make_cost({0, false}, all_dims);
     RefineResult rr = PatternSearch(full_cost, base, fit.search_cost, dims, steps, lower, upper,
-                                    options.refine_sweeps, 4, options.search.threads, out_of_time);
+                                    options.refine_sweeps, 4, options.search.threads,
+                                    options.refine_give_up_above, out_of_time);
     if (failed) return absl::InternalError("fit: an evaluation failed");
     current = rr.x;
+    fit.objective = rr.cost;
     fit.refine_evaluations = rr.evaluations;
     fit.evaluations += rr.evaluations;
     fit.stopped = rr.stopped;

@@ -15,6 +15,7 @@
 
 #include <atomic>
 #include <functional>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -39,7 +40,10 @@ struct BodyFitOptions {
   AnnealedSearchOptions search;    // particles, layers, threads, seed, time budget
   int betas = 6;                   // shape coefficients searched (the model's first ones)
   double pose_prior_stddev = 0.6;  // radians, the weak prior on every joint angle
-  double prior_weight = 1e-3;      // weight of the negative log prior against the image cost
+  // Weight of the negative log prior against the image cost. At 1e-3 the prior (the arms held 70°
+  // below the rest pose already cost about as much as a good fit's image cost) pulled the limbs
+  // off: started from the true pose, frames settled at MPJPE 17.8–19.7 mm against 14.2–16.1 at 1e-4.
+  double prior_weight = 1e-4;
   double position_stddev = 0.15;   // metres, initial spread of transl (no starting body)
   double pose_stddev = 0.3;        // radians, initial spread of the joint angles
   double beta_stddev = 1.0;        // initial spread of betas
@@ -58,6 +62,10 @@ struct BodyFitOptions {
   double refine_step_scale = 1.0;
   // Skip the particle search: only refine the starting body (needs a start).
   bool refine_only = false;
+  // The refinement gives up after a step size whose objective (BodyFit.objective) is still above
+  // this: a kinematic jump that is not going to beat the answer it competes with need not be
+  // refined to the end.
+  double refine_give_up_above = std::numeric_limits<double>::infinity();
   // The cold start's mean joint angles (#DOF; empty: the rest pose).
   Eigen::VectorXd initial_pose;
   // Hold the betas at the start's (tracking with the sequence's shape); needs a start.
@@ -91,7 +99,8 @@ struct BodyFit {
   std::vector<SilhouetteScore> per_view;  // observed views, full detail
   int64_t evaluations = 0;
   int64_t refine_evaluations = 0;  // of those, spent by the local refinement
-  double search_cost = 0;          // full-detail cost before the refinement
+  double search_cost = 0;          // full-detail objective (cost + prior) before the refinement
+  double objective = 0;            // the objective at the answer: `cost` plus the prior
   // A cold start's other surviving heading branches (e.g. the body turned by π, which casts
   // nearly the same silhouettes), best first, before refinement; empty otherwise.
   std::vector<BodyParams> alternatives;

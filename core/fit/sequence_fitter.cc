@@ -48,6 +48,8 @@ absl::Status SequenceFitOptions::Validate() const {
     return absl::InvalidArgumentError("SequenceFitOptions.shape_frames must be >= 1");
   if (!(lost_threshold >= 0 && lost_threshold < 1))
     return absl::InvalidArgumentError("SequenceFitOptions.lost_threshold must be in [0, 1)");
+  if (!(jump_give_up_ratio >= 1))
+    return absl::InvalidArgumentError("SequenceFitOptions.jump_give_up_ratio must be >= 1");
   for (const double turn : cold_heading_turns)
     if (!std::isfinite(turn) || std::abs(turn) > std::numbers::pi)
       return absl::InvalidArgumentError(absl::StrCat(
@@ -161,6 +163,8 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
         SCAPE_ASSIGN_OR_RETURN(BodyFit polished,
                                FitBody(*evaluator_, t, &s, Eigen::Vector3d::Zero(), ctl));
         evaluations += polished.evaluations;
+        spdlog::debug("frame {}: a cold branch at heading {:.3f} rad polishes to {:.3f}, cost {:.5f}",
+                      frame, s.global_orient[2], polished.params.global_orient[2], polished.cost);
         const bool stopped = polished.stopped;
         if (!best || polished.cost < best->cost) {
           if (best) runners_up.push_back(best->params);
@@ -201,6 +205,7 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
       for (BodyParams& j : HeadingTurns(model_->up, fit.params, options_.cold_heading_turns))
         jumps.push_back(std::move(j));
     for (size_t i = 0; i < jumps.size(); ++i) {
+      t.refine_give_up_above = options_.jump_give_up_ratio * fit.objective;
       SCAPE_ASSIGN_OR_RETURN(BodyFit refined,
                              FitBody(*evaluator_, t, &jumps[i], Eigen::Vector3d::Zero(), ctl));
       evaluations += refined.evaluations;

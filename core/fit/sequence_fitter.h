@@ -65,6 +65,11 @@ struct SequenceFitOptions {
   // (Turning by π as well never won in the benchmark: the polished runner-up covers that.)
   bool kinematic_jumps = true;
   std::vector<double> cold_heading_turns = {0.25, -0.25, 0.5, -0.5};  // radians
+  // A jump whose refinement is still above this multiple of the answer's objective after its
+  // first step size is given up (BodyFitOptions.refine_give_up_above); +inf refines every jump to
+  // the end. Over 13 tracked frames the jumps that won were within 1.09 of the answer at that
+  // point and the losers mostly 1.2–3 times it: 1.35 kept every winner for 28% fewer evaluations.
+  double jump_give_up_ratio = 1.35;
   // A tracked frame whose mean recall or precision drops below this is fitted again cold.
   double lost_threshold = 0.5;
   // The evaluator; its cost weighs the body outside the silhouettes and the silhouettes outside

@@ -111,6 +111,50 @@ TEST_F(BodyFitterTest, RecoversASyntheticFrameFromTheSilhouettesAlone) {
   EXPECT_LE(again->cost, 1.5 * fit->cost + 1e-3);
 }
 
+TEST_F(BodyFitterTest, ARefinementGivesUpAfterAStepSizeThatLeavesItAboveItsThreshold) {
+  BodyParams start = truth_;
+  start.transl.x() += 0.03;
+  start.body_pose[0] += 0.2;
+  BodyFitOptions o;
+  o.refine_only = true;
+  o.search.threads = 2;
+  o.prior_weight = 0;
+  auto full = FitBody(*evaluator_, o, &start, Eigen::Vector3d::Zero());
+  ASSERT_TRUE(full.ok()) << full.status();
+  // Without a prior the objective is the image cost, evaluated the same way.
+  EXPECT_EQ(full->objective, full->cost);
+  EXPECT_LT(full->objective, full->search_cost);
+
+  // Above any objective it reaches, the refinement stops after its first step size: one sweep,
+  // two evaluations for each searched dimension.
+  o.refine_give_up_above = 0;
+  auto given_up = FitBody(*evaluator_, o, &start, Eigen::Vector3d::Zero());
+  ASSERT_TRUE(given_up.ok());
+  const int dims = 6 + model_->skeleton.NumPoseDofs() + model_->NumBetas();
+  EXPECT_EQ(given_up->refine_evaluations, 2 * dims);
+  EXPECT_LT(given_up->refine_evaluations, full->refine_evaluations);
+  EXPECT_FALSE(given_up->stopped);  // giving up is not running out of time
+  EXPECT_LE(given_up->objective, given_up->search_cost);
+  EXPECT_GE(given_up->objective, full->objective);
+
+  // A threshold above the start's objective never bites.
+  o.refine_give_up_above = 2 * full->search_cost;
+  auto kept = FitBody(*evaluator_, o, &start, Eigen::Vector3d::Zero());
+  ASSERT_TRUE(kept.ok());
+  EXPECT_EQ(kept->refine_evaluations, full->refine_evaluations);
+  EXPECT_EQ(kept->params.body_pose, full->params.body_pose);
+
+  // The prior adds to the objective.
+  o.refine_give_up_above = std::numeric_limits<double>::infinity();
+  o.prior_weight = 1e-3;
+  auto with_prior = FitBody(*evaluator_, o, &start, Eigen::Vector3d::Zero());
+  ASSERT_TRUE(with_prior.ok());
+  EXPECT_GT(with_prior->objective, with_prior->cost);
+
+  o.refine_give_up_above = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_FALSE(FitBody(*evaluator_, o, &start, Eigen::Vector3d::Zero()).ok());
+}
+
 TEST_F(BodyFitterTest, StopsWhenCancelled) {
   std::atomic<bool> cancel{true};
   BodyFitOptions o;

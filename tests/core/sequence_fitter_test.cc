@@ -129,6 +129,14 @@ TEST_F(SequenceFitterTest, AStartBodyIsTrackedFromAndBadInputIsRejected) {
   ASSERT_FALSE(refused.ok());
   EXPECT_NE(refused.status().message().find("cold_heading_turns"), std::string::npos)
       << refused.status();
+  for (const double ratio : {0.9, std::nan("")}) {
+    SequenceFitOptions eager = options_;
+    eager.jump_give_up_ratio = ratio;
+    auto bad = SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, eager);
+    ASSERT_FALSE(bad.ok());
+    EXPECT_NE(bad.status().message().find("jump_give_up_ratio"), std::string::npos)
+        << bad.status();
+  }
 }
 
 TEST_F(SequenceFitterTest, CancellationStopsTheFitAndKeepsTheBestSoFar) {
