@@ -352,6 +352,8 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
   std::vector<Branch> branches(1);
   branches[0].current = mean;
   branches[0].stddev = stddev;
+  // Whether a limb stage follows the heading hypotheses (hierarchical, with limbs to search).
+  const bool rank_after_limbs = h && chains.size() > 1 && medium > 0;
   int carried = 0;  // layers of a stage with nothing to search go to the next one
   bool first_stage = true;
   for (const Stage& stage : stages) {
@@ -384,16 +386,34 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
       }
       std::stable_sort(out.begin(), out.end(),
                        [](const Branch& x, const Branch& y) { return x.cost < y.cost; });
-      out.resize(std::min<size_t>(out.size(), options.heading_branches));
+      // With limbs to search, every hypothesis goes on through the limb stage and the ranking
+      // waits for it: with the limbs held at the start pose, the torso turns 0.4–0.9 rad away
+      // to cover the stride and the swinging arms, and ranks the headings wrongly.
+      if (!rank_after_limbs) out.resize(std::min<size_t>(out.size(), options.heading_branches));
       branches = std::move(out);
     } else if (stage.free == Free::kLimbs && chains.size() > 1) {
-      // One limb at a time, each with half the particles (its space is a quarter of the limbs').
-      const int particles = std::max(8, options.search.particles / 2);
+      // One limb at a time, each with half the particles (its space is a quarter of the limbs'),
+      // shared among a cold start's heading hypotheses as if there were `heading_branches`.
+      int particles = std::max(8, options.search.particles / 2);
+      const size_t keep = std::max(1, options.heading_branches);
+      if (branches.size() > keep)
+        particles = std::max(8, particles * static_cast<int>(keep) /
+                                    static_cast<int>(branches.size()));
       for (Branch& b : branches) {
         for (const std::vector<int>& chain : chains) {
           SCAPE_RETURN_IF_ERROR(run_stage(stage, stage_layers, chain, 0, 0, particles, &b));
           if (b.stopped) break;
         }
+        if (b.stopped) break;
+      }
+      if (branches.size() > keep) {
+        for (const Branch& b : branches)
+          spdlog::debug("frame {}: a heading branch at {:.3f} rad ends the limb stage at cost "
+                        "{:.5f}",
+                        control.frame, b.current[5], b.cost);
+        std::stable_sort(branches.begin(), branches.end(),
+                         [](const Branch& x, const Branch& y) { return x.cost < y.cost; });
+        branches.resize(keep);
       }
     } else {
       for (Branch& b : branches)

@@ -52,8 +52,10 @@ struct BodyFitOptions {
   double coarse_fraction = 0.4;
   double medium_fraction = 0.8;
   bool hierarchical = true;  // torso first, then limbs, then all (see above)
-  // Heading hypotheses of a cold start: its first stage runs once per heading 2π·h/headings,
-  // and the best `heading_branches` go on through the later stages (both >= 1).
+  // Heading hypotheses of a cold start: its first stage runs once per heading 2π·h/headings;
+  // in hierarchical mode every hypothesis then goes through the limb stage (its particles shared
+  // among them as if there were `heading_branches`), and the best `heading_branches` after it go
+  // on (after the first stage in plain mode). Both >= 1.
   int headings = 4;
   int heading_branches = 2;
   // Sweeps of the local refinement over every searched parameter at each of its step sizes (0:

@@ -10,9 +10,11 @@ trap 'rm -rf "$dir"' EXIT
 "$scape" learn --source procedural --poses 12 --subjects 10 --out "$dir/m.scape" > /dev/null 2>&1
 "$scape" synth --model "$dir/m.scape" --motion walk --frames 2 --ring 4 --width 160 --height 120 \
   --out "$dir/cap" > /dev/null
-"$scape" --log-level warn fit --model "$dir/m.scape" --capture "$dir/cap" --out "$dir/fit" \
+"$scape" --log-level debug fit --model "$dir/m.scape" --capture "$dir/cap" --out "$dir/fit" \
   --particles 40 --layers 6 --track-particles 30 --track-layers 3 --betas 2 --overlays \
   --format obj > "$dir/fit.json"
+# The cold frame's 4 heading hypotheses all go through the limb stage before they are ranked.
+test "$(grep -c 'frame 0: a heading branch at .* ends the limb stage' "$dir/fit.json")" -eq 4
 test "$(wc -l < "$dir/fit/frames.jsonl")" -eq 2
 for key in '"betas"' '"body_pose"' '"global_orient"' '"transl"' '"joints"' '"measurements"' \
   '"height"' '"views"' '"precision"' '"recall"' '"evaluations"' '"seconds"'; do
