@@ -42,7 +42,8 @@ struct BodyFitOptions {
   double pose_prior_stddev = 0.6;  // radians, the weak prior on every joint angle
   // Weight of the negative log prior against the image cost. At 1e-3 the prior (the arms held 70°
   // below the rest pose already cost about as much as a good fit's image cost) pulled the limbs
-  // off: started from the true pose, frames settled at MPJPE 17.8–19.7 mm against 14.2–16.1 at 1e-4.
+  // off: started from the true pose, frames settled at MPJPE 17.8–19.7 mm against 14.2–16.1 mm
+  // at 1e-4.
   double prior_weight = 1e-4;
   double position_stddev = 0.15;   // metres, initial spread of transl (no starting body)
   double pose_stddev = 0.3;        // radians, initial spread of the joint angles

@@ -163,7 +163,8 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
         SCAPE_ASSIGN_OR_RETURN(BodyFit polished,
                                FitBody(*evaluator_, t, &s, Eigen::Vector3d::Zero(), ctl));
         evaluations += polished.evaluations;
-        spdlog::debug("frame {}: a cold branch at heading {:.3f} rad polishes to {:.3f}, cost {:.5f}",
+        spdlog::debug("frame {}: a cold branch at heading {:.3f} rad polishes to {:.3f}, cost "
+                      "{:.5f}",
                       frame, s.global_orient[2], polished.params.global_orient[2], polished.cost);
         const bool stopped = polished.stopped;
         if (!best || polished.cost < best->cost) {
