@@ -523,12 +523,10 @@ absl::StatusOr<json> RunBenchFit(const BenchFitArgs& a) {
         json r = {{"model", s.name},
                   {"silhouettes", noisy ? "noisy" : "clean"},
                   {"mode", c.name},
-                  {"frames", all.frames.size()},
-                  {"seconds_per_frame", summary["seconds_per_frame"]},
-                  {"evaluations_per_frame", summary["evaluations_per_frame"]},
-                  {"tracked_frames", summary["tracked_frames"]},
-                  {"seconds_per_tracked_frame", summary["seconds_per_tracked_frame"]},
-                  {"evaluations_per_tracked_frame", summary["evaluations_per_tracked_frame"]}};
+                  {"frames", all.frames.size()}};
+        for (const char* k : {"seconds_per_frame", "evaluations_per_frame", "tracked_frames",
+                              "seconds_per_tracked_frame", "evaluations_per_tracked_frame"})
+          r[k] = summary[k];
         for (const auto& [k, v] : summary["accuracy"].items()) r[k] = v;
         std::cout << absl::StrFormat(
                          "%-9s %-6s %-15s MPJPE %6.1f mm  vertex %6.1f mm  height %6.1f mm  "

@@ -374,13 +374,13 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
       std::vector<Branch> out;
       for (int hyp = 0; hyp < options.headings; ++hyp) {
         Branch b = branches[0];
-        SCAPE_RETURN_IF_ERROR(
-            run_stage(stage, stage_layers, dims, 2 * std::numbers::pi * hyp / options.headings,
-                      std::numbers::pi / options.headings, options.search.particles, &b));
+        const double offset = 2 * std::numbers::pi * hyp / options.headings;
+        SCAPE_RETURN_IF_ERROR(run_stage(stage, stage_layers, dims, offset,
+                                        std::numbers::pi / options.headings,
+                                        options.search.particles, &b));
         spdlog::debug("frame {}: heading hypothesis {:.2f} rad ends its first stage at heading "
                       "{:.3f}, cost {:.5f}",
-                      control.frame, 2 * std::numbers::pi * hyp / options.headings,
-                      b.current[5], b.cost);
+                      control.frame, offset, b.current[5], b.cost);
         out.push_back(std::move(b));
         if (out.back().stopped) break;
       }
@@ -395,7 +395,7 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
       // One limb at a time, each with half the particles (its space is a quarter of the limbs'),
       // shared among a cold start's heading hypotheses as if there were `heading_branches`.
       int particles = std::max(8, options.search.particles / 2);
-      const size_t keep = std::max(1, options.heading_branches);
+      const size_t keep = options.heading_branches;  // >= 1 (Validate)
       if (branches.size() > keep)
         particles = std::max(8, particles * static_cast<int>(keep) /
                                     static_cast<int>(branches.size()));
