@@ -50,10 +50,15 @@ absl::Status SequenceFitOptions::Validate() const {
     return absl::InvalidArgumentError("SequenceFitOptions.lost_threshold must be in [0, 1)");
   if (!(jump_give_up_ratio >= 1))
     return absl::InvalidArgumentError("SequenceFitOptions.jump_give_up_ratio must be >= 1");
-  for (const double turn : cold_heading_turns)
-    if (!std::isfinite(turn) || std::abs(turn) > std::numbers::pi)
-      return absl::InvalidArgumentError(absl::StrCat(
-          "SequenceFitOptions.cold_heading_turns: ", turn, " is not an angle in [-π, π]"));
+  if (cold_jump_rounds < 1 || track_jump_rounds < 1)
+    return absl::InvalidArgumentError(
+        "SequenceFitOptions.cold_jump_rounds and track_jump_rounds must be >= 1");
+  for (const auto& [name, turns] : {std::pair{"cold_heading_turns", &cold_heading_turns},
+                                    std::pair{"track_heading_turns", &track_heading_turns}})
+    for (const double turn : *turns)
+      if (!std::isfinite(turn) || std::abs(turn) > std::numbers::pi)
+        return absl::InvalidArgumentError(absl::StrCat("SequenceFitOptions.", name, ": ", turn,
+                                                       " is not an angle in [-π, π]"));
   return absl::OkStatus();
 }
 
@@ -197,26 +202,37 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
     }
     int64_t evaluations = fit.evaluations;
     bool stopped = false;
-    std::vector<BodyParams> jumps =
-        KinematicJumps(model_->skeleton, limbs_, model_->up, fit.params);
-    for (const BodyParams& r : runners_up)
-      for (BodyParams& j : KinematicJumps(model_->skeleton, limbs_, model_->up, r))
+    const int rounds = tracked ? options_.track_jump_rounds : options_.cold_jump_rounds;
+    const std::vector<double>& turns =
+        tracked ? options_.track_heading_turns : options_.cold_heading_turns;
+    for (int round = 0; round < rounds && !stopped; ++round) {
+      // A later round jumps from the answer the round before it moved to (the runners-up only
+      // take part in the first), and comes only after a round that lowered the cost.
+      const double round_cost = fit.cost;
+      std::vector<BodyParams> jumps =
+          KinematicJumps(model_->skeleton, limbs_, model_->up, fit.params);
+      if (round == 0)
+        for (const BodyParams& r : runners_up)
+          for (BodyParams& j : KinematicJumps(model_->skeleton, limbs_, model_->up, r))
+            jumps.push_back(std::move(j));
+      for (BodyParams& j : HeadingTurns(model_->up, fit.params, turns))
         jumps.push_back(std::move(j));
-    if (!tracked)
-      for (BodyParams& j : HeadingTurns(model_->up, fit.params, options_.cold_heading_turns))
-        jumps.push_back(std::move(j));
-    for (size_t i = 0; i < jumps.size(); ++i) {
-      t.refine_give_up_above = options_.jump_give_up_ratio * fit.objective;
-      SCAPE_ASSIGN_OR_RETURN(BodyFit refined,
-                             FitBody(*evaluator_, t, &jumps[i], Eigen::Vector3d::Zero(), ctl));
-      evaluations += refined.evaluations;
-      stopped = refined.stopped;
-      if (refined.cost < fit.cost) {
-        spdlog::debug("frame {}: kinematic jump {} of {} lowers the cost from {:.5f} to {:.5f}",
-                      frame, i + 1, jumps.size(), fit.cost, refined.cost);
-        fit = std::move(refined);
+      spdlog::debug("frame {}: jump round {} tries {} jumps, {} of them heading turns", frame,
+                    round + 1, jumps.size(), turns.size());
+      for (size_t i = 0; i < jumps.size() && !stopped; ++i) {
+        t.refine_give_up_above = options_.jump_give_up_ratio * fit.objective;
+        SCAPE_ASSIGN_OR_RETURN(BodyFit refined,
+                               FitBody(*evaluator_, t, &jumps[i], Eigen::Vector3d::Zero(), ctl));
+        evaluations += refined.evaluations;
+        stopped = refined.stopped;
+        if (refined.cost < fit.cost) {
+          spdlog::debug("frame {}: kinematic jump {} of {} (round {}) lowers the cost from {:.5f} "
+                        "to {:.5f}",
+                        frame, i + 1, jumps.size(), round + 1, fit.cost, refined.cost);
+          fit = std::move(refined);
+        }
       }
-      if (stopped) break;
+      if (!(fit.cost < round_cost)) break;
     }
     fit.evaluations = evaluations;
     fit.stopped = fit.stopped || stopped;

@@ -57,14 +57,23 @@ struct SequenceFitOptions {
   bool polish_cold = true;
   // Kinematic jumps (core/fit/kinematic_jumps.h): after each frame's search, its body (and on a
   // cold frame each polished runner-up heading branch) with the root turned back to its children,
-  // and with the arms, the legs, or both exchanged left for right, is searched again, and the
-  // lowest cost wins. Silhouettes hardly tell a walk's left leg forward from its right. A cold
-  // frame also tries its answer turned by each of `cold_heading_turns` (HeadingTurns), and gives
-  // every jump a tracked search (`track`): a cold answer can be far off in more than the jump. A
-  // tracked frame, which starts near its answer, only refines its jumps (5 s per frame).
-  // (Turning by π as well never won in the benchmark: the polished runner-up covers that.)
+  // with the arms, the legs, or both exchanged left for right, and turned about the up axis by
+  // each of the heading turns (HeadingTurns), is searched again, and the lowest cost wins.
+  // Silhouettes hardly tell a walk's left leg forward from its right, nor a torso turned by
+  // 10–15°: the limbs hold it where it is. A cold frame gives every jump a tracked search
+  // (`track`): a cold answer can be far off in more than the jump. A tracked frame, which starts
+  // near its answer, only refines its jumps. After a round of jumps that lowered the cost, the
+  // new answer's jumps are tried again, up to `cold_jump_rounds` / `track_jump_rounds` rounds: a
+  // cold answer whose root untwisted often still wants a turn or a swap. On the bench fit --quick
+  // capture (clean, track) the second cold round and the tracked turns took MPJPE from 19.7 to
+  // 16.0 mm and vertex error from 18.6 to 13.6 mm, for 38,000 instead of 28,000 evaluations per
+  // cold frame and 2,400 instead of 1,830 per tracked frame; a second tracked round gained
+  // 0.4 mm more for 2,900. (Turning by π never won: the polished runner-up covers that.)
   bool kinematic_jumps = true;
   std::vector<double> cold_heading_turns = {0.25, -0.25, 0.5, -0.5};  // radians
+  std::vector<double> track_heading_turns = {0.15, -0.15};            // radians
+  int cold_jump_rounds = 2;
+  int track_jump_rounds = 1;
   // A jump whose refinement is still above this multiple of the answer's objective after its
   // first step size is given up (BodyFitOptions.refine_give_up_above); +inf refines every jump to
   // the end. Over 13 tracked frames the jumps that won were within 1.09 of the answer at that

@@ -123,12 +123,21 @@ TEST_F(SequenceFitterTest, AStartBodyIsTrackedFromAndBadInputIsRejected) {
   auto dropped = fitter->FitFrame(1, 0, three);
   ASSERT_TRUE(dropped.ok());
   EXPECT_EQ(dropped->views, (std::vector<std::string>{"cam00", "cam01", "cam03"}));
-  SequenceFitOptions turned = options_;
-  turned.cold_heading_turns = {0.25, std::nan("")};
-  auto refused = SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, turned);
-  ASSERT_FALSE(refused.ok());
-  EXPECT_NE(refused.status().message().find("cold_heading_turns"), std::string::npos)
-      << refused.status();
+  for (const bool cold : {true, false}) {
+    SequenceFitOptions turned = options_;
+    (cold ? turned.cold_heading_turns : turned.track_heading_turns) = {0.25, std::nan("")};
+    auto refused = SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, turned);
+    ASSERT_FALSE(refused.ok());
+    EXPECT_NE(refused.status().message().find(cold ? "cold_heading_turns" : "track_heading_turns"),
+              std::string::npos)
+        << refused.status();
+    SequenceFitOptions once = options_;
+    (cold ? once.cold_jump_rounds : once.track_jump_rounds) = 0;
+    auto no_rounds = SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, once);
+    ASSERT_FALSE(no_rounds.ok());
+    EXPECT_NE(no_rounds.status().message().find("jump_rounds"), std::string::npos)
+        << no_rounds.status();
+  }
   for (const double ratio : {0.9, std::nan("")}) {
     SequenceFitOptions eager = options_;
     eager.jump_give_up_ratio = ratio;

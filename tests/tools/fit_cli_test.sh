@@ -15,6 +15,9 @@ trap 'rm -rf "$dir"' EXIT
   --format obj > "$dir/fit.json"
 # The cold frame's 4 heading hypotheses all go through the limb stage before they are ranked.
 test "$(grep -c 'frame 0: a heading branch at .* ends the limb stage' "$dir/fit.json")" -eq 4
+# Its jumps include the 4 cold heading turns; the tracked frame's the 2 tracked ones.
+grep -q 'frame 0: jump round 1 tries .* jumps, 4 of them heading turns' "$dir/fit.json"
+grep -q 'frame 1: jump round 1 tries .* jumps, 2 of them heading turns' "$dir/fit.json"
 test "$(wc -l < "$dir/fit/frames.jsonl")" -eq 2
 for key in '"betas"' '"body_pose"' '"global_orient"' '"transl"' '"joints"' '"measurements"' \
   '"height"' '"views"' '"precision"' '"recall"' '"evaluations"' '"seconds"'; do
