@@ -18,6 +18,16 @@ test "$(grep -c 'frame 0: a heading branch at .* ends the limb stage' "$dir/fit.
 # Its jumps include the 4 cold heading turns; the tracked frame's the 2 tracked ones.
 grep -q 'frame 0: jump round 1 tries .* jumps, 4 of them heading turns' "$dir/fit.json"
 grep -q 'frame 1: jump round 1 tries .* jumps, 2 of them heading turns' "$dir/fit.json"
+# A second round of jumps follows on the cold frame exactly when its first round lowered the cost;
+# a tracked frame has one round.
+python3 - "$dir/fit.json" <<'PY'
+import re, sys
+log = open(sys.argv[1]).read()
+lowered = re.search(r"frame 0: kinematic jump \d+ of \d+ \(round 1\) lowers", log) is not None
+assert lowered == ("frame 0: jump round 2 tries" in log), \
+    "cold frame: a round 2 must follow exactly when round 1 lowered the cost"
+assert "frame 1: jump round 2" not in log, "a tracked frame tried a second round"
+PY
 test "$(wc -l < "$dir/fit/frames.jsonl")" -eq 2
 for key in '"betas"' '"body_pose"' '"global_orient"' '"transl"' '"joints"' '"measurements"' \
   '"height"' '"views"' '"precision"' '"recall"' '"evaluations"' '"seconds"'; do
