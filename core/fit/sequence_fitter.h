@@ -68,7 +68,7 @@ struct SequenceFitOptions {
   // capture (clean, track) the second cold round and the tracked turns took MPJPE from 19.7 to
   // 16.0 mm and vertex error from 18.6 to 13.6 mm, for 38,000 instead of 28,000 evaluations per
   // cold frame and 2,400 instead of 1,830 per tracked frame; a second tracked round gained
-  // 0.4 mm more for 2,900. (Turning by π never won: the polished runner-up covers that.)
+  // 0.4 mm more for 3,200. (Turning by π never won: the polished runner-up covers that.)
   bool kinematic_jumps = true;
   std::vector<double> cold_heading_turns = {0.25, -0.25, 0.5, -0.5};  // radians
   std::vector<double> track_heading_turns = {0.15, -0.15};            // radians
