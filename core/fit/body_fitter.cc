@@ -299,6 +299,12 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
     double cost = 0;
     bool stopped = false;
   };
+  // The `n` lowest-cost branches, in order (ties keep their order).
+  const auto keep_best = [](std::vector<Branch>* v, size_t n) {
+    std::stable_sort(v->begin(), v->end(),
+                     [](const Branch& x, const Branch& y) { return x.cost < y.cost; });
+    v->resize(std::min(v->size(), n));
+  };
   const auto run_stage = [&](const Stage& stage, int stage_layers, const std::vector<int>& dims,
                              double heading_offset, double heading_sd, int particles,
                              Branch* branch) -> absl::Status {
@@ -384,12 +390,11 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
         out.push_back(std::move(b));
         if (out.back().stopped) break;
       }
-      std::stable_sort(out.begin(), out.end(),
-                       [](const Branch& x, const Branch& y) { return x.cost < y.cost; });
       // With limbs to search, every hypothesis goes on through the limb stage and the ranking
       // waits for it: with the limbs held at the start pose, the torso turns 0.4–0.9 rad away
       // to cover the stride and the swinging arms, and ranks the headings wrongly.
-      if (!rank_after_limbs) out.resize(std::min<size_t>(out.size(), options.heading_branches));
+      const size_t ranked = rank_after_limbs ? out.size() : options.heading_branches;
+      keep_best(&out, ranked);
       branches = std::move(out);
     } else if (stage.free == Free::kLimbs && chains.size() > 1) {
       // One limb at a time, each with half the particles (its space is a quarter of the limbs'),
@@ -411,9 +416,7 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
           spdlog::debug("frame {}: a heading branch at {:.3f} rad ends the limb stage at cost "
                         "{:.5f}",
                         control.frame, b.current[5], b.cost);
-        std::stable_sort(branches.begin(), branches.end(),
-                         [](const Branch& x, const Branch& y) { return x.cost < y.cost; });
-        branches.resize(keep);
+        keep_best(&branches, keep);
       }
     } else {
       for (Branch& b : branches)
