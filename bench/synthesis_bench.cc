@@ -1,7 +1,8 @@
 // Synthesis of a 12,502-vertex / 25,000-triangle tube model (issue: foundation §5).
 //   build/bench/synthesis_bench --benchmark_out=synthesis.json --benchmark_out_format=json
-// Arguments: precision (0 double, 1 float), ordering (0 AMD, 1 METIS). Every call has a new pose
-// and new betas (16 bodies in turn).
+// Arguments: precision (0 double, 1 float), ordering (0 AMD, 1 METIS), step. With step 0 every
+// call has a new pose and new betas (16 bodies in turn); with step 1 each call moves one joint
+// angle of one body by ±0.05 rad, betas held, as the fit's local refinement and tracking do.
 #include <memory>
 #include <random>
 
@@ -42,8 +43,17 @@ void BM_Synthesize(benchmark::State& state) {
   }
   scape::BodyMesh out;
   int i = 0;
+  const bool step = state.range(2) != 0;
+  const int dofs = static_cast<int>(params[0].body_pose.size());
   for (auto _ : state) {
-    benchmark::DoNotOptimize(synth->Synthesize(params[i++ % kVariants], &out));
+    if (step) {
+      scape::BodyParams p = params[0];
+      p.body_pose[(i / 2) % dofs] += (i % 2 == 0) ? 0.05 : -0.05;
+      ++i;
+      benchmark::DoNotOptimize(synth->Synthesize(p, &out));
+    } else {
+      benchmark::DoNotOptimize(synth->Synthesize(params[i++ % kVariants], &out));
+    }
     benchmark::ClobberMemory();
   }
   state.counters["vertices"] = model->NumVertices();
@@ -56,8 +66,8 @@ void BM_Synthesize(benchmark::State& state) {
 }  // namespace
 
 BENCHMARK(BM_Synthesize)
-    ->ArgNames({"float", "ordering"})
-    ->ArgsProduct({{0, 1}, {0, 1}})
+    ->ArgNames({"float", "ordering", "step"})
+    ->ArgsProduct({{0, 1}, {0, 1}, {0, 1}})
     ->Unit(benchmark::kMicrosecond);
 
 BENCHMARK_MAIN();

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <cstring>
 #include <vector>
 
 #include <Eigen/Dense>
@@ -89,6 +90,14 @@ struct Scratch {
   std::vector<Eigen::Matrix<S, 3, 3, Eigen::RowMajor>> part_rot;  // #J world_from_part rotations
   std::vector<S> features;  // kPoseFeaturesPerJoint × #J: each joint's PoseFeatures
   std::vector<S> betas;     // K, zero-padded
+  // The per-face terms of the last call, kept for the next: a refinement step or a tracked frame
+  // changes one joint angle, or none of the betas, so most of them are the same. `shape` is
+  // D = μ + (U·diag σ)·β (9 × #F, entry c of internal face f at c·#F + f) for `shape_betas`;
+  // `pose` is q_e = M_e · t (6 × #F, row at row·#F + f) for the faces of run i, valid when
+  // `run_t` (kRunFeatures per run) holds that run's t bit for bit.
+  std::vector<S> shape, pose, shape_betas, run_t;
+  std::vector<uint8_t> run_valid;
+  bool shape_valid = false;
 };
 
 // Faces with the same part and the same pose joints: within a run R_p and the pose features are
@@ -100,6 +109,9 @@ struct FaceRun {
   int joints[kMaxPoseJointsPerFace] = {};
   size_t m_offset = 0;  // start of the run's regressor block in m_
 };
+
+// The longest t = [1, pose features of the run's joints] of a run.
+constexpr int kRunFeatures = 1 + kPoseFeaturesPerJoint * kMaxPoseJointsPerFace;
 
 // A (relaxed) supernode of the Cholesky factor L: columns D = [c0, c1) and the rows B below them,
 // with L_D its lower-triangular diagonal block and L_B the block below. It is stored as the
@@ -134,8 +146,9 @@ class KernelImpl final : public Synthesizer::Kernel {
   template <typename Ordering>
   absl::Status Factor(const SparseD& a);
   // Adds Gᵀe, the scatter of the target edges of every face, to x.
+  // Recomputes only the shape and pose terms whose inputs changed since the last call (`scratch`).
   void AccumulateEdges(const std::vector<Eigen::Matrix<S, 3, 3, Eigen::RowMajor>>& part_rot,
-                       const S* features, const S* betas, Row4<S>* x) const;
+                       const S* features, Scratch<S>* scratch, Row4<S>* x) const;
   void Solve(Row4<S>* x, S* soa) const;
 
   uint64_t id_ = next_kernel_id++;
@@ -426,57 +439,76 @@ absl::Status KernelImpl<S>::Factor(const SparseD& a) {
 template <typename S>
 void KernelImpl<S>::AccumulateEdges(
     const std::vector<Eigen::Matrix<S, 3, 3, Eigen::RowMajor>>& part_rot, const S* features,
-    const S* betas, Row4<S>* x) const {
+    Scratch<S>* scratch, Row4<S>* x) const {
   constexpr int kChunk = 128;
-  alignas(64) S d[9][kChunk];
-  alignas(64) S q[6][kChunk];
-  alignas(64) S e[6][kChunk];
+  constexpr int kF = kPoseFeaturesPerJoint;
   const size_t nf = static_cast<size_t>(num_faces_);
-  for (const FaceRun& run : runs_) {
-    const int len = run.end - run.begin;
-    constexpr int kF = kPoseFeaturesPerJoint;
-    S t[1 + kF * kMaxPoseJointsPerFace];
-    t[0] = S(1);
-    for (int i = 0; kF * i + 1 < run.cols; ++i) {
-      for (int c = 0; c < kF; ++c) t[1 + kF * i + c] = features[kF * run.joints[i] + c];
-    }
-    const Eigen::Matrix<S, 3, 3, Eigen::RowMajor>& r = part_rot[run.part];
-    for (int c0 = run.begin; c0 < run.end; c0 += kChunk) {
-      const int n = std::min(kChunk, run.end - c0);
-      // Shape: d = μ + (U·diag σ)·β.
+  S* d = scratch->shape.data();
+  S* q = scratch->pose.data();
+  const std::vector<S>& betas = scratch->betas;
+  // Shape: D = μ + (U·diag σ)·β, unless the betas are those of the last call.
+  if (!scratch->shape_valid ||
+      std::memcmp(betas.data(), scratch->shape_betas.data(), betas.size() * sizeof(S)) != 0) {
+    for (size_t c0 = 0; c0 < nf; c0 += kChunk) {
+      const size_t n = std::min<size_t>(kChunk, nf - c0);
       for (int c = 0; c < 9; ++c) {
         const S* mean = &shape_mean_[c * nf + c0];
-        for (int f = 0; f < n; ++f) d[c][f] = mean[f];
+        S* dc = d + c * nf + c0;
+        for (size_t f = 0; f < n; ++f) dc[f] = mean[f];
       }
       for (int b = 0; b < num_betas_; ++b) {
         const S beta = betas[b];
         if (beta == S(0)) continue;
         for (int c = 0; c < 9; ++c) {
           const S* u = &shape_basis_[(9 * static_cast<size_t>(b) + c) * nf + c0];
-          for (int f = 0; f < n; ++f) d[c][f] += u[f] * beta;
+          S* dc = d + c * nf + c0;
+          for (size_t f = 0; f < n; ++f) dc[f] += u[f] * beta;
         }
       }
-      // Pose: q_e = M_e · t.
+    }
+    scratch->shape_betas = betas;
+    scratch->shape_valid = true;
+  }
+  alignas(64) S e[6][kChunk];
+  for (size_t ri = 0; ri < runs_.size(); ++ri) {
+    const FaceRun& run = runs_[ri];
+    const int len = run.end - run.begin;
+    S t[kRunFeatures];
+    t[0] = S(1);
+    for (int i = 0; kF * i + 1 < run.cols; ++i) {
+      for (int c = 0; c < kF; ++c) t[1 + kF * i + c] = features[kF * run.joints[i] + c];
+    }
+    // Pose: q_e = M_e · t, unless t is that of the last call.
+    S* cached_t = &scratch->run_t[ri * kRunFeatures];
+    if (!scratch->run_valid[ri] || std::memcmp(t, cached_t, run.cols * sizeof(S)) != 0) {
       const S* m = &m_[run.m_offset];
-      const int local = c0 - run.begin;
       for (int row = 0; row < 6; ++row) {
-        const S* m0 = m + static_cast<size_t>(row * run.cols) * len + local;
-        for (int f = 0; f < n; ++f) q[row][f] = m0[f] * t[0];
+        const S* m0 = m + static_cast<size_t>(row * run.cols) * len;
+        S* qr = q + row * nf + run.begin;
+        for (int f = 0; f < len; ++f) qr[f] = m0[f] * t[0];
         for (int i = 1; i < run.cols; ++i) {
-          const S* mi = m + static_cast<size_t>(row * run.cols + i) * len + local;
+          const S* mi = m + static_cast<size_t>(row * run.cols + i) * len;
           const S ti = t[i];
-          for (int f = 0; f < n; ++f) q[row][f] += mi[f] * ti;
+          for (int f = 0; f < len; ++f) qr[f] += mi[f] * ti;
         }
       }
+      std::memcpy(cached_t, t, run.cols * sizeof(S));
+      scratch->run_valid[ri] = 1;
+    }
+    const Eigen::Matrix<S, 3, 3, Eigen::RowMajor>& r = part_rot[run.part];
+    for (int c0 = run.begin; c0 < run.end; c0 += kChunk) {
+      const int n = std::min(kChunk, run.end - c0);
+      const S* dc[9];
+      for (int c = 0; c < 9; ++c) dc[c] = d + c * nf + c0;
+      const S* qr[6];
+      for (int row = 0; row < 6; ++row) qr[row] = q + row * nf + c0;
       // e_e = R_p · (D · q_e).
       for (int f = 0; f < n; ++f) {
         for (int k = 0; k < 2; ++k) {
-          const S dq0 =
-              d[0][f] * q[3 * k][f] + d[1][f] * q[3 * k + 1][f] + d[2][f] * q[3 * k + 2][f];
-          const S dq1 =
-              d[3][f] * q[3 * k][f] + d[4][f] * q[3 * k + 1][f] + d[5][f] * q[3 * k + 2][f];
-          const S dq2 =
-              d[6][f] * q[3 * k][f] + d[7][f] * q[3 * k + 1][f] + d[8][f] * q[3 * k + 2][f];
+          const S q0 = qr[3 * k][f], q1 = qr[3 * k + 1][f], q2 = qr[3 * k + 2][f];
+          const S dq0 = dc[0][f] * q0 + dc[1][f] * q1 + dc[2][f] * q2;
+          const S dq1 = dc[3][f] * q0 + dc[4][f] * q1 + dc[5][f] * q2;
+          const S dq2 = dc[6][f] * q0 + dc[7][f] * q1 + dc[8][f] * q2;
           e[3 * k + 0][f] = r(0, 0) * dq0 + r(0, 1) * dq1 + r(0, 2) * dq2;
           e[3 * k + 1][f] = r(1, 0) * dq0 + r(1, 1) * dq1 + r(1, 2) * dq2;
           e[3 * k + 2][f] = r(2, 0) * dq0 + r(2, 1) * dq1 + r(2, 2) * dq2;
@@ -585,6 +617,10 @@ void KernelImpl<S>::Run(const ScapeModel& model, const SkeletonPose& pose,
     scratch.features.resize(kPoseFeaturesPerJoint *
                             static_cast<size_t>(model.skeleton.NumJoints()));
     scratch.betas.resize(num_betas_);
+    scratch.shape.resize(9 * static_cast<size_t>(num_faces_));
+    scratch.pose.resize(6 * static_cast<size_t>(num_faces_));
+    scratch.run_t.resize(kRunFeatures * runs_.size());
+    scratch.run_valid.assign(runs_.size(), 0);
   }
 
   const Skeleton& skel = model.skeleton;
@@ -608,7 +644,7 @@ void KernelImpl<S>::Run(const ScapeModel& model, const SkeletonPose& pose,
   // Target edges scattered into the permuted right-hand side, then the two triangular solves.
   Row4<S>* x = scratch.x.data();
   std::fill(scratch.x.begin(), scratch.x.end(), Row4<S>{});
-  AccumulateEdges(part_rot, features, betas.data(), x);
+  AccumulateEdges(part_rot, features, &scratch, x);
   x[n_] = Row4<S>{};  // the pinned vertex stays at the origin; its row pads the dense supernodes
   Solve(x, scratch.soa.data());
 

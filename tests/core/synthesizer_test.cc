@@ -331,6 +331,46 @@ TEST(Synthesizer, ConcurrentCallsGiveTheSameResults) {
   EXPECT_THAT(mismatches, ::testing::Each(0));
 }
 
+// Each thread keeps the shape and pose terms of its last body and recomputes only what changed: a
+// run of bodies that change one joint angle, the betas, the root only, or go back must give,
+// bit for bit, what a thread with nothing kept gives.
+TEST(Synthesizer, TermsKeptFromTheLastBodyGiveExactlyWhatAFreshThreadGives) {
+  for (const SynthesisPrecision precision :
+       {SynthesisPrecision::kDouble, SynthesisPrecision::kFloat}) {
+    auto model = Tube(60, 40, 5);
+    auto synth = Make(model, precision);
+    std::mt19937_64 rng(21);
+    std::vector<BodyParams> run;
+    run.push_back(Random(*model, rng));
+    for (int i = 0; i < model->skeleton.NumPoseDofs(); ++i) {
+      BodyParams p = run.back();
+      p.body_pose[i] += 0.05;
+      run.push_back(p);
+    }
+    BodyParams p = run.back();
+    p.betas[2] -= 0.3;  // new betas, same pose
+    run.push_back(p);
+    p.global_orient[2] += 0.2;  // the root only
+    p.transl[0] += 0.1;
+    run.push_back(p);
+    run.push_back(run[3]);  // back to an earlier body
+    run.push_back(run[0]);
+    std::vector<BodyMesh> fresh(run.size());
+    for (size_t i = 0; i < run.size(); ++i) {
+      std::thread([&] { ASSERT_TRUE(synth->Synthesize(run[i], &fresh[i]).ok()); }).join();
+    }
+    BodyMesh out;
+    for (size_t i = 0; i < run.size(); ++i) {
+      ASSERT_TRUE(synth->Synthesize(run[i], &out).ok());
+      EXPECT_EQ(out.vertices, fresh[i].vertices) << "body " << i;
+      EXPECT_EQ(out.joints, fresh[i].joints) << "body " << i;
+    }
+    // The bodies do differ: a kept term that was wrongly reused would show.
+    EXPECT_NE(fresh[1].vertices, fresh[2].vertices);
+    EXPECT_NE(fresh[run.size() - 3].vertices, fresh[run.size() - 4].vertices);
+  }
+}
+
 TEST(Synthesizer, BadParamsAreInvalidArgument) {
   auto model = Tube();
   auto synth = Make(model);
