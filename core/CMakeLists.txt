@@ -34,7 +34,8 @@ add_library(scape_core
   geometry/primitives.cc
   geometry/remesh.cc
   learn/scape_learner.cc
-  util/file_io.cc)
+  util/file_io.cc
+  util/worker_pool.cc)
 target_include_directories(scape_core PUBLIC ${PROJECT_SOURCE_DIR} ${OpenCV_INCLUDE_DIRS})
 # `#pragma omp simd` lets reductions in the hot loops vectorize without -ffast-math (no OpenMP runtime).
 target_compile_options(scape_core PRIVATE -fopenmp-simd)

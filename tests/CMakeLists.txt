@@ -17,6 +17,7 @@ scape_test(fit_test core/camera_test.cc core/cpu_rasterizer_test.cc core/silhoue
 scape_test(measure_test core/measurements_test.cc core/bvh_test.cc)
 scape_test(sequence_test core/sequence_fitter_test.cc)
 scape_test(kinematic_jumps_test core/kinematic_jumps_test.cc)
+scape_test(util_test core/worker_pool_test.cc)
 scape_test(render_test render/osmesa_renderer_test.cc)
 target_link_libraries(render_test PRIVATE scape_render)
 scape_test(proto_test proto/model_io_test.cc)

@@ -4,13 +4,14 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <random>
-#include <thread>
 
 #include <Eigen/Cholesky>
 
 #include "absl/strings/str_cat.h"
 #include "core/util/status_macros.h"
+#include "core/util/worker_pool.h"
 
 namespace scape {
 namespace {
@@ -77,9 +78,14 @@ absl::Status SearchSpace::Validate() const {
 
 absl::StatusOr<SearchResult> AnnealedSearch(const SearchCost& cost, const SearchSpace& space,
                                             const AnnealedSearchOptions& o,
-                                            const std::atomic<bool>* cancel) {
+                                            const std::atomic<bool>* cancel, WorkerPool* pool) {
   SCAPE_RETURN_IF_ERROR(o.Validate());
   SCAPE_RETURN_IF_ERROR(space.Validate());
+  std::optional<WorkerPool> own;
+  if (pool == nullptr) pool = &own.emplace(o.threads);
+  if (pool->size() < o.threads)
+    return absl::InvalidArgumentError(
+        absl::StrCat("search: a pool of ", pool->size(), " threads for ", o.threads, " threads"));
   const auto start = Clock::now();
   const auto out_of_time = [&] {
     if (cancel != nullptr && cancel->load(std::memory_order_relaxed)) return true;
@@ -111,7 +117,7 @@ absl::StatusOr<SearchResult> AnnealedSearch(const SearchCost& cost, const Search
     std::atomic<int> next{0};
     std::atomic<bool> stop{false}, bad{false};
     std::vector<char> done(n, 0);
-    const auto work = [&] {
+    pool->Run(o.threads, [&](int) {
       for (int i = next++; i < n; i = next++) {
         if (stop.load(std::memory_order_relaxed) || out_of_time()) {
           stop = true;
@@ -121,11 +127,7 @@ absl::StatusOr<SearchResult> AnnealedSearch(const SearchCost& cost, const Search
         if (!std::isfinite(costs[i])) bad = true;
         done[i] = 1;
       }
-    };
-    std::vector<std::thread> pool;
-    for (int t = 1; t < o.threads; ++t) pool.emplace_back(work);
-    work();
-    for (auto& th : pool) th.join();
+    });
     if (bad)
       return absl::InvalidArgumentError(absl::StrCat("search: a non-finite cost in layer ", layer));
     result.evaluations += std::count(done.begin(), done.end(), 1);

@@ -25,6 +25,8 @@
 
 namespace scape {
 
+class WorkerPool;
+
 struct SearchLayer {
   double beta = 0;       // the layer's annealing exponent
   double best_cost = 0;  // lowest cost among its particles
@@ -69,10 +71,12 @@ struct SearchResult {
 // The cost of one particle (lower is better); called concurrently from `threads` threads.
 using SearchCost = std::function<double(const Eigen::VectorXd&)>;
 
-// Runs the search. `cancel` (may be null) stops it when set. Errors: invalid options or space, a
-// non-finite cost.
+// Runs the search. `cancel` (may be null) stops it when set. The evaluations run on `pool`, which
+// must have at least `options.threads` threads; null: threads started for this call. Errors:
+// invalid options or space, a pool too small, a non-finite cost.
 absl::StatusOr<SearchResult> AnnealedSearch(const SearchCost& cost, const SearchSpace& space,
                                             const AnnealedSearchOptions& options,
-                                            const std::atomic<bool>* cancel = nullptr);
+                                            const std::atomic<bool>* cancel = nullptr,
+                                            WorkerPool* pool = nullptr);
 
 }  // namespace scape

@@ -5,7 +5,6 @@
 #include <limits>
 #include <numbers>
 #include <optional>
-#include <thread>
 
 #include <Eigen/Dense>
 #include <opencv2/imgproc.hpp>
@@ -13,6 +12,7 @@
 #include "absl/strings/str_cat.h"
 #include "core/fit/kinematic_jumps.h"
 #include "core/util/status_macros.h"
+#include "core/util/worker_pool.h"
 #include "spdlog/spdlog.h"
 
 namespace scape {
@@ -107,7 +107,7 @@ RefineResult PatternSearch(const SearchCost& cost, Eigen::VectorXd x, double fx,
                            const std::vector<int>& free, const Eigen::VectorXd& steps,
                            const Eigen::VectorXd& lower, const Eigen::VectorXd& upper, int sweeps,
                            int levels, int threads, double give_up,
-                           const std::function<bool()>& out_of_time) {
+                           const std::function<bool()>& out_of_time, WorkerPool* pool) {
   RefineResult r;
   for (int level = 0; level < levels && !r.stopped; ++level) {
     if (level > 0 && fx > give_up) break;
@@ -125,9 +125,7 @@ RefineResult PatternSearch(const SearchCost& cost, Eigen::VectorXd x, double fx,
         xm[i] = std::max(lower[i], x[i] - h);
         double cp = std::numeric_limits<double>::infinity(), cm = cp;
         if (threads > 1) {
-          std::thread t([&] { cm = cost(xm); });
-          cp = cost(xp);
-          t.join();
+          pool->Run(2, [&](int w) { (w == 0 ? cp : cm) = cost(w == 0 ? xp : xm); });
         } else {
           cp = cost(xp);
           cm = cost(xm);
@@ -157,6 +155,12 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
                                 const BodyParams* start, const Eigen::Vector3d& centre,
                                 const FitControl& control) {
   SCAPE_RETURN_IF_ERROR(options.Validate());
+  std::optional<WorkerPool> own_pool;
+  WorkerPool* pool = control.pool;
+  if (pool == nullptr) pool = &own_pool.emplace(options.search.threads);
+  if (pool->size() < options.search.threads)
+    return absl::InvalidArgumentError(absl::StrCat("fit: a pool of ", pool->size(), " threads for ",
+                                                   options.search.threads, " threads"));
   if (options.fix_betas && start == nullptr)
     return absl::InvalidArgumentError("BodyFitOptions.fix_betas needs a starting body");
   if (options.refine_only && start == nullptr)
@@ -342,8 +346,8 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
         control.progress(p);
       };
     }
-    SCAPE_ASSIGN_OR_RETURN(SearchResult r,
-                           AnnealedSearch(make_cost(stage.level, dims), space, so, control.cancel));
+    SCAPE_ASSIGN_OR_RETURN(SearchResult r, AnnealedSearch(make_cost(stage.level, dims), space, so,
+                                                          control.cancel, pool));
     if (failed) return absl::InternalError("fit: an evaluation failed");
     fit.evaluations += r.evaluations;
     for (int k = 0; k < n; ++k) {
@@ -470,7 +474,7 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
     const auto full_cost = make_cost({0, false}, all_dims);
     RefineResult rr = PatternSearch(full_cost, base, fit.search_cost, dims, steps, lower, upper,
                                     options.refine_sweeps, 4, options.search.threads,
-                                    options.refine_give_up_above, out_of_time);
+                                    options.refine_give_up_above, out_of_time, pool);
     if (failed) return absl::InternalError("fit: an evaluation failed");
     current = rr.x;
     fit.objective = rr.cost;

@@ -24,6 +24,7 @@
 #include "absl/status/statusor.h"
 #include "core/fit/annealed_search.h"
 #include "core/fit/hypothesis_evaluator.h"
+#include "core/util/worker_pool.h"
 
 namespace scape {
 
@@ -94,6 +95,9 @@ struct FitControl {
   double time_budget_s = 0;                          // > 0: stop after this many seconds
   std::function<void(const FitProgress&)> progress;  // may be empty
   int frame = 0;                                     // passed through to FitProgress
+  // Runs the evaluations; needs at least options.search.threads threads (null: FitBody starts its
+  // own for the call). A pool kept from fit to fit keeps each thread's scratch warm.
+  WorkerPool* pool = nullptr;
 };
 
 struct BodyFit {

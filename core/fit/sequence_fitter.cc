@@ -78,6 +78,8 @@ absl::StatusOr<std::unique_ptr<SequenceFitter>> SequenceFitter::Create(
   SynthesizerOptions so;
   SCAPE_ASSIGN_OR_RETURN(f->synthesizer_, Synthesizer::Create(model, so));
   f->limbs_ = FindLimbSymmetry(model->skeleton, model->up);
+  f->pool_ = std::make_unique<WorkerPool>(
+      std::max(options.cold.search.threads, options.track.search.threads));
   return f;
 }
 
@@ -110,6 +112,7 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
   SCAPE_RETURN_IF_ERROR(evaluator_->SetObservations(masks));
   FitControl ctl = control;
   ctl.frame = frame;
+  if (ctl.pool == nullptr) ctl.pool = pool_.get();
   const int nb = std::min(options_.cold.betas, model_->NumBetas());
   const bool shape_settled = shape_.size() > 0 && frames_fitted_ >= options_.shape_frames;
 

@@ -8,6 +8,8 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "core/util/worker_pool.h"
+
 namespace scape {
 namespace {
 
@@ -92,10 +94,22 @@ TEST(AnnealedSearch, IsDeterministicForASeedWhateverTheThreads) {
   ASSERT_TRUE(a.ok() && b.ok());
   EXPECT_EQ(a->best, b->best);
   EXPECT_EQ(a->best_cost, b->best_cost);
+  // On a pool that outlives the call, twice in a row: the same answer.
+  WorkerPool pool(3);
+  for (int rep = 0; rep < 2; ++rep) {
+    auto p = AnnealedSearch(Bowl, Box(4, 2.0, 0.3, 0.4), o, nullptr, &pool);
+    ASSERT_TRUE(p.ok());
+    EXPECT_EQ(a->best, p->best);
+  }
   o.seed = 10;
   auto c = AnnealedSearch(Bowl, Box(4, 2.0, 0.3, 0.4), o);
   ASSERT_TRUE(c.ok());
   EXPECT_NE(a->best, c->best);
+  // A pool with fewer threads than asked for is refused.
+  WorkerPool small(1);
+  EXPECT_THAT(std::string(
+                  AnnealedSearch(Bowl, Box(4, 2.0, 0.3, 0.4), o, nullptr, &small).status().message()),
+              HasSubstr("a pool of 1 threads for 2"));
 }
 
 TEST(AnnealedSearch, CancellationAndTimeBudgetStopBetweenEvaluations) {
