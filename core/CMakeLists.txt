@@ -38,7 +38,9 @@ add_library(scape_core
   util/worker_pool.cc)
 target_include_directories(scape_core PUBLIC ${PROJECT_SOURCE_DIR} ${OpenCV_INCLUDE_DIRS})
 # `#pragma omp simd` lets reductions in the hot loops vectorize without -ffast-math (no OpenMP runtime).
-target_compile_options(scape_core PRIVATE -fopenmp-simd)
+# No errno from the math functions (nothing here reads it after them): std::lrint and std::sqrt then
+# compile to single instructions instead of calls (the rasterizer snaps every vertex with lrint).
+target_compile_options(scape_core PRIVATE -fopenmp-simd -fno-math-errno)
 target_link_libraries(scape_core
   PUBLIC Eigen3::Eigen absl::status absl::statusor absl::strings absl::str_format spdlog::spdlog
          opencv_core opencv_imgproc opencv_imgcodecs opencv_calib3d

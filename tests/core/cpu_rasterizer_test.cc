@@ -149,6 +149,78 @@ TEST(CpuRasterizerTest, SharedEdgesThroughPixelCentresLeaveNoGapsAndNoOverlaps) 
   EXPECT_EQ(cv::countNonZero(count(cv::Rect(3, 2, 20, 20))), 400);
 }
 
+// A whole mesh is drawn edge by edge (only the outline of the drawn faces is scanned): it must set
+// exactly the pixels that its faces drawn one at a time set, whatever the mesh. Here: a jittered
+// grid with many vertices on pixel centres, some faces flipped, some repeated (edges with three or
+// four faces), some degenerate, some with a vertex behind the camera, and one reaching far outside
+// the guard band; with and without culling.
+TEST(CpuRasterizerTest, AMeshSetsExactlyThePixelsOfItsFacesDrawnOneByOne) {
+  std::mt19937_64 rng(23);
+  constexpr int kW = 64, kH = 48, kN = 12;
+  std::uniform_real_distribution<float> jitter(-1.2f, 1.2f);
+  for (int trial = 0; trial < 40; ++trial) {
+    std::vector<Eigen::Vector2f> pts;
+    for (int j = 0; j <= kN; ++j) {
+      for (int i = 0; i <= kN; ++i) {
+        Eigen::Vector2f p(-4 + 5.5f * i, -3 + 4.5f * j);
+        if (rng() % 3 != 0) p += Eigen::Vector2f(jitter(rng), jitter(rng));
+        if (rng() % 4 == 0) p = p.array().round();  // on a pixel centre
+        pts.push_back(p);
+      }
+    }
+    std::vector<Eigen::Vector3i> tris;
+    for (int j = 0; j < kN; ++j) {
+      for (int i = 0; i < kN; ++i) {
+        const int a = j * (kN + 1) + i, b = a + 1, c = a + kN + 1, d = c + 1;
+        Eigen::Vector3i t0(a, c, d), t1(a, d, b);
+        if (rng() % 2) t0 = {a, c, b}, t1 = {b, c, d};
+        for (Eigen::Vector3i t : {t0, t1}) {
+          const uint64_t r = rng() % 20;
+          if (r == 0) std::swap(t[1], t[2]);  // flipped
+          if (r == 1) tris.push_back(t);      // repeated
+          if (r == 2) t[2] = t[1];            // degenerate
+          tris.push_back(t);
+        }
+      }
+    }
+    ProjectedVertices pv = FromPoints(pts);
+    for (int k = 0; k < 5; ++k) {  // behind the camera
+      const size_t v = rng() % pts.size();
+      pv.drawable[v] = 0;
+      --pv.num_drawable;
+    }
+    if (trial % 2 == 0) pv.uv.row(rng() % pts.size()) << 5e5f, -3e4f;  // far outside the band
+    Faces faces(static_cast<int>(tris.size()), 3);
+    for (size_t k = 0; k < tris.size(); ++k) faces.row(k) = tris[k].transpose();
+    for (const bool cull : {false, true}) {
+      cv::Mat mesh(kH, kW, CV_8UC1, cv::Scalar(0)), one_by_one = mesh.clone();
+      const RenderStats stats = RasterizeTriangles(pv, faces, cull, &mesh);
+      int64_t drawn = 0, skipped = 0;
+      for (int k = 0; k < faces.rows(); ++k) {
+        const RenderStats one = RasterizeTriangles(pv, faces.row(k), cull, &one_by_one);
+        drawn += one.triangles_drawn;
+        skipped += one.triangles_skipped;
+      }
+      ASSERT_EQ(cv::countNonZero(mesh != one_by_one), 0) << "trial " << trial << " cull " << cull;
+      EXPECT_GT(cv::countNonZero(mesh), 500);
+      EXPECT_EQ(stats.triangles_drawn, drawn);
+      EXPECT_EQ(stats.triangles_skipped, skipped);
+      EXPECT_GT(skipped, 0);
+      if (trial == 0 && !cull) {
+        // And the single faces follow the documented rule (the far vertex aside, which takes the
+        // double path): the union of the brute-force reference of each face.
+        cv::Mat expected(kH, kW, CV_8UC1, cv::Scalar(0));
+        for (const Eigen::Vector3i& t : tris) {
+          if (!pv.drawable[t[0]] || !pv.drawable[t[1]] || !pv.drawable[t[2]]) continue;
+          const auto at = [&](int v) { return Eigen::Vector2f(pv.uv.row(v).transpose()); };
+          expected |= ReferenceTriangle(at(t[0]), at(t[1]), at(t[2]), kW, kH, false);
+        }
+        EXPECT_EQ(cv::countNonZero(mesh != expected), 0);
+      }
+    }
+  }
+}
+
 TEST(CpuRasterizerTest, CullingKeepsFrontFacesOnly) {
   // A world triangle counter-clockwise seen from the camera is front-facing.
   Camera cam = LookAtCamera({0, -3, 0}, {0, 0, 0}, 64, 48, 60);
