@@ -37,6 +37,8 @@
 //                                      320x240        640x480        320x240       640x480
 //   CPU rasterizer, culling            0.30 (0.44)    0.56 (0.84)    0.11 (0.17)   0.20 (0.31)
 //   CPU rasterizer, no culling         0.53           1.23           0.24          0.52
+//   CPU rasterizer since it counts coverage edge by edge (later, on an unloaded machine; culling
+//   or not, the same):                 0.21           0.25           0.064         0.10
 //   llvmpipe 0 threads, culling        1.24 (1.90)    1.88 (2.87)    0.44 (0.67)   0.74 (1.11)
 //     same, single draw                1.27 (1.90)    1.88 (2.81)    0.45 (0.64)   0.76 (1.15)
 //     same, no culling                 9.7  (14.5)    10.7 (16.0)    0.83 (1.26)   1.50 (2.28)

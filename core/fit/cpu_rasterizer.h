@@ -46,7 +46,8 @@ inline constexpr float kGuardBandPixels = 32768.0f;
 
 struct CpuRasterizerOptions {
   // Skip triangles facing away from the camera (clockwise on screen with v down, i.e. seen from
-  // inside). Leaves a closed mesh's silhouette unchanged and halves the work.
+  // inside). Leaves a closed mesh's silhouette unchanged; it no longer saves time, since the edges
+  // between two back faces cancel as those between two front faces do.
   bool cull_back_faces = true;
 
   // Nothing can be out of range today; kept for the factory's contract.
