@@ -102,11 +102,11 @@ bool PixelBox(double min_x, double max_x, double min_y, double max_y, int width,
 // each way by two faces (all of a closed, consistently oriented manifold mesh) come first, as
 // pairs; the others keep a list of uses each.
 struct EdgeTopology {
-  Faces faces;  // the face set it was built from, to recognise it again
-  std::vector<int32_t> pair_ends;   // lo, hi per paired edge
+  Faces faces;                     // the face set it was built from, to recognise it again
+  std::vector<int32_t> pair_ends;  // lo, hi per paired edge
   std::vector<int32_t> pair_faces;  // the face that runs it lo → hi, then the one running hi → lo
   std::vector<int32_t> ends;        // lo, hi per other edge
-  std::vector<int32_t> offsets;    // #other edges + 1, into uses
+  std::vector<int32_t> offsets;     // #other edges + 1, into uses
   std::vector<int32_t> uses;
 };
 
@@ -318,7 +318,8 @@ RenderStats Rasterize(const ProjectedVertices& projected, const EdgeTopology& to
   const size_t num_other = topology.ends.size() / 2;
   for (size_t e = 0; e < num_other; ++e) {
     int w = 0;
-    for (int i = topology.offsets[e]; i < topology.offsets[e + 1]; ++i) w += weight(topology.uses[i]);
+    for (int i = topology.offsets[e]; i < topology.offsets[e + 1]; ++i)
+      w += weight(topology.uses[i]);
     if (w != 0) add(&topology.ends[2 * e], w);
   }
   winding.Resolve(mask);
@@ -348,8 +349,7 @@ absl::Status CpuRasterizer::Render(const Vertices& vertices, const Faces& faces,
   RenderStats total;
   for (size_t i = 0; i < cameras.size(); ++i) {
     ProjectVertices(cameras[i], vertices, &projected);
-    const RenderStats view =
-        Rasterize(projected, topology, options_.cull_back_faces, &(*masks)[i]);
+    const RenderStats view = Rasterize(projected, topology, options_.cull_back_faces, &(*masks)[i]);
     total.views += view.views;
     total.triangles_drawn += view.triangles_drawn;
     total.triangles_skipped += view.triangles_skipped;
