@@ -53,6 +53,12 @@ BodyParams Random(const ScapeModel& m, std::mt19937_64& rng) {
   return p;
 }
 
+// The largest row norm, as √ of the largest squared one: GCC 12 warns (falsely) inside Eigen's
+// AVX-512 square root of a whole column.
+double MaxRowNorm(const Eigen::MatrixXd& m) {
+  return std::sqrt(m.rowwise().squaredNorm().maxCoeff());
+}
+
 double Extent(const Vertices& v) {
   return (v.colwise().maxCoeff() - v.colwise().minCoeff()).norm();
 }
@@ -115,7 +121,7 @@ std::pair<Eigen::Matrix3d, double> RigidFit(const Eigen::MatrixX3d& a, const Eig
   d(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0 ? -1 : 1;
   const Eigen::Matrix3d r = svd.matrixV() * d * svd.matrixU().transpose();
   const Eigen::MatrixX3d fitted = (a0 * r.transpose()).rowwise() + cb;
-  return {r, (fitted - b).rowwise().norm().maxCoeff()};
+  return {r, MaxRowNorm(fitted - b)};
 }
 
 TEST(Synthesizer, BendingOneJointMovesOnlyItsSubtreeAndFarPartsRigidly) {
@@ -149,7 +155,7 @@ TEST(Synthesizer, BendingOneJointMovesOnlyItsSubtreeAndFarPartsRigidly) {
   EXPECT_LT(residual, 1e-3) << "metres";
   EXPECT_NEAR(Eigen::AngleAxisd(r).angle(), angle, 0.02);
   // The far part really moved: by about angle × lever arm.
-  EXPECT_GT((pa - pb).rowwise().norm().maxCoeff(), 0.1);
+  EXPECT_GT(MaxRowNorm(pa - pb), 0.1);
   // The downstream joint went round the bent joint.
   const Eigen::Vector3d j3 = a.joints.row(joint), j4a = a.joints.row(joint + 1),
                         j4b = b.joints.row(joint + 1);
@@ -266,7 +272,7 @@ TEST(Synthesizer, BetasChangeShapeAndMissingOnesAreZero) {
   p.betas = Eigen::VectorXd::Zero(model->NumBetas());
   p.betas[0] = 2.0;
   ASSERT_TRUE(synth->Synthesize(p, &padded).ok());
-  EXPECT_GT((one.vertices - mean.vertices).rowwise().norm().maxCoeff(), 5e-3);
+  EXPECT_GT(MaxRowNorm(one.vertices - mean.vertices), 5e-3);
   EXPECT_LE((one.vertices - padded.vertices).cwiseAbs().maxCoeff(), 1e-12);
 }
 
@@ -300,7 +306,7 @@ TEST(Synthesizer, LargeMeshIsExactInDoubleAndCloseInFloat) {
     BodyMesh a, b;
     ASSERT_TRUE(d->Synthesize(p, &a).ok());
     ASSERT_TRUE(f->Synthesize(p, &b).ok());
-    const double err = (a.vertices - b.vertices).rowwise().norm().maxCoeff();
+    const double err = MaxRowNorm(a.vertices - b.vertices);
     EXPECT_LE(err, 2e-6 * extent) << "float vs double: " << err * 1e6 << " um";
     EXPECT_LE((a.joints - b.joints).cwiseAbs().maxCoeff(), 2e-6 * extent);
   }
