@@ -7,7 +7,10 @@
 // ordering, one vertex pinned to remove the translation null space); each synthesis then costs the
 // per-triangle transforms, one scatter and two triangular solves with three right-hand sides
 // interleaved. The result is placed in the world by the root part's rigid transform: the centroid
-// of the root part's vertices goes where world_from_body takes the template's.
+// of the root part's vertices goes where world_from_body takes the template's. Each thread keeps
+// the per-triangle shape terms D_k(β) of its last betas and pose terms Q_k x of its last joint
+// rotations, and recomputes only those whose inputs changed (bit for bit the same result): a fit's
+// local refinement moves one joint at a time, and tracking holds the betas.
 
 #include <cstdint>
 #include <memory>
