@@ -82,10 +82,7 @@ absl::StatusOr<SearchResult> AnnealedSearch(const SearchCost& cost, const Search
   SCAPE_RETURN_IF_ERROR(o.Validate());
   SCAPE_RETURN_IF_ERROR(space.Validate());
   std::optional<WorkerPool> own;
-  if (pool == nullptr) pool = &own.emplace(o.threads);
-  if (pool->size() < o.threads)
-    return absl::InvalidArgumentError(
-        absl::StrCat("search: a pool of ", pool->size(), " threads for ", o.threads, " threads"));
+  SCAPE_ASSIGN_OR_RETURN(pool, PoolFor(pool, o.threads, &own, "search"));
   const auto start = Clock::now();
   const auto out_of_time = [&] {
     if (cancel != nullptr && cancel->load(std::memory_order_relaxed)) return true;

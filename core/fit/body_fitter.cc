@@ -156,11 +156,8 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
                                 const FitControl& control) {
   SCAPE_RETURN_IF_ERROR(options.Validate());
   std::optional<WorkerPool> own_pool;
-  WorkerPool* pool = control.pool;
-  if (pool == nullptr) pool = &own_pool.emplace(options.search.threads);
-  if (pool->size() < options.search.threads)
-    return absl::InvalidArgumentError(absl::StrCat("fit: a pool of ", pool->size(), " threads for ",
-                                                   options.search.threads, " threads"));
+  SCAPE_ASSIGN_OR_RETURN(WorkerPool* const pool,
+                         PoolFor(control.pool, options.search.threads, &own_pool, "fit"));
   if (options.fix_betas && start == nullptr)
     return absl::InvalidArgumentError("BodyFitOptions.fix_betas needs a starting body");
   if (options.refine_only && start == nullptr)

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 
+#include "absl/strings/str_cat.h"
+
 namespace scape {
 
 WorkerPool::WorkerPool(int threads) {
@@ -53,6 +55,15 @@ void WorkerPool::Loop(int worker) {
     std::lock_guard<std::mutex> lock(mu_);
     if (--running_ == 0) done_.notify_one();
   }
+}
+
+absl::StatusOr<WorkerPool*> PoolFor(WorkerPool* given, int threads, std::optional<WorkerPool>* own,
+                                    const char* who) {
+  if (given == nullptr) return &own->emplace(threads);
+  if (given->size() < threads)
+    return absl::InvalidArgumentError(
+        absl::StrCat(who, ": a pool of ", given->size(), " threads for ", threads, " threads"));
+  return given;
 }
 
 }  // namespace scape

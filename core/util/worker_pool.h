@@ -4,8 +4,11 @@
 #include <cstdint>
 #include <functional>
 #include <mutex>
+#include <optional>
 #include <thread>
 #include <vector>
+
+#include "absl/status/statusor.h"
 
 namespace scape {
 
@@ -40,5 +43,10 @@ class WorkerPool {
   bool quit_ = false;
   std::vector<std::thread> workers_;
 };
+
+// The pool a call with `threads` evaluating threads runs on: `given`, or one started in `own` when
+// `given` is null. InvalidArgument, its message led by `who`, when `given` has fewer threads.
+absl::StatusOr<WorkerPool*> PoolFor(WorkerPool* given, int threads, std::optional<WorkerPool>* own,
+                                    const char* who);
 
 }  // namespace scape
