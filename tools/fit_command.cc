@@ -362,11 +362,7 @@ absl::StatusOr<json> RunEvaluate(const EvaluateArgs& a) {
     const TriMesh mesh{body.vertices, model->template_mesh.faces};
     SCAPE_ASSIGN_OR_RETURN(std::optional<FrameAccuracy> f, Compare(cap, *fit, mesh));
     if (!f) continue;
-    json j = {{"frame", f->frame}, {"precision", f->precision}, {"recall", f->recall}};
-    if (f->mpjpe_mm) j["mpjpe_mm"] = *f->mpjpe_mm;
-    if (f->vertex_error_mm) j["vertex_error_mm"] = *f->vertex_error_mm;
-    if (f->height_error_mm) j["height_error_mm"] = *f->height_error_mm;
-    frames.push_back(j);
+    frames.push_back(FrameAccuracyToJson(*f));
     acc.push_back(*f);
   }
   if (acc.empty())

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include "core/body/human_skeleton.h"
 #include "core/fit/fit_accuracy.h"
@@ -280,10 +281,32 @@ TEST(FitAccuracy, ComparesJointsVerticesAndHeight) {
   // A body not in correspondence has no vertex error.
   Vertices other = Vertices::Zero(3, 3);
   EXPECT_FALSE(CompareFrame(fit, &fitted, truth, &other).vertex_error_mm);
-  const SequenceAccuracy s = Summarize({a, a});
-  EXPECT_EQ(s.frames, 2);
+  // Per joint: the shared ones in the truth's order.
+  ASSERT_EQ(a.joint_error_mm.size(), 2u);
+  EXPECT_EQ(a.joint_error_mm[0].first, "pelvis");
+  EXPECT_NEAR(a.joint_error_mm[0].second, 10.0, 1e-9);
+  EXPECT_EQ(a.joint_error_mm[1].first, "head");
+  EXPECT_NEAR(a.joint_error_mm[1].second, 30.0, 1e-9);
+  // Summed per joint over the frames that have it: a frame without the head leaves its mean alone.
+  FrameAccuracy b = a;
+  b.joint_error_mm = {{"pelvis", 30.0}};
+  const SequenceAccuracy s = Summarize({a, a, b});
+  EXPECT_EQ(s.frames, 3);
   EXPECT_NEAR(*s.mpjpe_mm, 20.0, 1e-9);
   EXPECT_NEAR(s.precision, 0.9, 1e-12);
+  ASSERT_EQ(s.joint_error_mm.size(), 2u);
+  EXPECT_EQ(s.joint_error_mm[0].first, "pelvis");
+  EXPECT_NEAR(s.joint_error_mm[0].second, 50.0 / 3, 1e-9);
+  EXPECT_EQ(s.joint_error_mm[1].first, "head");
+  EXPECT_NEAR(s.joint_error_mm[1].second, 30.0, 1e-9);
+  const nlohmann::json j = AccuracyToJson(s);
+  EXPECT_NEAR(j.at("joint_error_mm").at("head").get<double>(), 30.0, 1e-9);
+  EXPECT_EQ(j.at("joint_error_mm").size(), 2u);
+  const nlohmann::json f = FrameAccuracyToJson(a);
+  EXPECT_EQ(f.at("frame").get<int>(), 3);
+  EXPECT_NEAR(f.at("vertex_error_mm").get<double>(), 2.0, 1e-9);
+  EXPECT_NEAR(f.at("joint_error_mm").at("pelvis").get<double>(), 10.0, 1e-9);
+  EXPECT_FALSE(FrameAccuracyToJson(FrameAccuracy{}).contains("joint_error_mm"));
 }
 
 TEST(RelaxedPose, LowersTheArmsOfTheHumanSkeleton) {

@@ -54,7 +54,19 @@ PY
 # Evaluating the JSON lines again gives the same accuracy.
 "$scape" evaluate --model "$dir/m.scape" --capture "$dir/cap" --fits "$dir/fit/frames.jsonl" \
   --out "$dir/acc.json" > /dev/null
-grep -q '"per_frame"' "$dir/acc.json"
+python3 - "$dir/acc.json" "$dir/fit/summary.json" <<'PY'
+import json, sys
+acc, summary = json.load(open(sys.argv[1])), json.load(open(sys.argv[2]))["accuracy"]
+for k in ("mpjpe_mm", "vertex_error_mm", "joint_error_mm"):
+    assert json.dumps(acc[k], sort_keys=True) == json.dumps(summary[k], sort_keys=True), (k, acc, summary)
+# Per frame, the joints' errors average to the frame's MPJPE; per joint, the frames' to the summary.
+for f in acc["per_frame"]:
+    e = f["joint_error_mm"]
+    assert len(e) >= 10 and abs(sum(e.values()) / len(e) - f["mpjpe_mm"]) < 1e-6, f
+for name, v in acc["joint_error_mm"].items():
+    per = [f["joint_error_mm"][name] for f in acc["per_frame"]]
+    assert abs(sum(per) / len(per) - v) < 1e-6, (name, per, v)
+PY
 
 # Bad input: a capture without frames, an unknown renderer, a corrupt JSON line.
 mkdir -p "$dir/empty"
