@@ -20,51 +20,40 @@ constexpr uint8_t kDrawable = 1;
 constexpr uint8_t kInGuardBand = 2;
 
 // Edge p -> q of a triangle oriented with its interior on the left (E > 0 inside), as
-// E(x, y) = a x + b y + c with (x, y) in the coordinate units of T.
-template <typename T>
+// E(x, y) = a x + b y + c in pixels.
 struct Edge {
-  T a, b, c;
+  double a, b, c;
   bool owned;
 
-  Edge(T px, T py, T qx, T qy) : a(py - qy), b(qx - px), c(px * qy - py * qx) {
+  Edge(double px, double py, double qx, double qy) : a(py - qy), b(qx - px), c(px * qy - py * qx) {
     // Interior on the left in (u, v)-with-v-down means a > 0 when q is above p (q.v < p.v).
     owned = a > 0 || (a == 0 && b > 0);
   }
-  bool Inside(T e) const { return e > 0 || (e == 0 && owned); }
+  bool Inside(double e) const { return e > 0 || (e == 0 && owned); }
 };
 
-// Fills one triangle (vertices in units of 1/scale pixel) whose covered pixel centres lie in the
-// box [x0, x1] x [y0, y1] (already clipped to the image). The vertices are ordered so that the
-// signed area (b - a) x (c - a) is positive.
-template <typename T>
-void FillTriangle(T ax, T ay, T bx, T by, T cx, T cy, T scale, int x0, int x1, int y0, int y1,
-                  cv::Mat* mask) {
-  const Edge<T> e[3] = {Edge<T>(ax, ay, bx, by), Edge<T>(bx, by, cx, cy), Edge<T>(cx, cy, ax, ay)};
-  if (x0 == x1 && y0 == y1) {  // the common case of a small triangle: one candidate centre
-    const T x = static_cast<T>(x0) * scale, y = static_cast<T>(y0) * scale;
-    bool in = true;
-    for (const Edge<T>& edge : e) in = in && edge.Inside(edge.a * x + (edge.b * y + edge.c));
-    if (in) mask->ptr<uint8_t>(y0)[x0] = 255;
-    return;
-  }
-  // Per row, each edge with a != 0 bounds x on one side at -(b y + c) / a (in pixels after dividing
-  // by scale); the estimate from floating point is refined with the exact predicate.
+// Fills one triangle given in pixels whose covered pixel centres lie in the box [x0, x1] x
+// [y0, y1] (already clipped to the image), by the rule in doubles: the path of triangles reaching
+// beyond the guard band. The vertices are ordered so that the signed area (b - a) x (c - a) is
+// positive.
+void FillTriangle(double ax, double ay, double bx, double by, double cx, double cy, int x0, int x1,
+                  int y0, int y1, cv::Mat* mask) {
+  const Edge e[3] = {Edge(ax, ay, bx, by), Edge(bx, by, cx, cy), Edge(cx, cy, ax, ay)};
+  // Per row, each edge with a != 0 bounds x on one side at -(b y + c) / a; the estimate is refined
+  // with the exact predicate.
   double inv_a[3];
-  for (int k = 0; k < 3; ++k) {
-    inv_a[k] = e[k].a != 0 ? 1.0 / (static_cast<double>(e[k].a) * static_cast<double>(scale)) : 0;
-  }
+  for (int k = 0; k < 3; ++k) inv_a[k] = e[k].a != 0 ? 1.0 / e[k].a : 0;
   for (int y = y0; y <= y1; ++y) {
-    const T ys = static_cast<T>(y) * scale;
-    T d[3];
+    double d[3];
     double lo = x0, hi = x1;
     bool empty = false;
     for (int k = 0; k < 3; ++k) {
-      d[k] = e[k].b * ys + e[k].c;
+      d[k] = e[k].b * y + e[k].c;
       if (e[k].a == 0) {
         if (!e[k].Inside(d[k])) empty = true;
         continue;
       }
-      const double bound = -static_cast<double>(d[k]) * inv_a[k];
+      const double bound = -d[k] * inv_a[k];
       if (e[k].a > 0) {
         lo = std::max(lo, std::floor(bound));
       } else {
@@ -74,9 +63,8 @@ void FillTriangle(T ax, T ay, T bx, T by, T cx, T cy, T scale, int x0, int x1, i
     if (empty || lo > hi) continue;
     int ilo = static_cast<int>(lo), ihi = static_cast<int>(hi);
     const auto inside = [&](int x) {
-      const T xs = static_cast<T>(x) * scale;
-      return e[0].Inside(e[0].a * xs + d[0]) && e[1].Inside(e[1].a * xs + d[1]) &&
-             e[2].Inside(e[2].a * xs + d[2]);
+      return e[0].Inside(e[0].a * x + d[0]) && e[1].Inside(e[1].a * x + d[1]) &&
+             e[2].Inside(e[2].a * x + d[2]);
     };
     while (ilo <= ihi && !inside(ilo)) ++ilo;
     while (ihi >= ilo && !inside(ihi)) --ihi;
@@ -281,7 +269,7 @@ RenderStats Rasterize(const ProjectedVertices& projected, const EdgeTopology& to
         std::swap(bx, cx);
         std::swap(by, cy);
       }
-      FillTriangle<double>(ax, ay, bx, by, cx, cy, 1.0, x0, x1, y0, y1, mask);
+      FillTriangle(ax, ay, bx, by, cx, cy, x0, x1, y0, y1, mask);
     }
   }
   // The drawn triangles' coverage counts, summed edge by edge: an edge between two triangles
