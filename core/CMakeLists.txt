@@ -23,6 +23,7 @@ add_library(scape_core
   fit/fit_accuracy.cc
   fit/hypothesis_evaluator.cc
   fit/measurements.cc
+  fit/mesh_registration.cc
   fit/sequence_fitter.cc
   fit/silhouette.cc
   fit/silhouette_renderer.cc

@@ -13,7 +13,7 @@ scape_test(databases_test core/database_test.cc core/makehuman_test.cc core/proc
 scape_test(learn_test core/scape_learner_test.cc)
 scape_test(fit_test core/camera_test.cc core/cpu_rasterizer_test.cc core/silhouette_test.cc
   core/capture_test.cc core/hypothesis_evaluator_test.cc
-  core/annealed_search_test.cc core/body_fitter_test.cc)
+  core/annealed_search_test.cc core/body_fitter_test.cc core/mesh_registration_test.cc)
 scape_test(measure_test core/measurements_test.cc core/bvh_test.cc)
 scape_test(sequence_test core/sequence_fitter_test.cc)
 scape_test(kinematic_jumps_test core/kinematic_jumps_test.cc)

@@ -1,0 +1,158 @@
+#include "core/fit/mesh_registration.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <optional>
+
+#include <Eigen/Cholesky>
+
+#include "absl/strings/str_cat.h"
+#include "core/fit/body_fitter.h"
+#include "core/util/status_macros.h"
+
+namespace scape {
+
+absl::Status MeshRegistrationOptions::Validate() const {
+  if (betas < 0) return absl::InvalidArgumentError("MeshRegistrationOptions.betas must be >= 0");
+  if (iterations < 1)
+    return absl::InvalidArgumentError("MeshRegistrationOptions.iterations must be >= 1");
+  if (threads < 1)
+    return absl::InvalidArgumentError("MeshRegistrationOptions.threads must be >= 1");
+  if (!(tolerance_m >= 0))
+    return absl::InvalidArgumentError("MeshRegistrationOptions.tolerance_m must be >= 0");
+  return absl::OkStatus();
+}
+
+absl::StatusOr<MeshRegistration> RegisterToMesh(const Synthesizer& synthesizer,
+                                                const Vertices& target, const BodyParams& start,
+                                                const MeshRegistrationOptions& options,
+                                                WorkerPool* pool) {
+  SCAPE_RETURN_IF_ERROR(options.Validate());
+  const ScapeModel& model = synthesizer.model();
+  const Skeleton& skel = model.skeleton;
+  const int nv = model.NumVertices();
+  if (target.rows() != nv)
+    return absl::InvalidArgumentError(absl::StrCat("RegisterToMesh: the target has ", target.rows(),
+                                                   " vertices, the model ", nv));
+  if (!target.allFinite())
+    return absl::InvalidArgumentError("RegisterToMesh: the target has non-finite coordinates");
+  const int nd = skel.NumPoseDofs();
+  if (start.body_pose.size() != nd)
+    return absl::InvalidArgumentError(absl::StrCat("RegisterToMesh: the start has ",
+                                                   start.body_pose.size(),
+                                                   " joint angles, the skeleton ", nd));
+  const int nb = std::min<int>(options.betas, model.NumBetas());
+  const ParameterLayout layout{nd, nb};
+  const int d = layout.Size();
+
+  // The fitter's space: joint limits and ±3σ betas; the root is free.
+  Eigen::VectorXd lower = Eigen::VectorXd::Constant(d, -std::numeric_limits<double>::infinity());
+  Eigen::VectorXd upper = -lower;
+  for (int j = 1; j < skel.NumJoints(); ++j) {
+    for (size_t k = 0; k < skel.joint(j).dofs.size(); ++k) {
+      const int i = 6 + skel.DofOffset(j) + static_cast<int>(k);
+      lower[i] = skel.joint(j).dofs[k].min_angle;
+      upper[i] = skel.joint(j).dofs[k].max_angle;
+    }
+  }
+  lower.tail(nb).setConstant(-3);
+  upper.tail(nb).setConstant(3);
+
+  std::optional<WorkerPool> own;
+  SCAPE_ASSIGN_OR_RETURN(WorkerPool * workers,
+                         PoolFor(pool, options.threads, &own, "RegisterToMesh"));
+  const int threads = std::min(options.threads, d);
+
+  MeshRegistration out;
+  const Eigen::Map<const Eigen::VectorXd> t(target.data(), 3 * nv);
+  // Residuals of a body (synthesized vertices minus the target's, flattened row by row).
+  auto residual = [&](const Eigen::VectorXd& x, Eigen::VectorXd* r) -> absl::Status {
+    BodyMesh body;
+    SCAPE_RETURN_IF_ERROR(synthesizer.Synthesize(layout.FromVector(x), &body));
+    *r = Eigen::Map<const Eigen::VectorXd>(body.vertices.data(), 3 * nv) - t;
+    ++out.syntheses;
+    return absl::OkStatus();
+  };
+  auto rms = [nv](const Eigen::VectorXd& r) { return std::sqrt(r.squaredNorm() / nv); };
+
+  Eigen::VectorXd x = layout.ToVector(start).cwiseMax(lower).cwiseMin(upper);
+  Eigen::VectorXd r;
+  SCAPE_RETURN_IF_ERROR(residual(x, &r));
+  out.start_rms_m = rms(r);
+  double cost = r.squaredNorm();
+
+  constexpr double kStep = 1e-6;  // forward-difference step: metres, radians, σ
+  Eigen::MatrixXd jacobian(3 * nv, d);
+  std::vector<absl::Status> column_status(threads);
+  double lambda = 1e-3;
+  for (int it = 0; it < options.iterations; ++it) {
+    // Jacobian columns, spread over the threads (each its own synthesis scratch).
+    workers->Run(threads, [&](int w) {
+      BodyMesh body;
+      for (int c = w; c < d; c += threads) {
+        Eigen::VectorXd xc = x;
+        // Step inward at an upper bound so that the body stays inside the limits.
+        const double h = xc[c] + kStep > upper[c] ? -kStep : kStep;
+        xc[c] += h;
+        const absl::Status s = synthesizer.Synthesize(layout.FromVector(xc), &body);
+        if (!s.ok()) {
+          column_status[w] = s;
+          return;
+        }
+        jacobian.col(c) =
+            (Eigen::Map<const Eigen::VectorXd>(body.vertices.data(), 3 * nv) - t - r) / h;
+      }
+    });
+    for (const absl::Status& s : column_status) SCAPE_RETURN_IF_ERROR(s);
+    out.syntheses += d;
+    const Eigen::MatrixXd a = jacobian.transpose() * jacobian;
+    const Eigen::VectorXd g = jacobian.transpose() * r;
+    // Parameters held at a bound that the gradient pushes past it stay out of the step.
+    std::vector<int> free;
+    for (int i = 0; i < d; ++i) {
+      const bool held = (x[i] <= lower[i] && g[i] > 0) || (x[i] >= upper[i] && g[i] < 0);
+      if (!held) free.push_back(i);
+    }
+    const int nf = static_cast<int>(free.size());
+    Eigen::MatrixXd af(nf, nf);
+    Eigen::VectorXd gf(nf);
+    for (int i = 0; i < nf; ++i) {
+      gf[i] = g[free[i]];
+      for (int k = 0; k < nf; ++k) af(i, k) = a(free[i], free[k]);
+    }
+    const double floor = 1e-12 * std::max(1.0, af.diagonal().maxCoeff());
+    bool accepted = false;
+    const double before = rms(r);
+    for (int attempt = 0; attempt < 12 && !accepted; ++attempt) {
+      Eigen::MatrixXd m = af;
+      m.diagonal().array() += lambda * af.diagonal().array() + floor;
+      const Eigen::VectorXd step = m.ldlt().solve(-gf);
+      Eigen::VectorXd xn = x;
+      for (int i = 0; i < nf; ++i) xn[free[i]] += step[i];
+      xn = xn.cwiseMax(lower).cwiseMin(upper);
+      Eigen::VectorXd rn;
+      SCAPE_RETURN_IF_ERROR(residual(xn, &rn));
+      const double cn = rn.squaredNorm();
+      if (cn < cost) {
+        x = std::move(xn);
+        r = std::move(rn);
+        cost = cn;
+        lambda = std::max(lambda / 3, 1e-9);
+        accepted = true;
+      } else {
+        lambda *= 4;
+      }
+    }
+    out.iterations = it + 1;
+    if (!accepted || before - rms(r) < options.tolerance_m) break;
+  }
+  out.params = layout.FromVector(x);
+  out.rms_m = rms(r);
+  double sum = 0;
+  for (int v = 0; v < nv; ++v) sum += r.segment<3>(3 * v).norm();
+  out.mean_m = sum / nv;
+  return out;
+}
+
+}  // namespace scape
