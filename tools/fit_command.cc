@@ -2,7 +2,8 @@
 // scape-shape-and-pose-from-images §4 and §6), `scape evaluate`: accuracy of fitted frames against
 // a synthetic capture's ground truth, `scape capture import`: a capture folder from a projection-
 // matrix calibration and a mask per camera (e.g. the thu-wd real capture), and `scape bench fit`:
-// the accuracy benchmark on held-out generator subjects (§6).
+// the accuracy benchmark on held-out generator subjects (§6), `scape register`: the model
+// registered in 3D to a synthetic capture's truth meshes (the best a fit could do with it).
 //
 //   scape fit --model M.scape --capture DIR --out DIR [search options] [--overlays] [--format
 //   ply|obj]
@@ -12,6 +13,9 @@
 //   scape capture import --projections P.txt --masks 'dir/WD2_{camera}_00020_segmented.png'
 //       --width W --height H [--unit-scale s] [--up x,y,z] [--center] [--scale f] --out DIR
 //   scape bench fit [--model M.scape] [--makehuman-model MH.scape --makehuman-data DIR] --out DIR
+//   scape register --model M.scape --capture DIR --out DIR [--betas K]
+//     writes DIR/frames.jsonl (as `scape fit` does, for `scape evaluate` or --start) and
+//     DIR/summary.json
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -35,10 +39,14 @@
 #include "core/fit/capture.h"
 #include "core/fit/cpu_rasterizer.h"
 #include "core/fit/fit_accuracy.h"
+#include "core/fit/hypothesis_evaluator.h"
+#include "core/fit/measurements.h"
+#include "core/fit/mesh_registration.h"
 #include "core/fit/sequence_fitter.h"
 #include "core/fit/silhouette.h"
 #include "core/geometry/mesh_io.h"
 #include "core/util/status_macros.h"
+#include "core/util/worker_pool.h"
 #include "proto/model_io.h"
 #include "render/osmesa_renderer.h"
 #include "tools/command.h"
@@ -376,6 +384,145 @@ absl::StatusOr<json> RunEvaluate(const EvaluateArgs& a) {
 
 // ---------------------------------------------------------------------------------------------
 
+struct RegisterArgs {
+  std::string model = "out/default.scape", capture, out;
+  int betas = SearchArgs().betas;
+  int threads = 2;
+  int iterations = MeshRegistrationOptions().iterations;
+  double cost_a = SearchArgs().cost_a;
+};
+
+struct Registered {
+  Fitted fitted;
+  json per_frame = json::array();  // registration figures per frame
+};
+
+// Registers the model to each truth mesh of the capture, then scores the registered body against
+// the frame's silhouettes with the fitter's cost: beside a fit's frames.jsonl, a lower cost here
+// means the search missed the better body, a higher one that the cost prefers the fit's. Writes
+// out/frames.jsonl.
+absl::StatusOr<Registered> RegisterCapture(std::shared_ptr<const ScapeModel> model,
+                                           const Capture& cap, const RegisterArgs& a,
+                                           const std::string& out) {
+  if (!cap.ground_truth)
+    return absl::FailedPreconditionError(
+        absl::StrCat(cap.folder, ": no ground_truth.json with truth meshes to register to"));
+  if (a.threads < 1) return absl::InvalidArgumentError("--threads must be >= 1");
+  SCAPE_ASSIGN_OR_RETURN(auto synth, Synthesizer::Create(model));
+  SCAPE_ASSIGN_OR_RETURN(auto renderer, MakeRenderer("cpu"));
+  HypothesisEvaluatorOptions eo = SequenceFitOptions().evaluator;
+  eo.cost.a = a.cost_a;
+  SCAPE_ASSIGN_OR_RETURN(auto evaluator, HypothesisEvaluator::Create(model, cap.rig, renderer, eo));
+  MeshRegistrationOptions ro;
+  ro.betas = a.betas;
+  ro.threads = a.threads;
+  ro.iterations = a.iterations;
+  WorkerPool pool(a.threads);
+
+  std::error_code ec;
+  fs::create_directories(out, ec);
+  if (ec) return absl::InternalError(absl::StrCat(out, ": cannot create: ", ec.message()));
+  std::ofstream jsonl((fs::path(out) / "frames.jsonl").string());
+  if (!jsonl) return absl::InternalError(out + "/frames.jsonl: cannot write");
+  Registered result;
+  Fitted& all = result.fitted;
+  json& frames = result.per_frame;
+  for (const CaptureFrame& frame : cap.frames) {
+    const FrameGroundTruth* g = nullptr;
+    for (const FrameGroundTruth& t : cap.ground_truth->frames)
+      if (t.frame == frame.frame && !t.vertices_file.empty()) g = &t;
+    if (g == nullptr) {
+      spdlog::warn("frame {}: no truth mesh: not registered", frame.frame);
+      continue;
+    }
+    const std::string path = (fs::path(cap.folder) / g->vertices_file).string();
+    SCAPE_ASSIGN_OR_RETURN(const TriMesh truth, ReadMesh(path));
+    // The start: the truth's pose where the capture knows it, else the rest pose moved onto the
+    // truth's centroid; the mean shape (the registration finds the shape itself).
+    BodyParams start;
+    start.body_pose = Eigen::VectorXd::Zero(model->skeleton.NumPoseDofs());
+    if (g->params && g->params->body_pose.size() == start.body_pose.size()) {
+      start = *g->params;
+      start.betas.resize(0);
+    } else if (truth.vertices.rows() == model->NumVertices()) {
+      start.transl =
+          (truth.vertices.colwise().mean() - model->template_mesh.vertices.colwise().mean())
+              .transpose();
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    auto reg = RegisterToMesh(*synth, truth.vertices, start, ro, &pool);
+    if (!reg.ok())
+      return absl::Status(reg.status().code(), absl::StrCat(path, ": ", reg.status().message()));
+    SCAPE_RETURN_IF_ERROR(evaluator->SetObservations(frame.masks));
+    FrameFit fit;
+    fit.frame = frame.frame;
+    fit.params = reg->params;
+    SCAPE_ASSIGN_OR_RETURN(fit.cost, evaluator->Evaluate(fit.params, {}, &fit.per_view));
+    for (const SilhouetteScore& s : fit.per_view) {
+      fit.precision += s.precision / fit.per_view.size();
+      fit.recall += s.recall / fit.per_view.size();
+    }
+    for (int v = 0; v < cap.rig.NumCameras(); ++v)
+      if (!frame.masks[v].empty()) fit.views.push_back(cap.rig.cameras[v].name);
+    BodyMesh body;
+    SCAPE_RETURN_IF_ERROR(synth->Synthesize(fit.params, &body));
+    for (int j = 0; j < model->skeleton.NumJoints(); ++j)
+      fit.joints.emplace_back(model->skeleton.joint(j).name, body.joints.row(j).transpose());
+    SCAPE_ASSIGN_OR_RETURN(const BodyMeasurements measured, MeasureBody(*synth, fit.params.betas));
+    fit.measurements = MeasurementList(measured);
+    fit.evaluations = reg->syntheses;
+    fit.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const TriMesh mesh{body.vertices, model->template_mesh.faces};
+    SCAPE_ASSIGN_OR_RETURN(std::optional<FrameAccuracy> acc, Compare(cap, fit, mesh));
+    std::string line = absl::StrFormat(
+        "frame %d: registered to %s, RMS %.1f mm (from %.1f) in %d iterations; its silhouettes: "
+        "precision %.3f recall %.3f cost %.4f",
+        fit.frame, g->vertices_file, 1e3 * reg->rms_m, 1e3 * reg->start_rms_m, reg->iterations,
+        fit.precision, fit.recall, fit.cost);
+    json j = {{"frame", fit.frame},
+              {"rms_mm", 1e3 * reg->rms_m},
+              {"mean_mm", 1e3 * reg->mean_m},
+              {"start_rms_mm", 1e3 * reg->start_rms_m},
+              {"iterations", reg->iterations},
+              {"cost", fit.cost},
+              {"precision", fit.precision},
+              {"recall", fit.recall}};
+    if (acc) {
+      if (acc->mpjpe_mm) line += absl::StrFormat(", MPJPE %.1f mm", *acc->mpjpe_mm);
+      j["accuracy"] = FrameAccuracyToJson(*acc);
+      all.accuracy.push_back(*acc);
+    }
+    spdlog::info("{}", line);
+    frames.push_back(j);
+    jsonl << FrameFitToJson(fit) << "\n";
+    all.frames.push_back(std::move(fit));
+  }
+  if (all.frames.empty())
+    return absl::FailedPreconditionError(
+        absl::StrCat(cap.folder, ": no frame has a truth mesh to register to"));
+  if (!jsonl.flush()) return absl::InternalError(out + "/frames.jsonl: cannot write");
+  return result;
+}
+
+json RegisteredSummary(const Registered& r, int betas) {
+  json summary = FittedSummary(r.fitted);
+  summary["betas"] = betas;
+  summary["per_frame"] = r.per_frame;
+  return summary;
+}
+
+absl::StatusOr<json> RunRegister(const RegisterArgs& a) {
+  SCAPE_ASSIGN_OR_RETURN(ScapeModel m, LoadModel(a.model));
+  auto model = std::make_shared<const ScapeModel>(std::move(m));
+  SCAPE_ASSIGN_OR_RETURN(const Capture cap, ReadCapture(a.capture, /*load_masks=*/true));
+  SCAPE_ASSIGN_OR_RETURN(const Registered r, RegisterCapture(model, cap, a, a.out));
+  json summary = RegisteredSummary(r, a.betas);
+  summary["capture"] = a.capture;
+  summary["model"] = a.model;
+  SCAPE_RETURN_IF_ERROR(WriteJsonFile((fs::path(a.out) / "summary.json").string(), summary));
+  return summary;
+}
+
 struct ImportArgs {
   std::string projections, masks, out;
   int width = 0, height = 0, frame = 0;
@@ -432,7 +579,12 @@ absl::StatusOr<json> RunImport(const ImportArgs& a) {
 // ---------------------------------------------------------------------------------------------
 
 struct BenchFitArgs {
-  std::string model = "out/default.scape", makehuman_model, makehuman_data = "../shared/makehuman";
+  // The MakeHuman source runs when its model (from `scape bench learn`) and data are there.
+  std::string model = "out/default.scape", makehuman_model = "out/bench/mh.scape",
+              makehuman_data = "../shared/makehuman";
+  // Its shape space is richer: registered to held-out MakeHuman meshes, 6 of its 43 betas leave
+  // 12 mm RMS and 12 leave 5 mm (`scape register`), where the default model's 6 leave 4 mm.
+  int makehuman_betas = 12;
   std::string out = "out/bench/fit";
   int subjects = 2, frames = 4;
   std::string motion = "walk";
@@ -457,11 +609,14 @@ absl::Status SynthCapture(const std::string& cmdline) {
 absl::StatusOr<json> RunBenchFit(const BenchFitArgs& a) {
   struct Source {
     std::string name, model, generator;
+    SearchArgs search;
   };
-  std::vector<Source> sources = {{"default", a.model, "procedural"}};
+  std::vector<Source> sources = {{"default", a.model, "procedural", a.search}};
   if (!a.makehuman_model.empty()) {
     if (fs::exists(a.makehuman_data) && fs::exists(a.makehuman_model)) {
-      sources.push_back({"makehuman", a.makehuman_model, "makehuman"});
+      SearchArgs mh = a.search;
+      mh.betas = a.makehuman_betas;
+      sources.push_back({"makehuman", a.makehuman_model, "makehuman", mh});
     } else {
       spdlog::warn("bench fit: no MakeHuman model at '{}' or data at '{}': skipping it",
                    a.makehuman_model, a.makehuman_data);
@@ -489,7 +644,7 @@ absl::StatusOr<json> RunBenchFit(const BenchFitArgs& a) {
         SearchArgs search;
       };
       std::vector<Condition> conditions;
-      SearchArgs cold = a.search, track = a.search;
+      SearchArgs cold = s.search, track = s.search;
       cold.cold_every_frame = true;
       conditions.push_back({"cold", cold});
       conditions.push_back({"track", track});
@@ -501,6 +656,47 @@ absl::StatusOr<json> RunBenchFit(const BenchFitArgs& a) {
         conditions.push_back({"cold_plain", plain});
         conditions.push_back({"cold_no_refine", norefine});
         conditions.push_back({"track_no_jumps", nojumps});
+      }
+      // A row from a summary of `scape fit`'s kind, printed as it comes.
+      auto add_row = [&](const std::string& mode, const json& summary) {
+        json r = {{"model", s.name},
+                  {"silhouettes", noisy ? "noisy" : "clean"},
+                  {"mode", mode},
+                  {"betas", s.search.betas},
+                  {"frames", summary["frames"]}};
+        for (const char* k : {"seconds_per_frame", "evaluations_per_frame", "tracked_frames",
+                              "seconds_per_tracked_frame", "evaluations_per_tracked_frame"})
+          r[k] = summary[k];
+        for (const auto& [k, v] : summary["accuracy"].items()) r[k] = v;
+        std::cout << absl::StrFormat(
+                         "%-9s %-6s %-15s MPJPE %6.1f mm  vertex %6.1f mm  height %6.1f mm  "
+                         "precision %.3f  recall %.3f  %5.2f s/frame  %6.0f evaluations/frame\n",
+                         s.name, noisy ? "noisy" : "clean", mode, r.value("mpjpe_mm", -1.0),
+                         r.value("vertex_error_mm", -1.0), r.value("height_error_mm", -1.0),
+                         r.value("precision", 0.0), r.value("recall", 0.0),
+                         r["seconds_per_frame"].get<double>(),
+                         r["evaluations_per_frame"].get<double>())
+                  << (r["tracked_frames"].get<int>() > 0
+                          ? absl::StrFormat("%-9s %-6s %-15s %d tracked frames: %.2f s and %.0f "
+                                            "evaluations each\n",
+                                            "", "", "", r["tracked_frames"].get<int>(),
+                                            r["seconds_per_tracked_frame"].get<double>(),
+                                            r["evaluations_per_tracked_frame"].get<double>())
+                          : std::string())
+                  << std::flush;
+        results.push_back(r);
+      };
+      if (!noisy) {
+        // The floor: the model registered in 3D to the truth meshes with the searched betas (its
+        // evaluations are syntheses); the silhouettes score it as they score a fit.
+        RegisterArgs ra;
+        ra.betas = s.search.betas;
+        ra.threads = s.search.threads;
+        ra.cost_a = s.search.cost_a;
+        SCAPE_ASSIGN_OR_RETURN(
+            const Registered reg,
+            RegisterCapture(model, cap, ra, (fs::path(dir) / "registered").string()));
+        add_row("registered", RegisteredSummary(reg, ra.betas));
       }
       for (const Condition& c : conditions) {
         // Each subject is its own sequence: fit them separately.
@@ -515,32 +711,7 @@ absl::StatusOr<json> RunBenchFit(const BenchFitArgs& a) {
           all.frames.insert(all.frames.end(), f.frames.begin(), f.frames.end());
           all.accuracy.insert(all.accuracy.end(), f.accuracy.begin(), f.accuracy.end());
         }
-        json summary = FittedSummary(all);
-        json r = {{"model", s.name},
-                  {"silhouettes", noisy ? "noisy" : "clean"},
-                  {"mode", c.name},
-                  {"frames", all.frames.size()}};
-        for (const char* k : {"seconds_per_frame", "evaluations_per_frame", "tracked_frames",
-                              "seconds_per_tracked_frame", "evaluations_per_tracked_frame"})
-          r[k] = summary[k];
-        for (const auto& [k, v] : summary["accuracy"].items()) r[k] = v;
-        std::cout << absl::StrFormat(
-                         "%-9s %-6s %-15s MPJPE %6.1f mm  vertex %6.1f mm  height %6.1f mm  "
-                         "precision %.3f  recall %.3f  %5.2f s/frame  %6.0f evaluations/frame\n",
-                         s.name, noisy ? "noisy" : "clean", c.name, r.value("mpjpe_mm", -1.0),
-                         r.value("vertex_error_mm", -1.0), r.value("height_error_mm", -1.0),
-                         r.value("precision", 0.0), r.value("recall", 0.0),
-                         r["seconds_per_frame"].get<double>(),
-                         r["evaluations_per_frame"].get<double>())
-                  << (r["tracked_frames"].get<int>() > 0
-                          ? absl::StrFormat("%-9s %-6s %-15s %d tracked frames: %.2f s and %.0f "
-                                            "evaluations each\n",
-                                            "", "", "", r["tracked_frames"].get<int>(),
-                                            r["seconds_per_tracked_frame"].get<double>(),
-                                            r["evaluations_per_tracked_frame"].get<double>())
-                          : std::string())
-                  << std::flush;
-        results.push_back(r);
+        add_row(c.name, FittedSummary(all));
       }
     }
   }
@@ -565,6 +736,7 @@ Command AddFitCommands(CLI::App& app, CLI::App& bench) {
   auto ea = std::make_shared<EvaluateArgs>();
   auto ia = std::make_shared<ImportArgs>();
   auto ba = std::make_shared<BenchFitArgs>();
+  auto ra = std::make_shared<RegisterArgs>();
   Command c;
   CLI::App* fit = app.add_subcommand(
       "fit",
@@ -584,6 +756,20 @@ Command AddFitCommands(CLI::App& app, CLI::App& bench) {
   ev->add_option("--fits", ea->fits, "frames.jsonl of `scape fit` or `scape-client`")->required();
   ev->add_option("--model", ea->model, "the model the fits used")->capture_default_str();
   ev->add_option("--out", ea->out, "JSON to write");
+
+  CLI::App* reg = app.add_subcommand(
+      "register",
+      "register the model in 3D to a synthetic capture's truth meshes and score the registered "
+      "bodies' silhouettes (the best a fit could do with the model)");
+  reg->add_option("--model", ra->model, "model file (.scape)")->capture_default_str();
+  reg->add_option("--capture", ra->capture, "capture folder with ground_truth.json")->required();
+  reg->add_option("--out", ra->out, "output folder (frames.jsonl, summary.json)")->required();
+  reg->add_option("--betas", ra->betas, "shape coefficients registered")->capture_default_str();
+  reg->add_option("--threads", ra->threads, "threads")->capture_default_str();
+  reg->add_option("--iterations", ra->iterations, "Levenberg-Marquardt iterations at most")
+      ->capture_default_str();
+  reg->add_option("--cost-a", ra->cost_a, "the silhouette cost's weight, as for fit")
+      ->capture_default_str();
 
   CLI::App* capture = app.add_subcommand("capture", "capture folders");
   capture->require_subcommand(1);
@@ -606,7 +792,11 @@ Command AddFitCommands(CLI::App& app, CLI::App& bench) {
       "accuracy of fitting held-out generator subjects: 4 views at 320x240, cold and tracking, "
       "clean and noisy (writes bench_fit.json)");
   bf->add_option("--model", ba->model, "default model")->capture_default_str();
-  bf->add_option("--makehuman-model", ba->makehuman_model, "a MakeHuman-learned model (optional)");
+  bf->add_option("--makehuman-model", ba->makehuman_model,
+                 "a MakeHuman-learned model (skipped when absent; \"\": none)")
+      ->capture_default_str();
+  bf->add_option("--makehuman-betas", ba->makehuman_betas, "shape coefficients searched with it")
+      ->capture_default_str();
   bf->add_option("--makehuman-data", ba->makehuman_data, "MakeHuman data folder")
       ->capture_default_str();
   bf->add_option("--subjects", ba->subjects, "held-out subjects")->capture_default_str();
@@ -619,17 +809,18 @@ Command AddFitCommands(CLI::App& app, CLI::App& bench) {
   ba->search.Add(bf);
 
   c.app = fit;
-  c.run = [fa, ea, ia, ba, fit, ev, imp, bf] {
+  c.run = [fa, ea, ia, ba, ra, fit, ev, imp, bf, reg] {
     absl::StatusOr<json> out = absl::InternalError("no command");
     if (*fit) out = RunFit(*fa);
     if (*ev) out = RunEvaluate(*ea);
     if (*imp) out = RunImport(*ia);
     if (*bf) out = RunBenchFit(*ba);
+    if (*reg) out = RunRegister(*ra);
     if (!out.ok()) return Fail(out.status());
     if (!*bf) std::cout << out->dump(2) << "\n";
     return 0;
   };
-  c.chosen = [fit, ev, imp, bf] { return *fit || *ev || *imp || *bf; };
+  c.chosen = [fit, ev, imp, bf, reg] { return *fit || *ev || *imp || *bf || *reg; };
   return c;
 }
 

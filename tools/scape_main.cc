@@ -564,6 +564,9 @@ int main(int argc, char** argv) {
     std::cout << json{{"vertices", model->NumVertices()},
                       {"faces", model->NumFaces()},
                       {"betas", model->NumBetas()},
+                      {"shape_stddev", std::vector<double>(model->shape_stddev.data(),
+                                                           model->shape_stddev.data() +
+                                                               model->shape_stddev.size())},
                       {"pose_dofs", model->skeleton.NumPoseDofs()},
                       {"units", model->units},
                       {"up", {model->up.x(), model->up.y(), model->up.z()}},

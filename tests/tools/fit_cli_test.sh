@@ -68,6 +68,26 @@ for name, v in acc["joint_error_mm"].items():
     assert abs(sum(per) / len(per) - v) < 1e-6, (name, per, v)
 PY
 
+# Registered in 3D to the truth meshes of a capture it made, the model finds its bodies again, and
+# their silhouettes explain the views at least as well as the fit's.
+"$scape" register --model "$dir/m.scape" --capture "$dir/cap" --out "$dir/reg" --betas 20 \
+  > "$dir/reg.json"
+"$scape" evaluate --model "$dir/m.scape" --capture "$dir/cap" --fits "$dir/reg/frames.jsonl" \
+  --out "$dir/reg_acc.json" > /dev/null
+python3 - "$dir/reg/summary.json" "$dir/reg_acc.json" "$dir/fit/frames.jsonl" <<'PY'
+import json, sys
+reg, acc = json.load(open(sys.argv[1])), json.load(open(sys.argv[2]))
+fits = [json.loads(l) for l in open(sys.argv[3])]
+assert reg["frames"] == 2 and len(reg["per_frame"]) == 2, reg
+for f, fit in zip(reg["per_frame"], fits):
+    assert f["rms_mm"] < 0.5 and f["start_rms_mm"] > f["rms_mm"], f
+    assert f["cost"] <= fit["cost"] + 1e-9 and f["precision"] > 0.95 and f["recall"] > 0.95, (f, fit)
+assert acc["vertex_error_mm"] < 0.5 and acc["mpjpe_mm"] < 0.5, acc
+# The registered shape is measured (this capture's truth has no stature to compare it with).
+assert 1.0 < reg["measurements"]["height"] < 2.5, reg
+assert abs(acc["vertex_error_mm"] - reg["accuracy"]["vertex_error_mm"]) < 1e-9, (acc, reg)
+PY
+
 # Bad input: a capture without frames, an unknown renderer, a corrupt JSON line.
 mkdir -p "$dir/empty"
 cp "$dir/cap/rig.json" "$dir/empty/"
@@ -109,4 +129,8 @@ test -s "$dir/imported/frames/000000/3.png"
 if "$scape" capture import --projections "$dir/calib.txt" --masks "$dir/masks/x.png" --width 160 \
   --height 120 --out "$dir/imp2" 2> "$dir/e4"; then echo "expected a refusal"; exit 1; fi
 grep -q 'camera' "$dir/e4"
+# A capture without truth meshes has nothing to register to.
+if "$scape" register --model "$dir/m.scape" --capture "$dir/imported" --out "$dir/reg2" \
+  2> "$dir/e5"; then echo "expected a refusal"; exit 1; fi
+grep -q 'no ground_truth.json' "$dir/e5"
 echo "fit_cli: ok"
