@@ -12,7 +12,9 @@
 //   scape evaluate --capture DIR --fits DIR/frames.jsonl --model M.scape [--out accuracy.json]
 //   scape capture import --projections P.txt --masks 'dir/WD2_{camera}_00020_segmented.png'
 //       --width W --height H [--unit-scale s] [--up x,y,z] [--center] [--scale f] --out DIR
-//   scape bench fit [--model M.scape] [--makehuman-model MH.scape --makehuman-data DIR] --out DIR
+//   scape bench fit [--model M.scape] [--makehuman-model MH.scape --makehuman-betas K
+//       --makehuman-data DIR] --out DIR
+//     a `registered` row per source (the floor), then the fits per condition
 //   scape register --model M.scape --capture DIR --out DIR [--betas K]
 //     writes DIR/frames.jsonl (as `scape fit` does, for `scape evaluate` or --start) and
 //     DIR/summary.json

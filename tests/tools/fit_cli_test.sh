@@ -88,6 +88,29 @@ assert 1.0 < reg["measurements"]["height"] < 2.5, reg
 assert abs(acc["vertex_error_mm"] - reg["accuracy"]["vertex_error_mm"]) < 1e-9, (acc, reg)
 PY
 
+# The benchmark, as small as it goes: one held-out subject, two frames, a tiny search. Its rows are
+# the floor (registered), then cold and track; an absent MakeHuman model is skipped with a warning.
+"$scape" bench fit --model "$dir/m.scape" --makehuman-model "$dir/absent.scape" --quick \
+  --subjects 1 --frames 2 --particles 24 --layers 3 --track-particles 12 --track-layers 2 \
+  --headings 2 --betas 2 --out "$dir/bench" > "$dir/bench.log" 2>&1
+grep -q "no MakeHuman model at '$dir/absent.scape'" "$dir/bench.log"
+python3 - "$dir/bench/bench_fit.json" <<'PY'
+import json, sys
+rows = json.load(open(sys.argv[1]))["results"]
+assert [r["mode"] for r in rows] == ["registered", "cold", "track"], rows
+for r in rows:
+    assert r["model"] == "default" and r["silhouettes"] == "clean" and r["betas"] == 2, r
+    assert r["frames"] == 2 and 0 < r["precision"] <= 1 and 0 < r["recall"] <= 1, r
+    for k in ("mpjpe_mm", "vertex_error_mm", "height_error_mm", "joint_error_mm",
+              "seconds_per_frame", "evaluations_per_frame"):
+        assert k in r, (k, r)
+floor, cold, track = rows
+# Registered in 3D to the truth, the model is nearer it than any fit from silhouettes.
+assert floor["vertex_error_mm"] < min(cold["vertex_error_mm"], track["vertex_error_mm"]), rows
+assert floor["vertex_error_mm"] < 15, floor
+assert track["tracked_frames"] == 1 and cold["tracked_frames"] == 0, rows
+PY
+
 # Bad input: a capture without frames, an unknown renderer, a corrupt JSON line.
 mkdir -p "$dir/empty"
 cp "$dir/cap/rig.json" "$dir/empty/"
