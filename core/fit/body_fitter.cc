@@ -36,6 +36,21 @@ BodyParams ParameterLayout::FromVector(const Eigen::VectorXd& x) const {
   return p;
 }
 
+void ParameterLayout::Bounds(const Skeleton& skeleton, Eigen::VectorXd* lower,
+                             Eigen::VectorXd* upper) const {
+  *lower = Eigen::VectorXd::Constant(Size(), -std::numeric_limits<double>::infinity());
+  *upper = -*lower;
+  for (int j = 1; j < skeleton.NumJoints(); ++j) {
+    for (size_t k = 0; k < skeleton.joint(j).dofs.size(); ++k) {
+      const int i = 6 + skeleton.DofOffset(j) + static_cast<int>(k);
+      (*lower)[i] = skeleton.joint(j).dofs[k].min_angle;
+      (*upper)[i] = skeleton.joint(j).dofs[k].max_angle;
+    }
+  }
+  lower->tail(num_betas).setConstant(-3);
+  upper->tail(num_betas).setConstant(3);
+}
+
 absl::Status BodyFitOptions::Validate() const {
   SCAPE_RETURN_IF_ERROR(search.Validate());
   if (headings < 1 || heading_branches < 1)
@@ -180,20 +195,9 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
                                         : Eigen::VectorXd(options.beta_prior_mean.head(nb));
 
   // The space: joint limits, ±3σ betas, a metre around the start, any heading.
-  Eigen::VectorXd lower = Eigen::VectorXd::Constant(d, -std::numeric_limits<double>::infinity());
-  Eigen::VectorXd upper = -lower;
+  Eigen::VectorXd lower, upper;
+  layout.Bounds(skel, &lower, &upper);
   Eigen::VectorXd mean, stddev(d);
-  for (int j = 1; j < skel.NumJoints(); ++j) {
-    for (size_t k = 0; k < skel.joint(j).dofs.size(); ++k) {
-      const int i = 6 + skel.DofOffset(j) + static_cast<int>(k);
-      lower[i] = skel.joint(j).dofs[k].min_angle;
-      upper[i] = skel.joint(j).dofs[k].max_angle;
-    }
-  }
-  for (int b = 0; b < nb; ++b) {
-    lower[6 + nd + b] = -3;
-    upper[6 + nd + b] = 3;
-  }
   if (start != nullptr) {
     mean = layout.ToVector(*start);
     stddev.segment<3>(0).setConstant(0.3 * options.position_stddev);

@@ -22,6 +22,7 @@
 #include <Eigen/Core>
 
 #include "absl/status/statusor.h"
+#include "core/body/skeleton.h"
 #include "core/fit/annealed_search.h"
 #include "core/fit/hypothesis_evaluator.h"
 #include "core/util/worker_pool.h"
@@ -35,6 +36,8 @@ struct ParameterLayout {
   int Size() const { return 6 + num_dofs + num_betas; }
   Eigen::VectorXd ToVector(const BodyParams& p) const;
   BodyParams FromVector(const Eigen::VectorXd& x) const;
+  // The fitter's space: the skeleton's joint limits and betas within ±3σ; the root unbounded.
+  void Bounds(const Skeleton& skeleton, Eigen::VectorXd* lower, Eigen::VectorXd* upper) const;
 };
 
 struct BodyFitOptions {

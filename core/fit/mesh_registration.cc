@@ -46,18 +46,8 @@ absl::StatusOr<MeshRegistration> RegisterToMesh(const Synthesizer& synthesizer,
   const ParameterLayout layout{nd, nb};
   const int d = layout.Size();
 
-  // The fitter's space: joint limits and ±3σ betas; the root is free.
-  Eigen::VectorXd lower = Eigen::VectorXd::Constant(d, -std::numeric_limits<double>::infinity());
-  Eigen::VectorXd upper = -lower;
-  for (int j = 1; j < skel.NumJoints(); ++j) {
-    for (size_t k = 0; k < skel.joint(j).dofs.size(); ++k) {
-      const int i = 6 + skel.DofOffset(j) + static_cast<int>(k);
-      lower[i] = skel.joint(j).dofs[k].min_angle;
-      upper[i] = skel.joint(j).dofs[k].max_angle;
-    }
-  }
-  lower.tail(nb).setConstant(-3);
-  upper.tail(nb).setConstant(3);
+  Eigen::VectorXd lower, upper;
+  layout.Bounds(skel, &lower, &upper);
 
   std::optional<WorkerPool> own;
   SCAPE_ASSIGN_OR_RETURN(WorkerPool * workers,

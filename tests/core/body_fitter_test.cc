@@ -1,8 +1,11 @@
 #include "core/fit/body_fitter.h"
 
+#include <limits>
+
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "core/databases/tube_model.h"
 #include "tests/core/tube_scene.h"
 
 namespace scape {
@@ -21,6 +24,31 @@ TEST(BodyFitter, ParameterLayoutRoundTrips) {
   EXPECT_EQ(q.global_orient, p.global_orient);
   EXPECT_EQ(q.body_pose, p.body_pose);
   EXPECT_EQ(q.betas, p.betas);
+}
+
+TEST(BodyFitter, ParameterLayoutBoundsAreTheJointLimitsAndThreeSigmaBetas) {
+  TubeModelOptions o;
+  o.parts = 3;
+  o.betas = 2;
+  const ScapeModel m = MakeTubeModel(o).value();
+  const ParameterLayout layout{m.skeleton.NumPoseDofs(), 2};
+  Eigen::VectorXd lower, upper;
+  layout.Bounds(m.skeleton, &lower, &upper);
+  ASSERT_EQ(lower.size(), layout.Size());
+  ASSERT_EQ(upper.size(), layout.Size());
+  for (int i = 0; i < 6; ++i) {
+    EXPECT_EQ(lower[i], -std::numeric_limits<double>::infinity()) << i;
+    EXPECT_EQ(upper[i], std::numeric_limits<double>::infinity()) << i;
+  }
+  for (int j = 1; j < m.skeleton.NumJoints(); ++j) {
+    for (size_t k = 0; k < m.skeleton.joint(j).dofs.size(); ++k) {
+      const int i = 6 + m.skeleton.DofOffset(j) + static_cast<int>(k);
+      EXPECT_EQ(lower[i], m.skeleton.joint(j).dofs[k].min_angle);
+      EXPECT_EQ(upper[i], m.skeleton.joint(j).dofs[k].max_angle);
+    }
+  }
+  EXPECT_EQ(lower.tail(2), Eigen::Vector2d(-3, -3));
+  EXPECT_EQ(upper.tail(2), Eigen::Vector2d(3, 3));
 }
 
 class BodyFitterTest : public ::testing::Test {
