@@ -220,13 +220,17 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
   mean = mean.cwiseMax(lower).cwiseMin(upper);
 
   // Which dimensions each stage may move: the root, the spine and the head (joints not named
-  // l_… / r_…) and the shape; the limbs; the shape is never free when fixed.
-  std::vector<char> is_torso(d, 0), is_beta(d, 0);
+  // l_… / r_…), the shape and the stride (each hip's flexion, the thigh's DOF about x); the limbs,
+  // the stride again among them; the shape is never free when fixed.
+  std::vector<char> is_torso(d, 0), is_beta(d, 0), is_stride(d, 0);
   for (int i = 0; i < 6; ++i) is_torso[i] = 1;
   for (int j = 1; j < skel.NumJoints(); ++j) {
     const bool limb = IsSideJointName(skel.joint(j).name);
-    for (size_t k = 0; k < skel.joint(j).dofs.size(); ++k)
+    const bool thigh = skel.joint(j).name == "l_thigh" || skel.joint(j).name == "r_thigh";
+    for (size_t k = 0; k < skel.joint(j).dofs.size(); ++k) {
       is_torso[6 + skel.DofOffset(j) + k] = limb ? 0 : 1;
+      is_stride[6 + skel.DofOffset(j) + k] = thigh && skel.joint(j).dofs[k].axis == 0;
+    }
   }
   for (int b = 0; b < nb; ++b) is_beta[6 + nd + b] = 1;
   // The limb chains (partitioned sampling searches each on its own with the rest held).
@@ -243,7 +247,8 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
     for (int i = 0; i < d; ++i) {
       if (is_beta[i] && options.fix_betas) continue;
       const bool torso = is_torso[i] || is_beta[i];
-      if (f == Free::kAll || (f == Free::kTorso) == torso) dims.push_back(i);
+      if (f == Free::kAll || (f == Free::kTorso) == torso || (f == Free::kTorso && is_stride[i]))
+        dims.push_back(i);
     }
     return dims;
   };
@@ -396,8 +401,10 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
         if (out.back().stopped) break;
       }
       // With limbs to search, every hypothesis goes on through the limb stage and the ranking
-      // waits for it: with the limbs held at the start pose, the torso turns 0.4–0.9 rad away
-      // to cover the stride and the swinging arms, and ranks the headings wrongly.
+      // waits for it: the arms held at the start pose still turn the torso away. The stride is
+      // searched here because straight legs covered a striding silhouette best turned 0.4–1.6
+      // rad side-on; on bench fit --subjects 4 --subject-seed 11, 2 of 16 cold frames then came
+      // out turned front to back (165 and 220 mm) and no hypothesis had ended near the truth.
       const size_t ranked = rank_after_limbs ? out.size() : options.heading_branches;
       keep_best(&out, ranked);
       branches = std::move(out);

@@ -9,8 +9,9 @@
 // floor) and the heading is searched.
 //
 // Hierarchical mode (partitioned sampling, after Deutscher et al. and the seed's §6.4 remark):
-// the coarse stage searches the root, the spine, the head and the shape with the limbs held, the
-// medium stage the limbs with the root and torso held, the fine stage everything. A deterministic
+// the coarse stage searches the root, the spine, the head, the shape and the stride (each hip's
+// flexion) with the rest of the limbs held, the medium stage the limbs with the root and torso
+// held, the fine stage everything. A deterministic
 // local refinement (a coordinate pattern search on the full-detail cost, steps halving) follows.
 
 #include <atomic>
