@@ -460,10 +460,8 @@ absl::StatusOr<Registered> RegisterCapture(std::shared_ptr<const ScapeModel> mod
     fit.frame = frame.frame;
     fit.params = reg->params;
     SCAPE_ASSIGN_OR_RETURN(fit.cost, evaluator->Evaluate(fit.params, {}, &fit.per_view));
-    for (const SilhouetteScore& s : fit.per_view) {
-      fit.precision += s.precision / fit.per_view.size();
-      fit.recall += s.recall / fit.per_view.size();
-    }
+    fit.precision = MeanOf(fit.per_view, &SilhouetteScore::precision);
+    fit.recall = MeanOf(fit.per_view, &SilhouetteScore::recall);
     for (int v = 0; v < cap.rig.NumCameras(); ++v)
       if (!frame.masks[v].empty()) fit.views.push_back(cap.rig.cameras[v].name);
     BodyMesh body;

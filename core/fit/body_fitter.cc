@@ -220,8 +220,8 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
   mean = mean.cwiseMax(lower).cwiseMin(upper);
 
   // Which dimensions each stage may move: the root, the spine and the head (joints not named
-  // l_… / r_…), the shape and the stride (each hip's flexion, the thigh's DOF about x); the limbs,
-  // the stride again among them; the shape is never free when fixed.
+  // l_… / r_…) and the shape, with the stride (each hip's flexion, the thigh's DOF about x) when
+  // asked; the limbs; the shape is never free when fixed.
   std::vector<char> is_torso(d, 0), is_beta(d, 0), is_stride(d, 0);
   for (int i = 0; i < 6; ++i) is_torso[i] = 1;
   for (int j = 1; j < skel.NumJoints(); ++j) {
@@ -242,12 +242,14 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
         chains.back().push_back(6 + skel.DofOffset(j) + static_cast<int>(k));
   }
   enum class Free { kTorso, kLimbs, kAll };
-  const auto free_dims = [&](Free f) {
+  // `stride`: the torso stage searches each hip's flexion too.
+  const auto free_dims = [&](Free f, bool stride = false) {
     std::vector<int> dims;
     for (int i = 0; i < d; ++i) {
       if (is_beta[i] && options.fix_betas) continue;
       const bool torso = is_torso[i] || is_beta[i];
-      if (f == Free::kAll || (f == Free::kTorso) == torso || (f == Free::kTorso && is_stride[i]))
+      if (f == Free::kAll || (f == Free::kTorso) == torso ||
+          (f == Free::kTorso && stride && is_stride[i]))
         dims.push_back(i);
     }
     return dims;
@@ -308,6 +310,7 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
     Eigen::VectorXd current, stddev;
     double cost = 0;
     bool stopped = false;
+    bool stride = false;  // a cold start's hypothesis whose first stage searched the stride
   };
   // The `n` lowest-cost branches, in order (ties keep their order).
   const auto keep_best = [](std::vector<Branch>* v, size_t n) {
@@ -371,6 +374,7 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
   // Whether a limb stage follows the heading hypotheses (hierarchical, with limbs to search).
   const bool rank_after_limbs = h && chains.size() > 1 && medium > 0;
   int carried = 0;  // layers of a stage with nothing to search go to the next one
+  int headings_tried = 1;  // heading hypotheses of a cold start's first stage
   bool first_stage = true;
   for (const Stage& stage : stages) {
     if (options.refine_only) break;
@@ -388,34 +392,40 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
       // `heading_branches` go on through the later stages: a body seen from behind casts nearly
       // the silhouettes of one seen from the front, and the torso alone cannot tell them apart.
       std::vector<Branch> out;
-      for (int hyp = 0; hyp < options.headings; ++hyp) {
-        Branch b = branches[0];
+      // In hierarchical mode each heading runs twice: with the legs held at the start pose and
+      // with the stride searched beside the torso (see stride_hypotheses).
+      const int legs = rank_after_limbs && options.stride_hypotheses ? 2 : 1;
+      for (int hyp = 0; hyp < options.headings && (out.empty() || !out.back().stopped); ++hyp) {
         const double offset = 2 * std::numbers::pi * hyp / options.headings;
-        SCAPE_RETURN_IF_ERROR(run_stage(stage, stage_layers, dims, offset,
-                                        std::numbers::pi / options.headings,
-                                        options.search.particles, &b));
-        spdlog::debug("frame {}: heading hypothesis {:.2f} rad ends its first stage at heading "
-                      "{:.3f}, cost {:.5f}",
-                      control.frame, offset, b.current[5], b.cost);
-        out.push_back(std::move(b));
-        if (out.back().stopped) break;
+        for (int stride = 0; stride < legs; ++stride) {
+          Branch b = branches[0];
+          b.stride = stride;
+          SCAPE_RETURN_IF_ERROR(
+              run_stage(stage, stage_layers, stride ? free_dims(stage.free, true) : dims, offset,
+                        std::numbers::pi / options.headings, options.search.particles, &b));
+          spdlog::debug(
+              "frame {}: heading hypothesis {:.2f} rad{} ends its first stage at "
+              "heading {:.3f}, cost {:.5f}",
+              control.frame, offset, stride ? " (stride)" : "", b.current[5], b.cost);
+          out.push_back(std::move(b));
+          if (out.back().stopped) break;
+        }
       }
       // With limbs to search, every hypothesis goes on through the limb stage and the ranking
-      // waits for it: the arms held at the start pose still turn the torso away. The stride is
-      // searched here because straight legs covered a striding silhouette best turned 0.4–1.6
-      // rad side-on; on bench fit --subjects 4 --subject-seed 11, 2 of 16 cold frames then came
-      // out turned front to back (165 and 220 mm) and no hypothesis had ended near the truth.
+      // waits for it: the arms held at the start pose still turn the torso away, and the stride
+      // hypothesis always wins a first stage that searches more.
+      headings_tried = static_cast<int>(out.size()) / legs;
       const size_t ranked = rank_after_limbs ? out.size() : options.heading_branches;
       keep_best(&out, ranked);
       branches = std::move(out);
     } else if (stage.free == Free::kLimbs && chains.size() > 1) {
       // One limb at a time, each with half the particles (its space is a quarter of the limbs'),
-      // shared among a cold start's heading hypotheses as if there were `heading_branches`.
+      // shared among a cold start's headings as if there were `heading_branches` (a heading's
+      // stride hypothesis gets as many as the one with its legs held).
       int particles = std::max(8, options.search.particles / 2);
       const size_t keep = options.heading_branches;  // >= 1 (Validate)
-      if (branches.size() > keep)
-        particles = std::max(8, particles * static_cast<int>(keep) /
-                                    static_cast<int>(branches.size()));
+      if (headings_tried > static_cast<int>(keep))
+        particles = std::max(8, particles * static_cast<int>(keep) / headings_tried);
       for (Branch& b : branches) {
         for (const std::vector<int>& chain : chains) {
           SCAPE_RETURN_IF_ERROR(run_stage(stage, stage_layers, chain, 0, 0, particles, &b));
@@ -425,9 +435,10 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
       }
       if (branches.size() > keep) {
         for (const Branch& b : branches)
-          spdlog::debug("frame {}: a heading branch at {:.3f} rad ends the limb stage at cost "
-                        "{:.5f}",
-                        control.frame, b.current[5], b.cost);
+          spdlog::debug(
+              "frame {}: a heading branch at {:.3f} rad{} ends the limb stage at cost "
+              "{:.5f}",
+              control.frame, b.current[5], b.stride ? " (stride)" : "", b.cost);
         keep_best(&branches, keep);
       }
     } else {

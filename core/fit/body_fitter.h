@@ -9,9 +9,9 @@
 // floor) and the heading is searched.
 //
 // Hierarchical mode (partitioned sampling, after Deutscher et al. and the seed's §6.4 remark):
-// the coarse stage searches the root, the spine, the head, the shape and the stride (each hip's
-// flexion) with the rest of the limbs held, the medium stage the limbs with the root and torso
-// held, the fine stage everything. A deterministic
+// the coarse stage searches the root, the spine, the head and the shape with the limbs held (a
+// cold start also tries it with the stride, each hip's flexion, searched), the medium stage the
+// limbs with the root and torso held, the fine stage everything. A deterministic
 // local refinement (a coordinate pattern search on the full-detail cost, steps halving) follows.
 
 #include <atomic>
@@ -64,6 +64,13 @@ struct BodyFitOptions {
   // on (after the first stage in plain mode). Both >= 1.
   int headings = 4;
   int heading_branches = 2;
+  // In hierarchical mode a cold start's first stage runs each heading twice: the legs held at the
+  // start pose, and the stride (each hip's flexion) searched with the torso. Straight legs cover
+  // a striding silhouette best turned side-on, so with them held 2 of 16 cold frames of bench fit
+  // --quick --subjects 4 --subject-seed 11 came out turned front to back (165, 220 mm); with the
+  // stride always searched, frames that were right lost 5-8 mm (the main job's cold frame 15.3 ->
+  // 23.8 mm). Both go through the limb stage and the ranking decides.
+  bool stride_hypotheses = true;
   // Sweeps of the local refinement over every searched parameter at each of its step sizes (0:
   // none). Steps start at refine_step_scale · (1 cm, 0.05 rad, 0.1 σ) and halve 3 times.
   int refine_sweeps = 1;

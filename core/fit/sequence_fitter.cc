@@ -14,16 +14,6 @@
 #include "spdlog/spdlog.h"
 
 namespace scape {
-namespace {
-
-double MeanOf(const std::vector<SilhouetteScore>& s, double SilhouetteScore::*field) {
-  if (s.empty()) return 0;
-  double sum = 0;
-  for (const SilhouetteScore& v : s) sum += v.*field;
-  return sum / s.size();
-}
-
-}  // namespace
 
 Eigen::VectorXd RelaxedPose(const Skeleton& skeleton) {
   Eigen::VectorXd pose = Eigen::VectorXd::Zero(skeleton.NumPoseDofs());

@@ -194,6 +194,13 @@ void HypothesisDistance(const cv::Mat& hypothesis, const cv::Rect& region, cv::M
   cv::distanceTransform(background, *distance, cv::DIST_L2, cv::DIST_MASK_3, CV_32F);
 }
 
+double MeanOf(const std::vector<SilhouetteScore>& views, double SilhouetteScore::*field) {
+  if (views.empty()) return 0;
+  double sum = 0;
+  for (const SilhouetteScore& v : views) sum += v.*field;
+  return sum / views.size();
+}
+
 SilhouetteScore ScoreWithDistance(const cv::Mat& hypothesis, const cv::Rect& region,
                                   const cv::Mat& hypothesis_distance,
                                   const ObservedSilhouette& observed,

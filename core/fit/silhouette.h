@@ -69,6 +69,9 @@ struct SilhouetteScore {
   double recall = 0;     // |F_H ∩ F_I| / |F_I|
 };
 
+// The mean of one field (e.g. &SilhouetteScore::precision) over views; 0 for none.
+double MeanOf(const std::vector<SilhouetteScore>& views, double SilhouetteScore::*field);
+
 struct SilhouetteCostOptions {
   double a = 0.75;  // weight of the hypothesis-outside-image term, in (0, 1)
   absl::Status Validate() const;

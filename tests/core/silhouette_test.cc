@@ -70,6 +70,10 @@ TEST(Silhouette, CostGrowsWithMisalignmentAndIsAsymmetric) {
   EXPECT_NEAR(mean, wide.cost / 2, 1e-12);
   ASSERT_EQ(per_view.size(), 2u);
   EXPECT_DOUBLE_EQ(per_view[1].cost, 0.0);
+  EXPECT_DOUBLE_EQ(MeanOf(per_view, &SilhouetteScore::cost), mean);
+  EXPECT_DOUBLE_EQ(MeanOf(per_view, &SilhouetteScore::recall),
+                   (per_view[0].recall + per_view[1].recall) / 2);
+  EXPECT_EQ(MeanOf({}, &SilhouetteScore::precision), 0.0);
 }
 
 TEST(Silhouette, ChamferDistanceIsEuclideanAndZeroInside) {

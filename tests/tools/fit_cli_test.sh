@@ -13,8 +13,11 @@ trap 'rm -rf "$dir"' EXIT
 "$scape" --log-level debug fit --model "$dir/m.scape" --capture "$dir/cap" --out "$dir/fit" \
   --particles 40 --layers 6 --track-particles 30 --track-layers 3 --betas 2 --overlays \
   --format obj > "$dir/fit.json"
-# The cold frame's 4 heading hypotheses all go through the limb stage before they are ranked.
-test "$(grep -c 'frame 0: a heading branch at .* ends the limb stage' "$dir/fit.json")" -eq 4
+# The cold frame's 4 heading hypotheses, each with the legs held and with the stride searched in
+# the first stage, all go through the limb stage before they are ranked.
+test "$(grep -c 'frame 0: a heading branch at .* ends the limb stage' "$dir/fit.json")" -eq 8
+test "$(grep -c 'frame 0: a heading branch at .* rad (stride) ends the limb stage' \
+  "$dir/fit.json")" -eq 4
 # Its jumps include the 4 cold heading turns; the tracked frame's the 2 tracked ones.
 grep -q 'frame 0: jump round 1 tries .* jumps, 4 of them heading turns' "$dir/fit.json"
 grep -q 'frame 1: jump round 1 tries .* jumps, 2 of them heading turns' "$dir/fit.json"
