@@ -579,8 +579,9 @@ absl::StatusOr<json> RunImport(const ImportArgs& a) {
 // ---------------------------------------------------------------------------------------------
 
 struct BenchFitArgs {
-  // The MakeHuman source runs when its model (from `scape bench learn`) and data are there.
-  std::string model = "out/default.scape", makehuman_model = "out/bench/mh.scape",
+  // The MakeHuman source runs when its model and data are there; `scape bench learn` writes the
+  // model to <out-dir>/<source>.scape, out/bench/makehuman.scape by default.
+  std::string model = "out/default.scape", makehuman_model = "out/bench/makehuman.scape",
               makehuman_data = "../shared/makehuman";
   // Its shape space is richer: registered to held-out MakeHuman meshes, 6 of its 43 betas leave
   // 12 mm RMS and 12 leave 5 mm (`scape register`), where the default model's 6 leave 4 mm.
