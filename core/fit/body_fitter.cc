@@ -392,9 +392,9 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
       // `heading_branches` go on through the later stages: a body seen from behind casts nearly
       // the silhouettes of one seen from the front, and the torso alone cannot tell them apart.
       std::vector<Branch> out;
-      // In hierarchical mode each heading runs twice: with the legs held at the start pose and
-      // with the stride searched beside the torso (see stride_hypotheses).
-      const int legs = rank_after_limbs && options.stride_hypotheses ? 2 : 1;
+      // With a limb stage to rank them, each heading runs twice: with the legs held at the start
+      // pose and with the stride searched beside the torso (see BodyFitOptions::headings).
+      const int legs = rank_after_limbs ? 2 : 1;
       for (int hyp = 0; hyp < options.headings && (out.empty() || !out.back().stopped); ++hyp) {
         const double offset = 2 * std::numbers::pi * hyp / options.headings;
         for (int stride = 0; stride < legs; ++stride) {

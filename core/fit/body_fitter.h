@@ -58,19 +58,18 @@ struct BodyFitOptions {
   double coarse_fraction = 0.4;
   double medium_fraction = 0.8;
   bool hierarchical = true;  // torso first, then limbs, then all (see above)
-  // Heading hypotheses of a cold start: its first stage runs once per heading 2π·h/headings;
-  // in hierarchical mode every hypothesis then goes through the limb stage (its particles shared
-  // among them as if there were `heading_branches`), and the best `heading_branches` after it go
-  // on (after the first stage in plain mode). Both >= 1.
+  // Heading hypotheses of a cold start: its first stage runs once per heading 2π·h/headings, in
+  // hierarchical mode with limbs to search twice: with the legs held at the start pose and with
+  // the stride (each hip's flexion) searched beside the torso. Every hypothesis then goes through
+  // the limb stage (each limb searched with particles/2 · heading_branches/headings particles, at
+  // least 8 and at most particles/2), and the best `heading_branches` after it go on (after the
+  // first stage in plain mode). Both >= 1.
+  // Why both: straight legs cover a striding silhouette best turned side-on, so with the legs
+  // held 2 of 16 cold frames of bench fit --quick --subjects 4 --subject-seed 11 came out turned
+  // front to back (165, 220 mm); with the stride always searched, frames that were right lost
+  // (the main job's cold frame 15.3 -> 23.8 mm, seed 7 tracked 16.0 -> 18.4 mm).
   int headings = 4;
   int heading_branches = 2;
-  // In hierarchical mode a cold start's first stage runs each heading twice: the legs held at the
-  // start pose, and the stride (each hip's flexion) searched with the torso. Straight legs cover
-  // a striding silhouette best turned side-on, so with them held 2 of 16 cold frames of bench fit
-  // --quick --subjects 4 --subject-seed 11 came out turned front to back (165, 220 mm); with the
-  // stride always searched, frames that were right lost 5-8 mm (the main job's cold frame 15.3 ->
-  // 23.8 mm). Both go through the limb stage and the ranking decides.
-  bool stride_hypotheses = true;
   // Sweeps of the local refinement over every searched parameter at each of its step sizes (0:
   // none). Steps start at refine_step_scale · (1 cm, 0.05 rad, 0.1 σ) and halve 3 times.
   int refine_sweeps = 1;
