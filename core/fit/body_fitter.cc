@@ -395,14 +395,15 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
       // With a limb stage to rank them, each heading runs twice: with the legs held at the start
       // pose and with the stride searched beside the torso (see BodyFitOptions::headings).
       const int legs = rank_after_limbs ? 2 : 1;
+      const std::vector<int> stride_dims = free_dims(stage.free, true);
       for (int hyp = 0; hyp < options.headings && (out.empty() || !out.back().stopped); ++hyp) {
         const double offset = 2 * std::numbers::pi * hyp / options.headings;
         for (int stride = 0; stride < legs; ++stride) {
           Branch b = branches[0];
           b.stride = stride;
-          SCAPE_RETURN_IF_ERROR(
-              run_stage(stage, stage_layers, stride ? free_dims(stage.free, true) : dims, offset,
-                        std::numbers::pi / options.headings, options.search.particles, &b));
+          SCAPE_RETURN_IF_ERROR(run_stage(stage, stage_layers, stride ? stride_dims : dims, offset,
+                                          std::numbers::pi / options.headings,
+                                          options.search.particles, &b));
           spdlog::debug(
               "frame {}: heading hypothesis {:.2f} rad{} ends its first stage at "
               "heading {:.3f}, cost {:.5f}",
