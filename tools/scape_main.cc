@@ -13,6 +13,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <numbers>
 #include <random>
 #include <string>
 #include <thread>
@@ -554,12 +555,25 @@ int main(int argc, char** argv) {
     auto model = scape::LoadModel(info_model);
     if (!model.ok()) return Fail(model.status());
     json joints = json::array();
-    for (const auto& j : model->skeleton.joints()) {
+    const scape::Skeleton& skel = model->skeleton;
+    for (int i = 0; i < skel.NumJoints(); ++i) {
+      const scape::Joint& j = skel.joint(i);
+      // Each DOF as body_pose names it, with its axis in the body frame (the rest frame's column)
+      // and its limits: what a body_pose written by hand has to follow.
+      json dofs = json::array();
+      for (size_t k = 0; k < j.dofs.size(); ++k) {
+        const Eigen::Vector3d axis = j.frame.col(j.dofs[k].axis);
+        dofs.push_back({{"name", skel.DofName(skel.DofOffset(i) + static_cast<int>(k))},
+                        {"index", skel.DofOffset(i) + static_cast<int>(k)},
+                        {"axis", {axis.x(), axis.y(), axis.z()}},
+                        {"min_deg", j.dofs[k].min_angle * 180 / std::numbers::pi},
+                        {"max_deg", j.dofs[k].max_angle * 180 / std::numbers::pi}});
+      }
       joints.push_back(
           {{"name", j.name},
            {"parent", j.parent},
            {"rest_position", {j.rest_position.x(), j.rest_position.y(), j.rest_position.z()}},
-           {"dofs", j.dofs.size()}});
+           {"dofs", dofs}});
     }
     std::cout << json{{"vertices", model->NumVertices()},
                       {"faces", model->NumFaces()},

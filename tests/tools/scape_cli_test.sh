@@ -30,7 +30,18 @@ for key in heldout_pose_vertex_error_mm heldout_shape_vertex_error_mm baseline_p
   grep -q "\"$key\"" "$dir/report.json" || { echo "report lacks $key"; exit 1; }
 done
 grep -q 'shape deformations' "$dir/learn.log"  # progress on the terminal
-"$scape" info --model "$dir/learned.scape" | grep -q '"pose_dofs": 32'
+"$scape" info --model "$dir/learned.scape" > "$dir/learned_info.json"
+grep -q '"pose_dofs": 32' "$dir/learned_info.json"
+# Each DOF is listed as body_pose names it, with its axis in the body frame and its limits.
+python3 - "$dir/learned_info.json" <<'PY'
+import json, sys
+info = json.load(open(sys.argv[1]))
+dofs = [d for j in info["joints"] for d in j["dofs"]]
+assert [d["index"] for d in dofs] == list(range(32)), dofs
+knee = next(d for d in dofs if d["name"] == "l_shin.x")
+assert knee["axis"] == [1.0, 0.0, 0.0] and knee["min_deg"] < knee["max_deg"] <= 0.0 + 1e-9, knee
+assert all(abs(sum(a * a for a in d["axis"]) - 1) < 1e-9 for d in dofs), dofs
+PY
 "$scape" synthesize --model "$dir/learned.scape" --betas 1 --out "$dir/learned.ply" > /dev/null
 "$scape" preview --mesh "$dir/learned.ply" --parts "$dir/learned.scape" --out "$dir/p.png" > /dev/null
 head -c 4 "$dir/p.png" | grep -q PNG
