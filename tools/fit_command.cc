@@ -12,7 +12,7 @@
 //   scape evaluate --capture DIR --fits DIR/frames.jsonl --model M.scape [--out accuracy.json]
 //   scape capture import --projections P.txt --masks 'dir/WD2_{camera}_00020_segmented.png'
 //       --width W --height H [--unit-scale s] [--up x,y,z] [--center] [--scale f] --out DIR
-//   scape bench fit [--model M.scape] [--makehuman-model MH.scape --makehuman-betas K
+//   scape bench fit [--model M.scape|""] [--makehuman-model MH.scape|"" --makehuman-betas K
 //       --makehuman-data DIR] --out DIR
 //     a `registered` row per source (the floor), then the fits per condition
 //   scape register --model M.scape --capture DIR --out DIR [--betas K]
@@ -347,16 +347,27 @@ absl::StatusOr<json> RunFit(const FitArgs& a) {
 
 struct EvaluateArgs {
   std::string capture, fits, model = "out/default.scape", out;
+  bool rescore = false;
+  double cost_a = SearchArgs().cost_a;
 };
 
 absl::StatusOr<json> RunEvaluate(const EvaluateArgs& a) {
   SCAPE_ASSIGN_OR_RETURN(ScapeModel m, LoadModel(a.model));
   auto model = std::make_shared<const ScapeModel>(std::move(m));
-  SCAPE_ASSIGN_OR_RETURN(const Capture cap, ReadCapture(a.capture));
+  SCAPE_ASSIGN_OR_RETURN(const Capture cap, ReadCapture(a.capture, a.rescore));
   if (!cap.ground_truth)
     return absl::FailedPreconditionError(
         absl::StrCat(a.capture, ": no ground_truth.json to evaluate against"));
   SCAPE_ASSIGN_OR_RETURN(auto synth, Synthesizer::Create(model));
+  // --rescore: each body scored against its frame's silhouettes with the fitter's cost, as the
+  // fit would have scored it (bodies edited by hand, or fitted elsewhere, checked the same way).
+  std::unique_ptr<HypothesisEvaluator> evaluator;
+  if (a.rescore) {
+    SCAPE_ASSIGN_OR_RETURN(auto renderer, MakeRenderer("cpu"));
+    HypothesisEvaluatorOptions eo = SequenceFitOptions().evaluator;
+    eo.cost.a = a.cost_a;
+    SCAPE_ASSIGN_OR_RETURN(evaluator, HypothesisEvaluator::Create(model, cap.rig, renderer, eo));
+  }
   std::ifstream in(a.fits);
   if (!in) return absl::NotFoundError(a.fits + ": cannot read");
   std::vector<FrameAccuracy> acc;
@@ -372,7 +383,22 @@ absl::StatusOr<json> RunEvaluate(const EvaluateArgs& a) {
     const TriMesh mesh{body.vertices, model->template_mesh.faces};
     SCAPE_ASSIGN_OR_RETURN(std::optional<FrameAccuracy> f, Compare(cap, *fit, mesh));
     if (!f) continue;
-    frames.push_back(FrameAccuracyToJson(*f));
+    json row = FrameAccuracyToJson(*f);
+    if (evaluator) {
+      const CaptureFrame* frame = nullptr;
+      for (const CaptureFrame& c : cap.frames)
+        if (c.frame == fit->frame) frame = &c;
+      if (frame == nullptr)
+        return absl::NotFoundError(absl::StrCat(a.fits, ":", n, ": frame ", fit->frame,
+                                                " has no silhouettes in ", a.capture));
+      SCAPE_RETURN_IF_ERROR(evaluator->SetObservations(frame->masks));
+      std::vector<SilhouetteScore> views;
+      SCAPE_ASSIGN_OR_RETURN(const double cost, evaluator->Evaluate(fit->params, {}, &views));
+      row["rescored"] = {{"cost", cost},
+                         {"precision", MeanOf(views, &SilhouetteScore::precision)},
+                         {"recall", MeanOf(views, &SilhouetteScore::recall)}};
+    }
+    frames.push_back(std::move(row));
     acc.push_back(*f);
   }
   if (acc.empty())
@@ -612,7 +638,8 @@ absl::StatusOr<json> RunBenchFit(const BenchFitArgs& a) {
     std::string name, model, generator;
     SearchArgs search;
   };
-  std::vector<Source> sources = {{"default", a.model, "procedural", a.search}};
+  std::vector<Source> sources;
+  if (!a.model.empty()) sources.push_back({"default", a.model, "procedural", a.search});
   if (!a.makehuman_model.empty()) {
     if (fs::exists(a.makehuman_data) && fs::exists(a.makehuman_model)) {
       SearchArgs mh = a.search;
@@ -623,6 +650,9 @@ absl::StatusOr<json> RunBenchFit(const BenchFitArgs& a) {
                    a.makehuman_model, a.makehuman_data);
     }
   }
+  if (sources.empty())
+    return absl::InvalidArgumentError(
+        "bench fit: nothing to run: --model is \"\" and the MakeHuman source is skipped");
   json results = json::array();
   const std::string noise = "--dilate 1 --jitter 1.5 --blobs 2 --holes 2";
   for (const Source& s : sources) {
@@ -757,6 +787,11 @@ Command AddFitCommands(CLI::App& app, CLI::App& bench) {
   ev->add_option("--fits", ea->fits, "frames.jsonl of `scape fit` or `scape-client`")->required();
   ev->add_option("--model", ea->model, "the model the fits used")->capture_default_str();
   ev->add_option("--out", ea->out, "JSON to write");
+  ev->add_flag("--rescore", ea->rescore,
+               "also score each fitted body against its frame's silhouettes with the fitter's cost "
+               "(per frame: rescored cost, precision, recall)");
+  ev->add_option("--cost-a", ea->cost_a, "weight of the cost's body-outside-silhouette term")
+      ->capture_default_str();
 
   CLI::App* reg = app.add_subcommand(
       "register",
@@ -792,7 +827,8 @@ Command AddFitCommands(CLI::App& app, CLI::App& bench) {
       "fit",
       "accuracy of fitting held-out generator subjects: 4 views at 320x240, cold and tracking, "
       "clean and noisy (writes bench_fit.json)");
-  bf->add_option("--model", ba->model, "default model")->capture_default_str();
+  bf->add_option("--model", ba->model, "default model (\"\": none, only the MakeHuman source)")
+      ->capture_default_str();
   bf->add_option("--makehuman-model", ba->makehuman_model,
                  "a MakeHuman-learned model (skipped when absent; \"\": none)")
       ->capture_default_str();

@@ -54,12 +54,30 @@ assert s["evaluations_per_tracked_frame"] == frames[1]["evaluations"], s
 assert abs(s["seconds_per_tracked_frame"] - frames[1]["seconds"]) < 1e-9, s
 PY
 
-# Evaluating the JSON lines again gives the same accuracy.
+# Evaluating the JSON lines again gives the same accuracy; rescored against the silhouettes, each
+# body costs what the fit said it did, and a body moved off costs more.
 "$scape" evaluate --model "$dir/m.scape" --capture "$dir/cap" --fits "$dir/fit/frames.jsonl" \
-  --out "$dir/acc.json" > /dev/null
-python3 - "$dir/acc.json" "$dir/fit/summary.json" <<'PY'
+  --out "$dir/acc.json" --rescore > /dev/null
+python3 - "$dir/fit/frames.jsonl" "$dir/moved.jsonl" <<'PY'
+import json, sys
+with open(sys.argv[2], "w") as out:
+    for line in open(sys.argv[1]):
+        f = json.loads(line)
+        f["transl"][0] += 0.05
+        out.write(json.dumps(f) + "\n")
+PY
+"$scape" evaluate --model "$dir/m.scape" --capture "$dir/cap" --fits "$dir/moved.jsonl" \
+  --out "$dir/moved_acc.json" --rescore > /dev/null
+python3 - "$dir/acc.json" "$dir/fit/summary.json" "$dir/fit/frames.jsonl" "$dir/moved_acc.json" <<'PY'
 import json, sys
 acc, summary = json.load(open(sys.argv[1])), json.load(open(sys.argv[2]))["accuracy"]
+fits = [json.loads(l) for l in open(sys.argv[3])]
+moved = json.load(open(sys.argv[4]))
+for f, fit, m in zip(acc["per_frame"], fits, moved["per_frame"]):
+    r = f["rescored"]
+    assert abs(r["cost"] - fit["cost"]) < 1e-9, (r, fit["cost"])
+    assert abs(r["precision"] - fit["precision"]) < 1e-9 and abs(r["recall"] - fit["recall"]) < 1e-9
+    assert m["rescored"]["cost"] > r["cost"] and m["rescored"]["precision"] < r["precision"], (m, r)
 for k in ("mpjpe_mm", "vertex_error_mm", "joint_error_mm"):
     assert json.dumps(acc[k], sort_keys=True) == json.dumps(summary[k], sort_keys=True), (k, acc, summary)
 # Per frame, the joints' errors average to the frame's MPJPE; per joint, the frames' to the summary.
@@ -97,6 +115,11 @@ PY
   --subjects 1 --frames 2 --particles 24 --layers 3 --track-particles 12 --track-layers 2 \
   --headings 2 --betas 2 --out "$dir/bench" > "$dir/bench.log" 2>&1
 grep -q "no MakeHuman model at '$dir/absent.scape'" "$dir/bench.log"
+# With neither source there is nothing to run: said so, exit 2.
+set +e
+"$scape" bench fit --model "" --makehuman-model "" --out "$dir/bench0" 2> "$dir/e0"; rc0=$?
+set -e
+[ $rc0 -eq 2 ] && grep -q 'nothing to run' "$dir/e0" || { echo "no source: rc $rc0"; cat "$dir/e0"; exit 1; }
 python3 - "$dir/bench/bench_fit.json" <<'PY'
 import json, sys
 rows = json.load(open(sys.argv[1]))["results"]
