@@ -1,6 +1,9 @@
 #include "core/body/human_skeleton.h"
 
+#include <cmath>
 #include <numbers>
+
+#include "core/body/rotation.h"
 
 namespace scape {
 namespace {
@@ -72,6 +75,22 @@ std::vector<Joint> HumanJoints(double height) {
                     {Dof(0, -45, 30), Dof(2, -30, 30)}};
   }
   return j;
+}
+
+Eigen::VectorXd HangingArmAngles(const Skeleton& skeleton, int upper_arm, double below,
+                                 double swing) {
+  const std::vector<int>& children = skeleton.Children(upper_arm);
+  if (children.empty()) return {};
+  // The rest direction of the upper arm in the frontal (x, z) plane, as the angle about +Y from +Z
+  // towards +X (the sense of AxisRotation(1, ·)), and the direction `below` under the horizontal
+  // on the same side.
+  const Eigen::Vector3d bone =
+      skeleton.joint(children.front()).rest_position - skeleton.joint(upper_arm).rest_position;
+  const double side = bone.x() < 0 ? -1.0 : 1.0;
+  const double rest = std::atan2(bone.x(), bone.z());
+  const double target = std::atan2(side * std::cos(below), -std::sin(below));
+  const double lower = std::remainder(target - rest, 2 * std::numbers::pi);
+  return skeleton.AnglesFor(upper_arm, AxisRotation(0, swing) * AxisRotation(1, lower));
 }
 
 }  // namespace scape

@@ -38,4 +38,14 @@ enum HumanPart {
   kNumHumanParts
 };
 
+// The DOF angles of shoulder joint `upper_arm` (its first child the elbow) that hang the arm
+// `below` radians under the horizontal in the frontal plane, then swing it `swing` radians about
+// the body's lateral axis +X (positive: the hand forward, towards +Y), whatever the skeleton's
+// rest pose and DOF frames: the T-pose here (`below` is the y angle, `swing` the x angle), or the
+// MakeHuman rig's A-pose, its arms 48° down already and its shoulder frames turned with them, where
+// setting the y angle to 70° would put the arm into the body. Not clamped into the limits; empty
+// for a joint without a child.
+Eigen::VectorXd HangingArmAngles(const Skeleton& skeleton, int upper_arm, double below,
+                                 double swing);
+
 }  // namespace scape

@@ -1,6 +1,7 @@
 #include "core/body/skeleton.h"
 
 #include <Eigen/LU>
+#include <Eigen/QR>
 
 #include <cmath>
 #include <set>
@@ -118,6 +119,31 @@ Eigen::Matrix3d Skeleton::LocalRotation(int j, const Eigen::VectorXd& body_pose)
   }
   if (jt.frame.isIdentity(0.0)) return r;
   return jt.frame * r * jt.frame.transpose();
+}
+
+Eigen::VectorXd Skeleton::AnglesFor(int j, const Eigen::Matrix3d& local) const {
+  const int n = static_cast<int>(joints_[j].dofs.size());
+  Eigen::VectorXd pose = Eigen::VectorXd::Zero(num_pose_dofs_), step;
+  const auto residual = [&](const Eigen::VectorXd& p) {
+    const Eigen::Matrix3d r = LocalRotation(j, p) - local;
+    return Eigen::Map<const Eigen::Matrix<double, 9, 1>>(r.data()).eval();
+  };
+  const int o = dof_offset_[j];
+  for (int it = 0; it < 50 && n > 0; ++it) {
+    const Eigen::Matrix<double, 9, 1> r0 = residual(pose);
+    Eigen::Matrix<double, 9, Eigen::Dynamic> jac(9, n);
+    constexpr double kH = 1e-7;
+    for (int k = 0; k < n; ++k) {
+      Eigen::VectorXd p = pose, m = pose;
+      p[o + k] += kH;
+      m[o + k] -= kH;
+      jac.col(k) = (residual(p) - residual(m)) / (2 * kH);
+    }
+    step = jac.colPivHouseholderQr().solve(-r0);
+    pose.segment(o, n) += step;
+    if (step.norm() < 1e-13) break;
+  }
+  return pose.segment(o, n);
 }
 
 SkeletonPose Skeleton::Pose(const BodyParams& params) const {

@@ -68,6 +68,11 @@ class Skeleton {
 
   // Parent-from-part rotation of non-root joint j for the given body_pose.
   Eigen::Matrix3d LocalRotation(int j, const Eigen::VectorXd& body_pose) const;
+  // The inverse: joint j's DOF angles (its #DOF entries of body_pose) whose LocalRotation comes
+  // nearest `local` (least squares on the matrix entries, Gauss–Newton from the rest pose), so a
+  // rotation described in body axes becomes angles about the joint's own rest frame. Exact for a
+  // joint with three DOF axes and a rotation whose Euler angles are within ±90°; not clamped.
+  Eigen::VectorXd AnglesFor(int j, const Eigen::Matrix3d& local) const;
 
   // Forward kinematics of the rigid rest skeleton: part rotations and joint positions in the world.
   // The root rotates by global_orient about its rest position, which then moves by transl.

@@ -14,6 +14,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "core/body/human_skeleton.h"
 #include "core/fit/camera_io.h"
 #include "core/fit/silhouette.h"
 #include "core/util/status_macros.h"
@@ -484,12 +485,8 @@ absl::StatusOr<std::vector<BodyParams>> SampleMotion(const Skeleton& skel, Motio
     // Index of (joint, axis) in body_pose, from the names of HumanJoints.
     std::map<std::string, int> index;
     for (const char* side : {"l_", "r_"}) {
-      for (const auto& [joint, axis] : std::vector<std::pair<std::string, int>>{{"thigh", 0},
-                                                                                {"shin", 0},
-                                                                                {"foot", 0},
-                                                                                {"upper_arm", 0},
-                                                                                {"upper_arm", 1},
-                                                                                {"forearm", 2}}) {
+      for (const auto& [joint, axis] : std::vector<std::pair<std::string, int>>{
+               {"thigh", 0}, {"shin", 0}, {"foot", 0}, {"forearm", 2}}) {
         const std::string name = side + joint;
         const int j = skel.FindJoint(name);
         int found = -1;
@@ -502,6 +499,12 @@ absl::StatusOr<std::vector<BodyParams>> SampleMotion(const Skeleton& skel, Motio
                            "' with an axis-", axis, " DOF"));
         index[absl::StrCat(name, ".", axis)] = found;
       }
+      const int shoulder = skel.FindJoint(absl::StrCat(side, "upper_arm"));
+      if (shoulder <= 0 || skel.Children(shoulder).empty() || skel.joint(shoulder).dofs.empty())
+        return absl::InvalidArgumentError(
+            absl::StrCat("motion walk needs the human skeleton: no joint '", side,
+                         "upper_arm' with DOFs and a "
+                         "child"));
     }
     const int chest = skel.FindJoint("chest");
     int chest_z = -1;
@@ -520,8 +523,12 @@ absl::StatusOr<std::vector<BodyParams>> SampleMotion(const Skeleton& skel, Motio
         p.body_pose[index[side + "thigh.0"]] = 25 * deg * std::sin(ph);
         p.body_pose[index[side + "shin.0"]] = -30 * deg * (1 + std::cos(ph));
         p.body_pose[index[side + "foot.0"]] = 10 * deg * std::sin(ph);
-        p.body_pose[index[side + "upper_arm.1"]] = sign * 70 * deg;
-        p.body_pose[index[side + "upper_arm.0"]] = -25 * deg * std::sin(ph);
+        // The arm hangs 70° down and swings in the sagittal plane, in body axes whatever the
+        // rig's rest pose and shoulder frames (HangingArmAngles).
+        const int shoulder = skel.FindJoint(side + "upper_arm");
+        const Eigen::VectorXd arm =
+            HangingArmAngles(skel, shoulder, 70 * deg, -25 * deg * std::sin(ph));
+        p.body_pose.segment(skel.DofOffset(shoulder), arm.size()) = arm;
         p.body_pose[index[side + "forearm.2"]] = sign * 20 * deg * (1 + std::sin(ph));
       }
       if (chest_z >= 0) p.body_pose[chest_z] = 8 * deg * std::sin(phase);

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "core/body/human_skeleton.h"
 #include "core/fit/measurements.h"
 #include "core/util/status_macros.h"
 #include "spdlog/spdlog.h"
@@ -20,12 +21,10 @@ Eigen::VectorXd RelaxedPose(const Skeleton& skeleton) {
   for (const char* name : {"l_upper_arm", "r_upper_arm"}) {
     const int j = skeleton.FindJoint(name);
     if (j < 0) continue;
+    const Eigen::VectorXd angles = HangingArmAngles(skeleton, j, 70.0 * std::numbers::pi / 180, 0);
     const auto& dofs = skeleton.joint(j).dofs;
-    for (size_t k = 0; k < dofs.size(); ++k) {
-      if (dofs[k].axis != 1) continue;
-      const double angle = (name[0] == 'l' ? -1.0 : 1.0) * 70.0 * std::numbers::pi / 180.0;
-      pose[skeleton.DofOffset(j) + k] = std::clamp(angle, dofs[k].min_angle, dofs[k].max_angle);
-    }
+    for (int k = 0; k < angles.size(); ++k)
+      pose[skeleton.DofOffset(j) + k] = std::clamp(angles[k], dofs[k].min_angle, dofs[k].max_angle);
   }
   return pose;
 }

@@ -163,9 +163,10 @@ class SequenceFitter {
   std::vector<std::pair<std::string, double>> measurements_;
 };
 
-// The cold start's pose for a human skeleton: the rest pose with the upper arms lowered 70° in
-// the frontal plane (the y DOF of l_upper_arm / r_upper_arm), so that the torso stage of a
-// hierarchical search is not misled by T-pose arms; the rest pose for other skeletons.
+// The cold start's pose for a human skeleton: the rest pose with the upper arms hanging 70° below
+// the horizontal in the frontal plane (HangingArmAngles, whatever the rest pose: the T-pose of
+// HumanJoints or the MakeHuman rig's A-pose), so that the torso stage of a hierarchical search is
+// not misled by raised arms; the rest pose for other skeletons.
 Eigen::VectorXd RelaxedPose(const Skeleton& skeleton);
 
 // One frame's result as a JSON object (one line, for JSONL): frame, timestamp_s, betas, body_pose,

@@ -1,6 +1,8 @@
 #include "core/fit/capture.h"
 
+#include <cmath>
 #include <filesystem>
+#include <numbers>
 #include <random>
 
 #include <gmock/gmock.h>
@@ -308,6 +310,35 @@ TEST(Motion, WithinLimitsAndSmooth) {
   }
   std::mt19937_64 rng(1);
   EXPECT_FALSE(SampleMotion(skel, MotionKind::kWalk, 0, rng).ok());
+  // The walk's arms hang 70° down and swing forward and back in the sagittal plane, whatever the
+  // rig's rest pose: on an A-pose rig (the MakeHuman one) lowering the shoulder's y DOF by 70°
+  // as on the T-pose would put the arms into the body.
+  const Skeleton apose = *Skeleton::Create(testing::APoseHumanJoints());
+  for (const Skeleton* s : {&skel, &apose}) {
+    std::mt19937_64 walk_rng(3);
+    auto walk = SampleMotion(*s, MotionKind::kWalk, 24, walk_rng);
+    ASSERT_TRUE(walk.ok()) << walk.status();
+    double forward = 0, back = 0;
+    for (const BodyParams& p : *walk) {
+      BodyParams still = p;
+      still.global_orient.setZero();
+      const SkeletonPose posed = s->Pose(still);
+      for (const int j : {kLeftUpperArm, kRightUpperArm}) {
+        const double side = j == kLeftUpperArm ? -1.0 : 1.0;
+        // In the chest's frame (the walk twists the chest).
+        const Eigen::Vector3d bone =
+            posed.world_rotations[kChest].transpose() *
+            (posed.joint_positions.row(j + 1) - posed.joint_positions.row(j))
+                .transpose()
+                .normalized();
+        EXPECT_NEAR(side * bone.x(), std::cos(70 * std::numbers::pi / 180), 1e-9);  // outside
+        forward = std::max(forward, bone.y());
+        back = std::min(back, bone.y());
+      }
+    }
+    EXPECT_GT(forward, 0.35);  // sin(70°)·sin(25°) at the top of the swing
+    EXPECT_LT(back, -0.35);
+  }
   EXPECT_FALSE(ParseMotionKind("dance").ok());
   // Walking needs the human skeleton's joints.
   std::vector<Joint> chain(2);

@@ -2,12 +2,14 @@
 
 #include <atomic>
 #include <cmath>
+#include <numbers>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
 #include "core/body/human_skeleton.h"
 #include "core/fit/fit_accuracy.h"
+#include "tests/core/test_util.h"
 #include "tests/core/tube_scene.h"
 
 namespace scape {
@@ -309,19 +311,23 @@ TEST(FitAccuracy, ComparesJointsVerticesAndHeight) {
   EXPECT_FALSE(FrameAccuracyToJson(FrameAccuracy{}).contains("joint_error_mm"));
 }
 
-TEST(RelaxedPose, LowersTheArmsOfTheHumanSkeleton) {
-  const Skeleton skel = Skeleton::Create(HumanJoints()).value();
-  const Eigen::VectorXd pose = RelaxedPose(skel);
-  BodyParams p;
-  p.body_pose = pose;
-  const SkeletonPose posed = skel.Pose(p);
-  for (const char* hand : {"l_hand", "r_hand"}) {
-    const int h = skel.FindJoint(hand), s = skel.joint(h).parent;
-    const int shoulder = skel.joint(s).parent;
-    const Eigen::Vector3d arm = (posed.joint_positions.row(h) - posed.joint_positions.row(shoulder))
-                                    .transpose()
-                                    .normalized();
-    EXPECT_LT(arm.z(), -0.85) << hand;  // pointing down, about 70° below horizontal
+TEST(RelaxedPose, HangsTheArmsOfTheHumanSkeletonWhateverItsRestPose) {
+  // The T-pose of HumanJoints and an A-pose like the MakeHuman rig's (arms 48° down at rest).
+  for (const std::vector<Joint>& joints : {HumanJoints(), testing::APoseHumanJoints()}) {
+    const Skeleton skel = Skeleton::Create(joints).value();
+    BodyParams p;
+    p.body_pose = RelaxedPose(skel);
+    const SkeletonPose posed = skel.Pose(p);
+    for (const char* hand : {"l_hand", "r_hand"}) {
+      const int h = skel.FindJoint(hand), s = skel.joint(h).parent;
+      const int shoulder = skel.joint(s).parent;
+      const Eigen::Vector3d arm =
+          (posed.joint_positions.row(h) - posed.joint_positions.row(shoulder))
+              .transpose()
+              .normalized();
+      EXPECT_NEAR(arm.z(), -std::sin(70 * std::numbers::pi / 180), 1e-9) << hand;  // 70° down
+      EXPECT_GT(arm.x() * (hand[0] == 'l' ? -1 : 1), 0.3) << hand;  // outside the body
+    }
   }
 }
 

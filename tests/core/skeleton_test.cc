@@ -8,6 +8,7 @@
 
 #include "core/body/human_skeleton.h"
 #include "core/body/rotation.h"
+#include "tests/core/test_util.h"
 
 namespace scape {
 namespace {
@@ -102,6 +103,71 @@ TEST(Skeleton, JointFrameTurnsTheDofAxes) {
   Eigen::VectorXd pose(1);
   pose << 0.4;
   EXPECT_NEAR((s.LocalRotation(1, pose) - AxisRotation(1, 0.4)).norm(), 0, 1e-12);
+}
+
+TEST(Skeleton, AnglesForInvertsLocalRotationWhateverTheFrame) {
+  const Skeleton apose = Skeleton::Create(testing::APoseHumanJoints()).value();
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> u(-1.2, 1.2);
+  for (const int j : {kLeftUpperArm, kRightForearm, kChest, kLeftShin}) {
+    for (int trial = 0; trial < 20; ++trial) {
+      Eigen::VectorXd pose = Eigen::VectorXd::Zero(apose.NumPoseDofs());
+      const int n = static_cast<int>(apose.joint(j).dofs.size());
+      for (int k = 0; k < n; ++k) pose[apose.DofOffset(j) + k] = u(rng);
+      const Eigen::VectorXd angles = apose.AnglesFor(j, apose.LocalRotation(j, pose));
+      ASSERT_EQ(angles.size(), n);
+      EXPECT_NEAR((angles - pose.segment(apose.DofOffset(j), n)).norm(), 0, 1e-9)
+          << apose.joint(j).name << " trial " << trial;
+    }
+  }
+  // A rotation in body axes becomes angles about the joint's own turned axes: about the body's
+  // forward axis, the A-pose shoulder's y DOF (its frame turns about y) does it alone.
+  const Eigen::VectorXd y = apose.AnglesFor(kLeftUpperArm, AxisRotation(1, 0.3));
+  EXPECT_NEAR((y - Eigen::Vector3d(0, 0.3, 0)).norm(), 0, 1e-9);
+  // About the body's lateral axis it takes the x and z DOFs together.
+  const Eigen::VectorXd x = apose.AnglesFor(kLeftUpperArm, AxisRotation(0, 0.3));
+  EXPECT_GT(std::abs(x[0]), 0.1);
+  EXPECT_GT(std::abs(x[2]), 0.1);
+  Eigen::VectorXd pose = Eigen::VectorXd::Zero(apose.NumPoseDofs());
+  pose.segment<3>(apose.DofOffset(kLeftUpperArm)) = x;
+  EXPECT_NEAR((apose.LocalRotation(kLeftUpperArm, pose) - AxisRotation(0, 0.3)).norm(), 0, 1e-9);
+}
+
+TEST(Skeleton, HangingArmAnglesHangTheArmWhateverTheRestPose) {
+  constexpr double kDeg = std::numbers::pi / 180;
+  // The T-pose: the y DOF lowers, the x DOF swings.
+  const Skeleton t = Human();
+  EXPECT_NEAR(
+      (HangingArmAngles(t, kLeftUpperArm, 70 * kDeg, 0.3) - Eigen::Vector3d(0.3, -70 * kDeg, 0))
+          .norm(),
+      0, 1e-9);
+  EXPECT_NEAR(
+      (HangingArmAngles(t, kRightUpperArm, 70 * kDeg, 0.3) - Eigen::Vector3d(0.3, 70 * kDeg, 0))
+          .norm(),
+      0, 1e-9);
+  // The A-pose: the arms are 48° down already, and the elbow ends where the T-pose's does.
+  const Skeleton a = Skeleton::Create(testing::APoseHumanJoints()).value();
+  for (const double swing : {0.0, 0.4, -0.4}) {
+    for (const Skeleton* s : {&t, &a}) {
+      BodyParams p;
+      p.body_pose = Eigen::VectorXd::Zero(s->NumPoseDofs());
+      for (const int j : {kLeftUpperArm, kRightUpperArm})
+        p.body_pose.segment<3>(s->DofOffset(j)) = HangingArmAngles(*s, j, 70 * kDeg, swing);
+      const SkeletonPose posed = s->Pose(p);
+      for (const int j : {kLeftUpperArm, kRightUpperArm}) {
+        const double side = j == kLeftUpperArm ? -1.0 : 1.0;
+        const Eigen::Vector3d bone =
+            (posed.joint_positions.row(j + 1) - posed.joint_positions.row(j)).transpose();
+        const Eigen::Vector3d want =
+            AxisRotation(0, swing) *
+            Eigen::Vector3d(side * std::cos(70 * kDeg), 0, -std::sin(70 * kDeg));
+        EXPECT_NEAR((bone.normalized() - want).norm(), 0, 1e-9)
+            << (s == &a ? "A-pose " : "T-pose ") << s->joint(j).name << " swing " << swing;
+      }
+    }
+  }
+  EXPECT_NEAR(std::abs(HangingArmAngles(a, kLeftUpperArm, 70 * kDeg, 0)[1]), 22 * kDeg, 1e-9);
+  EXPECT_EQ(HangingArmAngles(t, kLeftHand, 70 * kDeg, 0).size(), 0);  // no child
 }
 
 TEST(Skeleton, LimitsClamp) {

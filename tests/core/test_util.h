@@ -8,6 +8,9 @@
 
 #include <gtest/gtest.h>
 
+#include "core/body/human_skeleton.h"
+#include "core/body/rotation.h"
+
 namespace scape::testing {
 
 // A fresh directory under the test temp dir, removed at destruction.
@@ -34,6 +37,23 @@ inline std::string SharedDir() {
 #else
   return "../shared";
 #endif
+}
+
+// HumanJoints in an A-pose, as the MakeHuman rig stands: each arm turned `down` radians below
+// the horizontal about the forward axis at its shoulder, and the arm joints' DOF frames turned
+// with it (so a shoulder's x DOF twists about the lowered bone, not about the body's lateral axis).
+inline std::vector<Joint> APoseHumanJoints(double down = 48 * 3.14159265358979323846 / 180) {
+  std::vector<Joint> joints = HumanJoints();
+  for (const int shoulder : {kLeftUpperArm, kRightUpperArm}) {
+    const double sign = shoulder == kLeftUpperArm ? -1.0 : 1.0;
+    const Eigen::Matrix3d turn = AxisRotation(1, sign * down);
+    const Eigen::Vector3d at = joints[shoulder].rest_position;
+    for (int j = shoulder; j < shoulder + 3; ++j) {
+      joints[j].rest_position = at + turn * (joints[j].rest_position - at);
+      joints[j].frame = turn;
+    }
+  }
+  return joints;
 }
 
 inline void WriteText(const std::string& path, const std::string& text) {
