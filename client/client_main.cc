@@ -49,9 +49,10 @@ using SteadyClock = std::chrono::steady_clock;
 struct FitFlags {
   CLI::Option *particles = nullptr, *layers = nullptr, *track_particles = nullptr,
               *track_layers = nullptr, *threads = nullptr, *betas = nullptr, *seed = nullptr,
-              *time_budget = nullptr, *shape_frames = nullptr, *refine = nullptr;
+              *time_budget = nullptr, *shape_frames = nullptr, *refine = nullptr,
+              *track_refine = nullptr;
   uint32_t particles_v = 0, layers_v = 0, track_particles_v = 0, track_layers_v = 0, threads_v = 0,
-           betas_v = 0, shape_frames_v = 0, refine_v = 0;
+           betas_v = 0, shape_frames_v = 0, refine_v = 0, track_refine_v = 0;
   uint64_t seed_v = 0;
   double time_budget_v = 0;
   bool plain = false, no_jumps = false;
@@ -69,7 +70,9 @@ struct FitFlags {
     time_budget = c->add_option("--time-budget", time_budget_v, "seconds per frame (0: none)");
     shape_frames =
         c->add_option("--shape-frames", shape_frames_v, "frames whose shapes make the sequence's");
-    refine = c->add_option("--refine-sweeps", refine_v, "local refinement sweeps");
+    refine = c->add_option("--refine-sweeps", refine_v, "local refinement sweeps, cold frames");
+    track_refine = c->add_option("--track-refine-sweeps", track_refine_v,
+                                 "local refinement sweeps, tracked frames");
     c->add_flag("--plain", plain, "search every parameter from the first layer");
     c->add_flag("--no-jumps", no_jumps,
                 "no kinematic jumps (arms or legs swapped, root untwisted, cold frames turned)");
@@ -86,7 +89,8 @@ struct FitFlags {
     if (seed->count()) o.set_seed(seed_v);
     if (time_budget->count()) o.set_frame_time_budget_s(time_budget_v);
     if (shape_frames->count()) o.set_shape_frames(shape_frames_v);
-    if (refine->count()) o.set_refine_sweeps(refine_v);
+    if (refine->count()) o.mutable_cold()->set_refine_sweeps(refine_v);
+    if (track_refine->count()) o.mutable_track()->set_refine_sweeps(track_refine_v);
     if (plain) o.set_hierarchical(false);
     if (no_jumps) o.set_kinematic_jumps(false);
     return o;

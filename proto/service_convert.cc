@@ -165,7 +165,8 @@ absl::StatusOr<SequenceFitOptions> FitOptionsFromProto(const v1::FitOptions& o,
                                                        const std::string& field) {
   SequenceFitOptions out = defaults;
   const auto search = [&](const v1::SearchOptions& s, const std::string& f,
-                          AnnealedSearchOptions* dst) -> absl::Status {
+                          BodyFitOptions* kind) -> absl::Status {
+    AnnealedSearchOptions* dst = &kind->search;
     if (s.particles() != 0) {
       if (s.particles() < static_cast<uint32_t>(kMinParticles) ||
           s.particles() > static_cast<uint32_t>(kMaxParticles))
@@ -178,10 +179,16 @@ absl::StatusOr<SequenceFitOptions> FitOptionsFromProto(const v1::FitOptions& o,
         return Bad(f + ".layers", absl::StrCat(s.layers(), " is not in 1..", kMaxLayers));
       dst->layers = static_cast<int>(s.layers());
     }
+    if (s.has_refine_sweeps()) {
+      if (s.refine_sweeps() > static_cast<uint32_t>(kMaxRefineSweeps))
+        return Bad(f + ".refine_sweeps",
+                   absl::StrCat(s.refine_sweeps(), " is not in 0..", kMaxRefineSweeps));
+      kind->refine_sweeps = static_cast<int>(s.refine_sweeps());
+    }
     return absl::OkStatus();
   };
-  SCAPE_RETURN_IF_ERROR(search(o.cold(), field + ".cold", &out.cold.search));
-  SCAPE_RETURN_IF_ERROR(search(o.track(), field + ".track", &out.track.search));
+  SCAPE_RETURN_IF_ERROR(search(o.cold(), field + ".cold", &out.cold));
+  SCAPE_RETURN_IF_ERROR(search(o.track(), field + ".track", &out.track));
   if (o.threads() != 0) {
     if (o.threads() > static_cast<uint32_t>(max_threads))
       return Bad(field + ".threads", absl::StrCat(o.threads(), " is not in 1..", max_threads));
@@ -213,12 +220,6 @@ absl::StatusOr<SequenceFitOptions> FitOptionsFromProto(const v1::FitOptions& o,
       return Bad(field + ".lost_threshold", absl::StrCat(o.lost_threshold(), " is not in [0, 1]"));
     out.lost_threshold = o.lost_threshold();
   }
-  if (o.has_refine_sweeps()) {
-    if (o.refine_sweeps() > static_cast<uint32_t>(kMaxRefineSweeps))
-      return Bad(field + ".refine_sweeps",
-                 absl::StrCat(o.refine_sweeps(), " is not in 0..", kMaxRefineSweeps));
-    out.cold.refine_sweeps = out.track.refine_sweeps = static_cast<int>(o.refine_sweeps());
-  }
   if (o.has_hierarchical()) out.cold.hierarchical = out.track.hierarchical = o.hierarchical();
   if (o.has_kinematic_jumps()) out.kinematic_jumps = o.kinematic_jumps();
   if (o.has_cost_a()) {
@@ -239,15 +240,16 @@ absl::StatusOr<SequenceFitOptions> FitOptionsFromProto(const v1::FitOptions& o,
 void FitOptionsToProto(const SequenceFitOptions& o, v1::FitOptions* out) {
   out->mutable_cold()->set_particles(o.cold.search.particles);
   out->mutable_cold()->set_layers(o.cold.search.layers);
+  out->mutable_cold()->set_refine_sweeps(o.cold.refine_sweeps);
   out->mutable_track()->set_particles(o.track.search.particles);
   out->mutable_track()->set_layers(o.track.search.layers);
+  out->mutable_track()->set_refine_sweeps(o.track.refine_sweeps);
   out->set_threads(o.cold.search.threads);
   out->set_betas(o.cold.betas);
   out->set_seed(o.cold.search.seed);
   out->set_frame_time_budget_s(o.cold.search.time_budget_s);
   out->set_shape_frames(o.shape_frames);
   out->set_lost_threshold(o.lost_threshold);
-  out->set_refine_sweeps(o.cold.refine_sweeps);
   out->set_hierarchical(o.cold.hierarchical);
   out->set_kinematic_jumps(o.kinematic_jumps);
   out->set_cost_a(o.evaluator.cost.a);

@@ -22,7 +22,7 @@ fi
   > /dev/null 2> >(grep -v 'iCCP: known incorrect sRGB profile' >&2)
 "$SCAPE" --log-level warn fit --model "$OUT/default.scape" --capture "$OUT/thu-wd/capture" \
   --out "$OUT/thu-wd/fit" --overlays --particles 200 --layers 10 --track-particles 200 \
-  --track-layers 8 --refine-sweeps 2 > /dev/null
+  --track-layers 8 --refine-sweeps 2 --track-refine-sweeps 2 > /dev/null
 python3 - "$OUT/thu-wd/fit" <<'PY'
 import json, sys
 d = sys.argv[1]

@@ -84,7 +84,8 @@ struct SearchArgs {
   double fps = 30;  // frame rate: timestamp_s = frame / fps
   int threads = 2;
   int betas = 6;
-  int refine_sweeps = 1;
+  int refine_sweeps = SequenceFitOptions().cold.refine_sweeps;
+  int track_refine_sweeps = SequenceFitOptions().track.refine_sweeps;
   int shape_frames = 3;
   int headings = BodyFitOptions().headings;
   int heading_branches = BodyFitOptions().heading_branches;
@@ -111,7 +112,11 @@ struct SearchArgs {
         ->capture_default_str();
     c->add_option("--threads", threads, "evaluating threads")->capture_default_str();
     c->add_option("--betas", betas, "shape coefficients searched")->capture_default_str();
-    c->add_option("--refine-sweeps", refine_sweeps, "local refinement sweeps per step (0: none)")
+    c->add_option("--refine-sweeps", refine_sweeps,
+                  "local refinement sweeps per step, cold frames (0: none)")
+        ->capture_default_str();
+    c->add_option("--track-refine-sweeps", track_refine_sweeps,
+                  "local refinement sweeps per step, tracked frames (0: none)")
         ->capture_default_str();
     c->add_option("--shape-frames", shape_frames, "frames whose shapes make the sequence's shape")
         ->capture_default_str();
@@ -148,12 +153,13 @@ struct SearchArgs {
       b->search.threads = threads;
       b->search.seed = seed;
       b->betas = betas;
-      b->refine_sweeps = refine_sweeps;
       b->hierarchical = !plain;
       b->headings = headings;
       b->heading_branches = heading_branches;
       b->prior_weight = prior_weight;
     }
+    o.cold.refine_sweeps = refine_sweeps;
+    o.track.refine_sweeps = track_refine_sweeps;
     o.shape_frames = shape_frames;
     o.kinematic_jumps = !no_jumps;
     o.evaluator.cost.a = cost_a;
@@ -682,7 +688,7 @@ absl::StatusOr<json> RunBenchFit(const BenchFitArgs& a) {
       if (!noisy && !a.quick) {
         SearchArgs plain = cold, norefine = cold, nojumps = track;
         plain.plain = true;
-        norefine.refine_sweeps = 0;
+        norefine.refine_sweeps = norefine.track_refine_sweeps = 0;
         nojumps.no_jumps = true;
         conditions.push_back({"cold_plain", plain});
         conditions.push_back({"cold_no_refine", norefine});

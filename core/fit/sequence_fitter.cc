@@ -156,6 +156,7 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
       std::optional<BodyFit> best;
       for (const BodyParams& s : starts) {
         BodyFitOptions t = options_.track;
+        t.refine_sweeps = options_.cold.refine_sweeps;
         t.beta_prior_mean = s.betas;
         SCAPE_ASSIGN_OR_RETURN(BodyFit polished,
                                FitBody(*evaluator_, t, &s, Eigen::Vector3d::Zero(), ctl));
@@ -186,7 +187,7 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
     // MPJPE 81.5 to 35.1 mm for 30,900 instead of 16,900 evaluations per cold frame.
     BodyFitOptions t = options_.track;
     t.refine_only = tracked;
-    t.refine_sweeps = std::max(1, t.refine_sweeps);
+    t.refine_sweeps = std::max(1, (tracked ? options_.track : options_.cold).refine_sweeps);
     if (shape_settled) {
       t.fix_betas = true;
     } else {

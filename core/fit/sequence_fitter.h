@@ -37,10 +37,15 @@ struct SequenceFitOptions {
   // The search for a frame without a start (cold: 250 particles × 12 layers) and for a tracked
   // frame (120 × 6, its first half at ½ resolution since it starts near the answer). These are the
   // defaults `scape fit` and `scaped` share.
+  // A cold frame's refinements (its own, its polish's and its jumps') sweep up to 3 times per
+  // step, a tracked frame's once: on bench fit --quick (seed 7) 3 sweeps everywhere took cold
+  // MPJPE from 19.1 to 17.6 mm and height error from 8.6 to 5.1 mm for 9% more evaluations, but
+  // took tracked frames from 2.7 to 5.9 s (2,214 to 5,133 evaluations) for 0.5 mm.
   BodyFitOptions cold = [] {
     BodyFitOptions o;
     o.search.particles = 250;
     o.search.layers = 12;
+    o.refine_sweeps = 3;
     return o;
   }();
   BodyFitOptions track = [] {

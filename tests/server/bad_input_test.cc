@@ -238,6 +238,10 @@ TEST_F(BadInputTest, OptionsStartAndLabel) {
        "options.cold.particles: 2 is not in 4..10000"},
       {[](v1::CreateSessionRequest* r) { r->mutable_options()->mutable_track()->set_layers(500); },
        "options.track.layers: 500 is not in 1..200"},
+      {[](v1::CreateSessionRequest* r) {
+         r->mutable_options()->mutable_cold()->set_refine_sweeps(21);
+       },
+       "options.cold.refine_sweeps: 21 is not in 0..20"},
       {[](v1::CreateSessionRequest* r) { r->mutable_options()->set_threads(999); },
        "options.threads: 999 is not in 1.."},
       {[](v1::CreateSessionRequest* r) { r->mutable_options()->set_betas(7); },

@@ -96,7 +96,8 @@ inline v1::FitOptions FastOptions() {
   o.mutable_track()->set_particles(24);
   o.mutable_track()->set_layers(3);
   o.set_threads(1);
-  o.set_refine_sweeps(0);
+  o.mutable_cold()->set_refine_sweeps(0);
+  o.mutable_track()->set_refine_sweeps(0);
   o.set_low_detail_faces(0);
   return o;
 }

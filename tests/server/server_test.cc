@@ -93,6 +93,23 @@ TEST_F(DaemonTest, SessionOptionsReportTheKinematicJumps) {
   }
 }
 
+TEST_F(DaemonTest, SessionOptionsReportEachKindOfFramesRefinement) {
+  // Unset: the defaults (a cold frame sweeps 3 times per step, a tracked one once); each kind can
+  // be set on its own.
+  v1::FitOptions o = FastOptions();
+  o.mutable_cold()->clear_refine_sweeps();
+  o.mutable_track()->clear_refine_sweeps();
+  for (const int cold : {-1, 2}) {
+    if (cold >= 0) o.mutable_cold()->set_refine_sweeps(cold);
+    grpc::ClientContext context;
+    v1::Session session;
+    const grpc::Status s = stub_->CreateSession(&context, SessionRequest(rig_, o), &session);
+    ASSERT_TRUE(s.ok()) << s.error_message();
+    EXPECT_EQ(session.options().cold().refine_sweeps(), cold >= 0 ? 2u : 3u);
+    EXPECT_EQ(session.options().track().refine_sweeps(), 1u);
+  }
+}
+
 TEST_F(DaemonTest, ModelInfoHealthAndReflection) {
   grpc::ClientContext context;
   v1::GetModelInfoRequest request;
