@@ -124,26 +124,34 @@ Eigen::Matrix3d Skeleton::LocalRotation(int j, const Eigen::VectorXd& body_pose)
 Eigen::VectorXd Skeleton::AnglesFor(int j, const Eigen::Matrix3d& local) const {
   const int n = static_cast<int>(joints_[j].dofs.size());
   Eigen::VectorXd pose = Eigen::VectorXd::Zero(num_pose_dofs_), step;
-  const auto residual = [&](const Eigen::VectorXd& p) {
+  const auto residual = [&](const Eigen::VectorXd& p) -> Eigen::VectorXd {
     const Eigen::Matrix3d r = LocalRotation(j, p) - local;
-    return Eigen::Map<const Eigen::Matrix<double, 9, 1>>(r.data()).eval();
+    return Eigen::Map<const Eigen::Matrix<double, 9, 1>>(r.data());
   };
   const int o = dof_offset_[j];
   for (int it = 0; it < 50 && n > 0; ++it) {
-    const Eigen::Matrix<double, 9, 1> r0 = residual(pose);
-    Eigen::Matrix<double, 9, Eigen::Dynamic> jac(9, n);
-    constexpr double kH = 1e-7;
-    for (int k = 0; k < n; ++k) {
-      Eigen::VectorXd p = pose, m = pose;
-      p[o + k] += kH;
-      m[o + k] -= kH;
-      jac.col(k) = (residual(p) - residual(m)) / (2 * kH);
-    }
-    step = jac.colPivHouseholderQr().solve(-r0);
+    step = DofJacobian(j, pose, residual).colPivHouseholderQr().solve(-residual(pose));
     pose.segment(o, n) += step;
     if (step.norm() < 1e-13) break;
   }
   return pose.segment(o, n);
+}
+
+Eigen::MatrixXd Skeleton::DofJacobian(
+    int j, const Eigen::VectorXd& body_pose,
+    const std::function<Eigen::VectorXd(const Eigen::VectorXd&)>& f) const {
+  const int n = static_cast<int>(joints_[j].dofs.size()), o = dof_offset_[j];
+  constexpr double kH = 1e-7;
+  Eigen::MatrixXd jac;
+  for (int k = 0; k < n; ++k) {
+    Eigen::VectorXd hi = body_pose, lo = body_pose;
+    hi[o + k] += kH;
+    lo[o + k] -= kH;
+    const Eigen::VectorXd d = (f(hi) - f(lo)) / (2 * kH);
+    if (k == 0) jac.resize(d.size(), n);
+    jac.col(k) = d;
+  }
+  return jac;
 }
 
 SkeletonPose Skeleton::Pose(const BodyParams& params) const {

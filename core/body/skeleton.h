@@ -1,5 +1,6 @@
 #pragma once
 
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -73,6 +74,11 @@ class Skeleton {
   // rotation described in body axes becomes angles about the joint's own rest frame. Exact for a
   // joint with three DOF axes and a rotation whose Euler angles are within ±90°; not clamped.
   Eigen::VectorXd AnglesFor(int j, const Eigen::Matrix3d& local) const;
+  // The derivatives of `f` (a function of body_pose) by joint j's DOF angles at `body_pose`,
+  // central differences: one column per DOF, for the Gauss–Newton solves over a joint's angles.
+  Eigen::MatrixXd DofJacobian(
+      int j, const Eigen::VectorXd& body_pose,
+      const std::function<Eigen::VectorXd(const Eigen::VectorXd&)>& f) const;
 
   // Forward kinematics of the rigid rest skeleton: part rotations and joint positions in the world.
   // The root rotates by global_orient about its rest position, which then moves by transl.

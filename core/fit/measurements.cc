@@ -50,7 +50,7 @@ void AlignArm(const Skeleton& skeleton, int u, const Eigen::Vector3d& dir,
   const Joint& joint = skeleton.joint(u);
   const int k = static_cast<int>(joint.dofs.size()), offset = skeleton.DofOffset(u);
   if (k == 0) return;
-  const auto residual = [&](const Eigen::VectorXd& pose) -> Eigen::Vector3d {
+  const auto residual = [&](const Eigen::VectorXd& pose) -> Eigen::VectorXd {
     return skeleton.LocalRotation(u, pose) * dir - target;
   };
   const auto clamp = [&](Eigen::VectorXd* pose) {
@@ -63,15 +63,8 @@ void AlignArm(const Skeleton& skeleton, int u, const Eigen::Vector3d& dir,
   Eigen::VectorXd pose = *body_pose;
   double cost = residual(pose).squaredNorm(), lambda = 1e-6;
   for (int it = 0; it < 100 && cost > 1e-24; ++it) {
-    const Eigen::Vector3d r = residual(pose);
-    Eigen::MatrixXd jac(3, k);
-    constexpr double kEps = 1e-7;
-    for (int d = 0; d < k; ++d) {
-      Eigen::VectorXd hi = pose, lo = pose;
-      hi[offset + d] += kEps;
-      lo[offset + d] -= kEps;
-      jac.col(d) = (residual(hi) - residual(lo)) / (2 * kEps);
-    }
+    const Eigen::VectorXd r = residual(pose);
+    const Eigen::MatrixXd jac = skeleton.DofJacobian(u, pose, residual);
     const Eigen::MatrixXd normal = jac.transpose() * jac + lambda * Eigen::MatrixXd::Identity(k, k);
     const Eigen::VectorXd step = normal.ldlt().solve(-jac.transpose() * r);
     Eigen::VectorXd trial = pose;

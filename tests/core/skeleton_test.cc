@@ -5,6 +5,7 @@
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
+#include <Eigen/Geometry>
 
 #include "core/body/human_skeleton.h"
 #include "core/body/rotation.h"
@@ -131,6 +132,25 @@ TEST(Skeleton, AnglesForInvertsLocalRotationWhateverTheFrame) {
   Eigen::VectorXd pose = Eigen::VectorXd::Zero(apose.NumPoseDofs());
   pose.segment<3>(apose.DofOffset(kLeftUpperArm)) = x;
   EXPECT_NEAR((apose.LocalRotation(kLeftUpperArm, pose) - AxisRotation(0, 0.3)).norm(), 0, 1e-9);
+}
+
+TEST(Skeleton, DofJacobianIsTheDerivativeByTheJointsAngles) {
+  const Skeleton s = Human();
+  Eigen::VectorXd pose = Eigen::VectorXd::Zero(s.NumPoseDofs());
+  pose[s.DofOffset(kLeftShin)] = -0.7;
+  const Eigen::Vector3d v(0.1, 0.2, -0.4);
+  const auto f = [&](const Eigen::VectorXd& p) -> Eigen::VectorXd {
+    return s.LocalRotation(kLeftShin, p) * v;
+  };
+  // The knee turns about x: d/dθ (Rx(θ)·v) = Rx(θ)·(x × v).
+  const Eigen::MatrixXd jac = s.DofJacobian(kLeftShin, pose, f);
+  ASSERT_EQ(jac.rows(), 3);
+  ASSERT_EQ(jac.cols(), 1);
+  EXPECT_NEAR(
+      (jac.col(0) - AxisRotation(0, -0.7) * Eigen::Vector3d(Eigen::Vector3d::UnitX()).cross(v))
+          .norm(),
+      0, 1e-8);
+  EXPECT_EQ(s.DofJacobian(kPelvis, pose, f).cols(), 0);  // the root has no DOFs
 }
 
 TEST(Skeleton, HangingArmAnglesHangTheArmWhateverTheRestPose) {
