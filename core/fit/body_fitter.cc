@@ -107,16 +107,22 @@ double Seconds(Clock::time_point since) {
   return std::chrono::duration<double>(Clock::now() - since).count();
 }
 
-// A deterministic coordinate pattern search on `cost` over the `free` dimensions of x: each sweep
-// tries x ± step_i along every free dimension in turn (both in parallel when threads allow) and
-// moves to the better one when it lowers the cost; steps halve after each level. Stops early on
-// cancellation or when out of time, and gives up after a level whose cost is above `give_up`.
+// A deterministic pattern search (Hooke and Jeeves) on `cost` over the `free` dimensions of x:
+// each sweep tries x ± step_i along every free dimension in turn (both in parallel when threads
+// allow) and moves to the better one when it lowers the cost; a sweep that moved is followed by
+// pattern moves along its net step, doubled while they lower the cost, so a valley that runs
+// across the axes (heading against translation, or shape coefficients against each other) is
+// followed in a few evaluations instead of many sweeps. Steps halve after each level. Stops early
+// on cancellation or when out of time, and gives up after a level whose cost is above `give_up`.
 struct RefineResult {
   Eigen::VectorXd x;
   double cost = 0;
   int64_t evaluations = 0;
   bool stopped = false;
 };
+
+// The longest pattern move, in net steps of the sweep before it.
+constexpr double kMaxPatternStretch = 8;
 
 RefineResult PatternSearch(const SearchCost& cost, Eigen::VectorXd x, double fx,
                            const std::vector<int>& free, const Eigen::VectorXd& steps,
@@ -129,6 +135,7 @@ RefineResult PatternSearch(const SearchCost& cost, Eigen::VectorXd x, double fx,
     const double scale = std::ldexp(1.0, -level);
     for (int sweep = 0; sweep < sweeps && !r.stopped; ++sweep) {
       bool moved = false;
+      const Eigen::VectorXd swept_from = x;
       for (int i : free) {
         if (out_of_time()) {
           r.stopped = true;
@@ -157,6 +164,20 @@ RefineResult PatternSearch(const SearchCost& cost, Eigen::VectorXd x, double fx,
         }
       }
       if (!moved) break;
+      // Pattern moves: x + t·(x − swept_from) for t = 1, 2, 4, … while each lowers the cost.
+      const Eigen::VectorXd direction = x - swept_from;
+      for (double t = 1; t <= kMaxPatternStretch && !r.stopped; t *= 2) {
+        if (out_of_time()) {
+          r.stopped = true;
+          break;
+        }
+        const Eigen::VectorXd xt = (x + t * direction).cwiseMax(lower).cwiseMin(upper);
+        const double ct = cost(xt);
+        ++r.evaluations;
+        if (!(ct < fx)) break;
+        x = xt;
+        fx = ct;
+      }
     }
   }
   r.x = std::move(x);

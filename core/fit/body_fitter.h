@@ -12,7 +12,8 @@
 // the coarse stage searches the root, the spine, the head and the shape with the limbs held (a
 // cold start also tries it with the stride, each hip's flexion, searched), the medium stage the
 // limbs with the root and torso held, the fine stage everything. A deterministic
-// local refinement (a coordinate pattern search on the full-detail cost, steps halving) follows.
+// local refinement follows: a Hooke–Jeeves pattern search on the full-detail cost (coordinate
+// steps, then moves along each sweep's net step while they pay; steps halving).
 
 #include <atomic>
 #include <functional>

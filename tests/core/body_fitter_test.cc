@@ -154,12 +154,14 @@ TEST_F(BodyFitterTest, ARefinementGivesUpAfterAStepSizeThatLeavesItAboveItsThres
   EXPECT_LT(full->objective, full->search_cost);
 
   // Above any objective it reaches, the refinement stops after its first step size: one sweep,
-  // two evaluations for each searched dimension.
+  // two evaluations for each searched dimension, and the sweep moved, so 1 to 4 pattern moves
+  // along its net step (stretched 1, 2, 4, 8 times while each pays).
   o.refine_give_up_above = 0;
   auto given_up = FitBody(*evaluator_, o, &start, Eigen::Vector3d::Zero());
   ASSERT_TRUE(given_up.ok());
   const int dims = 6 + model_->skeleton.NumPoseDofs() + model_->NumBetas();
-  EXPECT_EQ(given_up->refine_evaluations, 2 * dims);
+  EXPECT_GT(given_up->refine_evaluations, 2 * dims);
+  EXPECT_LE(given_up->refine_evaluations, 2 * dims + 4);
   EXPECT_LT(given_up->refine_evaluations, full->refine_evaluations);
   EXPECT_FALSE(given_up->stopped);  // giving up is not running out of time
   EXPECT_LE(given_up->objective, given_up->search_cost);
