@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include <Eigen/Geometry>
+
 #include "core/body/rotation.h"
 
 namespace scape {
@@ -158,10 +160,29 @@ std::optional<BodyParams> RootTwistJump(const Skeleton& skeleton, const Eigen::V
   for (const auto& [d, s] : twists) delta += s * body.body_pose[d];
   delta /= static_cast<double>(twists.size());
   if (std::abs(delta) < 0.05) return std::nullopt;
+  const SkeletonPose before = skeleton.Pose(body);
   BodyParams out = body;
   out.global_orient =
       MatrixToAxisAngle(AxisAngleToMatrix(delta * u) * AxisAngleToMatrix(body.global_orient));
-  for (const auto& [d, s] : twists) out.body_pose[d] -= s * delta;
+  const Eigen::Matrix3d root = AxisAngleToMatrix(out.global_orient);
+  // Each child keeps its world rotation, then one with a single joint below it (a thigh) turns,
+  // by the least rotation, to point at where that joint (the knee) was: the root's turn moved the
+  // child's own joint (the hip) around the root.
+  const auto set_world = [&](int c, const Eigen::Matrix3d& world) {
+    out.body_pose.segment(skeleton.DofOffset(c), skeleton.joint(c).dofs.size()) =
+        skeleton.AnglesFor(c, root.transpose() * world);
+  };
+  for (const int c : skeleton.Children(0)) set_world(c, before.world_rotations[c]);
+  const SkeletonPose kept = skeleton.Pose(out);
+  for (const int c : skeleton.Children(0)) {
+    if (skeleton.Children(c).size() != 1) continue;
+    const int g = skeleton.Children(c)[0];
+    const Eigen::Vector3d now = kept.joint_positions.row(g) - kept.joint_positions.row(c);
+    const Eigen::Vector3d was = before.joint_positions.row(g) - kept.joint_positions.row(c);
+    if (now.norm() < 1e-9 || was.norm() < 1e-9) continue;
+    set_world(c, Eigen::Quaterniond::FromTwoVectors(now, was).toRotationMatrix() *
+                     before.world_rotations[c]);
+  }
   skeleton.ClampToLimits(&out.body_pose);
   return out;
 }

@@ -67,9 +67,13 @@ std::vector<BodyParams> LimbSwapJumps(const Skeleton& skeleton, const LimbSymmet
                                       const BodyParams& body);
 
 // The root-twist jump: the root turned about the body's up axis `up` by δ, the mean of the angles
-// its children's DOFs about `up` add, and δ taken off each of those DOFs (clamped), so the torso
-// and the legs keep roughly their world headings while the twists vanish. Nothing when no child of
-// the root has a DOF about `up` or |δ| < 0.05 rad.
+// its children's DOFs about `up` add. Each child of the root keeps its world rotation (its angles
+// solved by Skeleton::AnglesFor), so the twists vanish; a child with a single joint below it (a
+// thigh) then turns by the least rotation to point at where that joint (the knee) was, since the
+// root's turn moved the child's own joint (the hip) around the root. Clamped into the limits.
+// Taking δ off each twist angle instead would be right only for unbent hips: under a stride it
+// swings the flexed thighs sideways about the vertical. Nothing when no child of the root has a
+// DOF about `up` or |δ| < 0.05 rad.
 std::optional<BodyParams> RootTwistJump(const Skeleton& skeleton, const Eigen::Vector3d& up,
                                         const BodyParams& body);
 

@@ -114,27 +114,57 @@ TEST_F(KinematicJumpsTest, TheRootTwistJumpTurnsThePelvisBackToTheBody) {
   const std::optional<BodyParams> jump = RootTwistJump(skel_, Eigen::Vector3d::UnitZ(), body);
   ASSERT_TRUE(jump.has_value());
   EXPECT_LT((jump->global_orient - Eigen::Vector3d(0, 0, 1.2)).norm(), 1e-9);
-  for (const char* joint : {"chest", "l_thigh", "r_thigh"})
-    EXPECT_NEAR(jump->body_pose[Dof(joint, 2)], 0.0, 1e-12) << joint;
+  // The twists vanish (the thighs' re-aiming adds a little).
+  EXPECT_NEAR(jump->body_pose[Dof("chest", 2)], 0.0, 1e-4);
+  for (const char* joint : {"l_thigh", "r_thigh"})
+    EXPECT_NEAR(jump->body_pose[Dof(joint, 2)], 0.0, 0.01) << joint;
   EXPECT_EQ(jump->transl, body.transl);
-  // The torso, the arms and the head stay where they were and the legs point the same way (these
-  // twists commute with the pelvis's heading); only the hip joints on the pelvis move.
+  // The torso, the arms and the head stay where they were; the hip joints on the pelvis move and
+  // the thighs turn to keep the knees where they were.
   for (const char* joint : {"head", "l_hand", "r_forearm"})
-    EXPECT_LT((Position(*jump, joint) - Position(body, joint)).norm(), 1e-9) << joint;
+    EXPECT_LT((Position(*jump, joint) - Position(body, joint)).norm(), 1e-6) << joint;
   for (const char* side : {"l_", "r_"}) {
-    const std::string hip = std::string(side) + "thigh", foot = std::string(side) + "foot";
-    EXPECT_LT(((Position(*jump, foot) - Position(*jump, hip)) -
-               (Position(body, foot) - Position(body, hip)))
-                  .norm(),
-              1e-9)
-        << side;
+    const std::string hip = std::string(side) + "thigh", knee = std::string(side) + "shin";
     EXPECT_GT((Position(*jump, hip) - Position(body, hip)).norm(), 0.02) << side;
+    EXPECT_LT((Position(*jump, knee) - Position(body, knee)).norm(), 0.005) << side;
   }
 
   // No jump without a twist; the full list is the untwisted body and its three limb swaps.
   EXPECT_FALSE(RootTwistJump(skel_, Eigen::Vector3d::UnitZ(), *jump).has_value());
   EXPECT_EQ(KinematicJumps(skel_, symmetry_, Eigen::Vector3d::UnitZ(), body).size(), 4u);
   EXPECT_EQ(KinematicJumps(skel_, symmetry_, Eigen::Vector3d::UnitZ(), *jump).size(), 3u);
+}
+
+TEST_F(KinematicJumpsTest, TheRootTwistJumpKeepsAStridesKnees) {
+  // A stride (one thigh forward, one back) under a pelvis turned 0.4 rad against its spine and
+  // hips. Taking the twist off each hip's angle about the up axis would swing the flexed thighs
+  // sideways about the vertical; the jump keeps every part's world rotation instead, and turns
+  // each thigh to point at where its knee was though the hip joint moved round the root (the
+  // knee cannot stay exactly: the thigh's length along the hip's move is kept).
+  BodyParams body;
+  body.global_orient = Eigen::Vector3d(0, 0, -0.7 + 0.4);
+  body.body_pose = Eigen::VectorXd::Zero(skel_.NumPoseDofs());
+  body.body_pose[Dof("l_thigh", 0)] = 0.45;
+  body.body_pose[Dof("r_thigh", 0)] = -0.35;
+  body.body_pose[Dof("l_shin", 0)] = -0.4;
+  for (const char* joint : {"chest", "l_thigh", "r_thigh"}) body.body_pose[Dof(joint, 2)] = -0.4;
+  const std::optional<BodyParams> jump = RootTwistJump(skel_, Eigen::Vector3d::UnitZ(), body);
+  ASSERT_TRUE(jump.has_value());
+  EXPECT_LT((jump->global_orient - Eigen::Vector3d(0, 0, -0.7)).norm(), 1e-9);
+  EXPECT_NEAR(jump->body_pose[Dof("chest", 2)], 0.0, 1e-4);
+  for (const char* side : {"l_", "r_"}) {
+    const std::string hip = std::string(side) + "thigh", knee = std::string(side) + "shin";
+    const double hip_moved = (Position(*jump, hip) - Position(body, hip)).norm();
+    EXPECT_GT(hip_moved, 0.02) << side;
+    EXPECT_LT((Position(*jump, knee) - Position(body, knee)).norm(), 0.5 * hip_moved) << side;
+  }
+  // The old rule (δ off each twist angle) swings the forward knee sideways, further than the hip
+  // moved.
+  BodyParams old = body;
+  old.global_orient = jump->global_orient;
+  for (const char* joint : {"chest", "l_thigh", "r_thigh"}) old.body_pose[Dof(joint, 2)] = 0;
+  EXPECT_GT((Position(old, "l_shin") - Position(body, "l_shin")).norm(),
+            (Position(old, "l_thigh") - Position(body, "l_thigh")).norm());
 }
 
 TEST_F(KinematicJumpsTest, AHeadingTurnTurnsTheWholeBodyAboutItsRoot) {
