@@ -87,6 +87,7 @@ struct SearchArgs {
   int refine_sweeps = SequenceFitOptions().cold.refine_sweeps;
   int track_refine_sweeps = SequenceFitOptions().track.refine_sweeps;
   int shape_frames = 3;
+  int cold_jump_rounds = SequenceFitOptions().cold_jump_rounds;
   int headings = BodyFitOptions().headings;
   int heading_branches = BodyFitOptions().heading_branches;
   double prior_weight = BodyFitOptions().prior_weight;
@@ -117,6 +118,9 @@ struct SearchArgs {
         ->capture_default_str();
     c->add_option("--track-refine-sweeps", track_refine_sweeps,
                   "local refinement sweeps per step, tracked frames (0: none)")
+        ->capture_default_str();
+    c->add_option("--jump-rounds", cold_jump_rounds,
+                  "rounds of kinematic jumps on a cold frame, each after one that lowered the cost")
         ->capture_default_str();
     c->add_option("--shape-frames", shape_frames, "frames whose shapes make the sequence's shape")
         ->capture_default_str();
@@ -161,6 +165,7 @@ struct SearchArgs {
     o.cold.refine_sweeps = refine_sweeps;
     o.track.refine_sweeps = track_refine_sweeps;
     o.shape_frames = shape_frames;
+    o.cold_jump_rounds = cold_jump_rounds;
     o.kinematic_jumps = !no_jumps;
     o.evaluator.cost.a = cost_a;
     return o;

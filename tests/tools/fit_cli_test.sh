@@ -11,8 +11,8 @@ trap 'rm -rf "$dir"' EXIT
 "$scape" synth --model "$dir/m.scape" --motion walk --frames 2 --ring 4 --width 160 --height 120 \
   --out "$dir/cap" > /dev/null
 "$scape" --log-level debug fit --model "$dir/m.scape" --capture "$dir/cap" --out "$dir/fit" \
-  --particles 40 --layers 6 --track-particles 30 --track-layers 3 --betas 2 --overlays \
-  --format obj > "$dir/fit.json"
+  --particles 40 --layers 6 --track-particles 30 --track-layers 3 --betas 2 --refine-sweeps 1 \
+  --overlays --format obj > "$dir/fit.json"
 # The cold frame's 4 heading hypotheses, each with the legs held and with the stride searched in
 # the first stage, all go through the limb stage before they are ranked.
 test "$(grep -c 'frame 0: a heading branch at .* ends the limb stage' "$dir/fit.json")" -eq 8
@@ -113,7 +113,7 @@ PY
 # the floor (registered), then cold and track; an absent MakeHuman model is skipped with a warning.
 "$scape" bench fit --model "$dir/m.scape" --makehuman-model "$dir/absent.scape" --quick \
   --subjects 1 --frames 2 --particles 24 --layers 3 --track-particles 12 --track-layers 2 \
-  --headings 2 --betas 2 --out "$dir/bench" > "$dir/bench.log" 2>&1
+  --headings 2 --betas 2 --refine-sweeps 1 --out "$dir/bench" > "$dir/bench.log" 2>&1
 grep -q "no MakeHuman model at '$dir/absent.scape'" "$dir/bench.log"
 # With neither source there is nothing to run: said so, exit 2.
 set +e
@@ -137,19 +137,23 @@ assert floor["vertex_error_mm"] < 15, floor
 assert track["tracked_frames"] == 1 and cold["tracked_frames"] == 0, rows
 PY
 
-# Bad input: a capture without frames, an unknown renderer, a corrupt JSON line.
+# Bad input: a capture without frames, an unknown renderer, no rounds of jumps, a corrupt JSON
+# line.
 mkdir -p "$dir/empty"
 cp "$dir/cap/rig.json" "$dir/empty/"
 set +e
 "$scape" fit --model "$dir/m.scape" --capture "$dir/empty" --out "$dir/x" 2> "$dir/e1"; rc1=$?
 "$scape" fit --model "$dir/m.scape" --capture "$dir/cap" --out "$dir/x" --renderer vulkan \
   2> "$dir/e2"; rc2=$?
+"$scape" fit --model "$dir/m.scape" --capture "$dir/cap" --out "$dir/x" --jump-rounds 0 \
+  2> "$dir/e6"; rc6=$?
 echo '{"frame": 0}' > "$dir/bad.jsonl"
 "$scape" evaluate --model "$dir/m.scape" --capture "$dir/cap" --fits "$dir/bad.jsonl" 2> "$dir/e3"
 rc3=$?
 set -e
 [ $rc1 -eq 2 ] && grep -q 'no frames' "$dir/e1" || { echo "empty capture: rc $rc1"; cat "$dir/e1"; exit 1; }
 [ $rc2 -eq 2 ] && grep -q 'renderer' "$dir/e2" || { echo "renderer: rc $rc2"; cat "$dir/e2"; exit 1; }
+[ $rc6 -eq 2 ] && grep -q 'jump_rounds' "$dir/e6" || { echo "jump rounds: rc $rc6"; cat "$dir/e6"; exit 1; }
 [ $rc3 -eq 2 ] && grep -q 'bad.jsonl:1' "$dir/e3" || { echo "bad json: rc $rc3"; cat "$dir/e3"; exit 1; }
 
 # Import: a projection-matrix calibration (one K, dist, [R|t] block per camera) and masks by name.
