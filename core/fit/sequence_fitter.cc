@@ -203,7 +203,8 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
       // take part in the first), and comes only after a round that lowered the cost.
       const double round_cost = fit.cost;
       std::vector<BodyParams> jumps =
-          KinematicJumps(model_->skeleton, limbs_, model_->up, fit.params);
+          tracked ? LimbSwapJumps(model_->skeleton, limbs_, fit.params)
+                  : KinematicJumps(model_->skeleton, limbs_, model_->up, fit.params);
       if (round == 0)
         for (const BodyParams& r : runners_up)
           for (BodyParams& j : KinematicJumps(model_->skeleton, limbs_, model_->up, r))

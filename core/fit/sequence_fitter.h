@@ -61,9 +61,12 @@ struct SequenceFitOptions {
   // After a cold fit, a tracked search from its answer (polishing it at the tracking cost).
   bool polish_cold = true;
   // Kinematic jumps (core/fit/kinematic_jumps.h): after each frame's search, its body (and on a
-  // cold frame each polished runner-up heading branch) with the root turned back to its children,
-  // with the arms, the legs, or both exchanged left for right, and turned about the up axis by
-  // each of the heading turns (HeadingTurns), is searched again, and the lowest cost wins.
+  // cold frame each polished runner-up heading branch) with the root turned back to its children
+  // (cold frames only), with the arms, the legs, or both exchanged left for right, and turned
+  // about the up axis by each of the heading turns (HeadingTurns), is searched again, and the
+  // lowest cost wins. A tracked frame inherits its root's twist from the frame before, and
+  // untwisting it there lowered single frames' costs but led the track astray: bench fit --quick
+  // (seed 7) tracked 17.2 mm with it, 15.6 mm without (MakeHuman 25.9 mm either way).
   // Silhouettes hardly tell a walk's left leg forward from its right, nor a torso turned by
   // 10–15°: the limbs hold it where it is. A cold frame gives every jump a tracked search
   // (`track`): a cold answer can be far off in more than the jump. A tracked frame, which starts
