@@ -66,7 +66,8 @@ struct SequenceFitOptions {
   // about the up axis by each of the heading turns (HeadingTurns), is searched again, and the
   // lowest cost wins. A tracked frame inherits its root's twist from the frame before, and
   // untwisting it there lowered single frames' costs but led the track astray: bench fit --quick
-  // (seed 7) tracked 17.2 mm with it, 15.6 mm without (MakeHuman 25.9 mm either way).
+  // (seed 7) tracked 17.2 mm with it, 15.6 mm without (MakeHuman 25.9 mm either way); the wider
+  // seed-11 draw, 16.4 and 16.6 mm.
   // Silhouettes hardly tell a walk's left leg forward from its right, nor a torso turned by
   // 10–15°: the limbs hold it where it is. A cold frame gives every jump a tracked search
   // (`track`): a cold answer can be far off in more than the jump. A tracked frame, which starts
