@@ -86,7 +86,7 @@ struct SearchArgs {
   int betas = 6;
   int refine_sweeps = SequenceFitOptions().cold.refine_sweeps;
   int track_refine_sweeps = SequenceFitOptions().track.refine_sweeps;
-  int shape_frames = 3;
+  int shape_frames = SequenceFitOptions().shape_frames;
   int cold_jump_rounds = SequenceFitOptions().cold_jump_rounds;
   int headings = BodyFitOptions().headings;
   int heading_branches = BodyFitOptions().heading_branches;
