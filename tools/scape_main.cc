@@ -110,7 +110,11 @@ json ReportJson(const scape::LearnReport& r, const std::string& model_path) {
   for (const auto& [name, s] : r.step_seconds) steps[name] = s;
   json by_k = json::array();
   for (size_t k = 0; k < r.shape_error_by_components_mm.size(); ++k)
-    by_k.push_back({{"components", k + 1}, {"vertex_error_mm", r.shape_error_by_components_mm[k]}});
+    by_k.push_back({{"components", k + 1},
+                    {"vertex_error_mm", r.shape_error_by_components_mm[k]},
+                    {"heldout_coefficient_rms", k < r.heldout_shape_coefficient_rms.size()
+                                                    ? json(r.heldout_shape_coefficient_rms[k])
+                                                    : json(nullptr)}});
   json per_pose = json::array();
   for (const auto& e : r.heldout_pose_errors) {
     per_pose.push_back({{"pose", e.pose},

@@ -58,8 +58,10 @@ struct ScapeModel {
 
   // Shape PCA: vec(D) (9 values per face, row-major, faces in order) = mean + basis · (stddev ∘ β).
   Eigen::VectorXd shape_mean;    // 9·#F
-  Eigen::MatrixXd shape_basis;   // 9·#F by K, orthonormal columns
-  Eigen::VectorXd shape_stddev;  // K, positive, non-increasing
+  Eigen::MatrixXd shape_basis;   // 9·#F by K, unit columns
+  // K, positive: the subjects' spread along each column (learned components come in order of
+  // the spread of the edges they make, so these need not decrease).
+  Eigen::VectorXd shape_stddev;
 
   // Joint positions of a synthesized mesh: joints (#J by 3) = joint_regressor (#J by #V) ·
   // vertices. Each row's weights sum to 1 so that the regressor follows rigid motions.

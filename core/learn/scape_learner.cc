@@ -371,11 +371,29 @@ absl::StatusOr<ScapeModel> LearnScapeModel(const Database& db, const LearnOption
   }
   step_done(absl::StrCat("shape deformations of ", ns, " subjects"), t0);
 
-  // 5. PCA through the Gram matrix of the centred deformations.
+  // 5. PCA through the Gram matrix of the centred deformations, in the norm of the edges they
+  // make: Σ_k ‖D_k (Q_k x_k)‖² over each triangle's two standard-pose edges. The plain norm ‖D‖²
+  // weighs a fingertip's triangle as much as a thigh's, and counts D's action on the normal,
+  // which moves no vertex: on MakeHuman its first three components barely lowered the held-out
+  // vertex error (21.5, 21.0, 19.4 mm).
   t0 = Clock::now();
+  const auto edges_of = [&](const Eigen::VectorXd& d) {
+    Eigen::VectorXd e(6 * static_cast<Eigen::Index>(nf));
+    for (int k = 0; k < nf; ++k) {
+      const Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>> dk(d.data() + 9 * k);
+      e.segment<3>(6 * k) = dk * qx.block<1, 3>(k, 0).transpose();
+      e.segment<3>(6 * k + 3) = dk * qx.block<1, 3>(k, 3).transpose();
+    }
+    return e;
+  };
   model.shape_mean = dmat.rowwise().mean();
   dmat.colwise() -= model.shape_mean;
-  const Eigen::MatrixXd gram = dmat.transpose() * dmat;
+  Eigen::MatrixXd gram;
+  {
+    Eigen::MatrixXd emat(6 * static_cast<Eigen::Index>(nf), ns);
+    for (int s = 0; s < ns; ++s) emat.col(s) = edges_of(dmat.col(s));
+    gram = emat.transpose() * emat;
+  }
   Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(gram);
   const Eigen::VectorXd lambda = eig.eigenvalues().reverse().cwiseMax(0.0);
   const Eigen::MatrixXd vecs = eig.eigenvectors().rowwise().reverse();
@@ -392,10 +410,18 @@ absl::StatusOr<ScapeModel> LearnScapeModel(const Database& db, const LearnOption
   k_chosen = std::max(1, std::min(k_chosen, available));
   Eigen::MatrixXd basis(dmat.rows(), available);
   Eigen::VectorXd stddev(available);
+  // Component c, b_c = dmat·v_c / √λ_c, has unit edge norm, and the subjects' coefficients on it
+  // are √λ_c·v_c; the model keeps it unit length in the plain norm, its length moved into the
+  // stddev. `edge_basis` holds the edges of each b_c, for projecting the held-out subjects.
+  Eigen::MatrixXd edge_basis(6 * static_cast<Eigen::Index>(nf), available);
+  Eigen::VectorXd coeff_stddev(available);
   for (int c = 0; c < available; ++c) {
     basis.col(c) = dmat * vecs.col(c) / std::sqrt(lambda[c]);
-    basis.col(c).normalize();
-    stddev[c] = std::sqrt(lambda[c] / std::max(1, ns - 1));
+    edge_basis.col(c) = edges_of(basis.col(c));
+    coeff_stddev[c] = std::sqrt(lambda[c] / std::max(1, ns - 1));
+    const double length = basis.col(c).norm();
+    basis.col(c) /= length;
+    stddev[c] = length * coeff_stddev[c];
   }
   dmat.resize(0, 0);
   report.components = k_chosen;
@@ -476,12 +502,14 @@ absl::StatusOr<ScapeModel> LearnScapeModel(const Database& db, const LearnOption
     auto shape_model = std::make_shared<ScapeModel>(model);
     SCAPE_ASSIGN_OR_RETURN(auto shape_synth, Synthesizer::Create(shape_model));
     std::vector<double> by_k(available, 0.0);
+    Eigen::VectorXd coeff_sq = Eigen::VectorXd::Zero(available);
     BodyParams params;
     params.body_pose = Eigen::VectorXd::Zero(skel.NumPoseDofs());
     for (int i : shape_test) {
       const Eigen::VectorXd coeff =
-          (model.shape_basis.transpose() * (shape_vector(i) - model.shape_mean))
-              .cwiseQuotient(model.shape_stddev);
+          (edge_basis.transpose() * edges_of(shape_vector(i) - model.shape_mean))
+              .cwiseQuotient(coeff_stddev);
+      coeff_sq += coeff.cwiseAbs2();
       for (int k = 1; k <= available; ++k) {
         params.betas = Eigen::VectorXd::Zero(available);
         params.betas.head(k) = coeff.head(k);
@@ -493,6 +521,9 @@ absl::StatusOr<ScapeModel> LearnScapeModel(const Database& db, const LearnOption
       for (double& e : by_k) e *= 1000.0 / shape_test.size();
       report.shape_error_by_components_mm = by_k;
       report.heldout_shape_vertex_error_mm = by_k[k_chosen - 1];
+      report.heldout_shape_coefficient_rms.resize(available);
+      for (int c = 0; c < available; ++c)
+        report.heldout_shape_coefficient_rms[c] = std::sqrt(coeff_sq[c] / shape_test.size());
     }
   }
   step_done("evaluation on held-out meshes", t0);

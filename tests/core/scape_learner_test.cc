@@ -1,14 +1,20 @@
 #include "core/learn/scape_learner.h"
 
+#include <cmath>
+#include <filesystem>
 #include <random>
+#include <string>
+#include <vector>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include "core/body/rotation.h"
 #include "core/body/synthesizer.h"
+#include "core/databases/makehuman.h"
 #include "core/databases/procedural_body.h"
 #include "core/databases/tube_model.h"
+#include "tests/core/test_util.h"
 
 namespace scape {
 namespace {
@@ -86,6 +92,15 @@ TEST(ScapeLearner, RecoversAKnownModelFromItsOwnMeshes) {
   ASSERT_GE(report.shape_error_by_components_mm.size(), 5u);
   EXPECT_LT(report.shape_error_by_components_mm[4], 0.3);
   EXPECT_LT(report.shape_error_by_components_mm[4], 0.1 * report.shape_error_by_components_mm[0]);
+  // The held-out subjects' betas were drawn from N(0, I): projected onto the learned components,
+  // in units of each one's stddev, they spread about as much (35 values, whitened by 33 training
+  // subjects: 1.31 here; a projection in the wrong norm is off by orders of magnitude).
+  ASSERT_GE(report.heldout_shape_coefficient_rms.size(), 5u);
+  double sq = 0;
+  for (int c = 0; c < 5; ++c) sq += std::pow(report.heldout_shape_coefficient_rms[c], 2) / 5;
+  RecordProperty("heldout_rms5", std::to_string(std::sqrt(sq)));
+  EXPECT_GT(std::sqrt(sq), 0.5);
+  EXPECT_LT(std::sqrt(sq), 2.0);
   // Pose deformations: learned Q reproduces held-out poses far better than rigid parts.
   EXPECT_GT(report.baseline_pose_vertex_error_mm, 1.0);
   EXPECT_LT(report.heldout_pose_vertex_error_mm, 0.2 * report.baseline_pose_vertex_error_mm);
@@ -160,6 +175,36 @@ TEST(ScapeLearner, LearnsTheProceduralBody) {
   EXPECT_LT(report.shape_error_by_components_mm[9], 0.5 * report.shape_error_by_components_mm[0]);
   EXPECT_GT(report.seconds, 0);
   EXPECT_EQ(model->metadata.at("database"), "procedural");
+}
+
+// MakeHuman subjects differ in many small regions (the face by ethnicity, the hands) and in the
+// body's build. Shape components in the plain norm of D followed the small triangles; in the norm
+// of the edges D makes, the first dozen carry the build.
+TEST(ScapeLearner, MakeHumanShapeComponentsCarryTheBuild) {
+  const std::string dir = testing::SharedDir() + "/makehuman";
+  if (!std::filesystem::exists(dir + "/3dobjs/base.obj"))
+    GTEST_SKIP() << "MakeHuman data not found at " << dir;
+  MakeHumanOptions mo;
+  mo.data_dir = dir;
+  mo.pose_count = 24;
+  mo.shape_subjects = 72;
+  mo.seed = 3;
+  auto db = MakeMakeHumanDatabase(mo);
+  ASSERT_TRUE(db.ok()) << db.status();
+  LearnOptions o;
+  o.holdout_every = 6;
+  LearnReport report;
+  auto model = LearnScapeModel(*db, o, &report);
+  ASSERT_TRUE(model.ok()) << model.status();
+  const std::vector<double>& by_k = report.shape_error_by_components_mm;
+  ASSERT_GE(by_k.size(), 12u);
+  RecordProperty("shape1_mm", std::to_string(by_k[0]));
+  RecordProperty("shape6_mm", std::to_string(by_k[5]));
+  RecordProperty("shape12_mm", std::to_string(by_k[11]));
+  // Here: 20.8, 10.7 and 7.6 mm with 1, 6 and 12 components; in the plain norm 20.9, 17.3 and
+  // 15.1 mm.
+  EXPECT_LT(by_k[5], 0.65 * by_k[0]);
+  EXPECT_LT(by_k[11], 0.5 * by_k[0]);
 }
 
 TEST(ScapeLearner, RejectsBadOptionsAndDatabases) {
