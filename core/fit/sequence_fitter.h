@@ -15,6 +15,7 @@
 #include <atomic>
 #include <functional>
 #include <memory>
+#include <numbers>
 #include <string>
 #include <utility>
 #include <vector>
@@ -77,10 +78,14 @@ struct SequenceFitOptions {
   // capture (clean, track) the second cold round and the tracked turns took MPJPE from 19.7 to
   // 16.0 mm and vertex error from 18.6 to 13.6 mm, for 38,000 instead of 28,000 evaluations per
   // cold frame and 2,400 instead of 1,830 per tracked frame; a second tracked round gained
-  // 0.4 mm more for 3,200. (Turning by π never won: the polished runner-up covers that.)
+  // 0.4 mm more for 3,200. A cold frame also turns its answer by π: when both heading branches
+  // kept after the limb stage face the wrong way (one cold frame of bench fit --quick --seed 2,
+  // whose true heading's branch had cost 0.0162 there against 0.0139 for the wrong ones), the
+  // polished runner-up cannot cover it; turned and searched, that frame went from MPJPE 390 to
+  // 26 mm.
   bool kinematic_jumps = true;
-  std::vector<double> cold_heading_turns = {0.25, -0.25, 0.5, -0.5};  // radians
-  std::vector<double> track_heading_turns = {0.15, -0.15};            // radians
+  std::vector<double> cold_heading_turns = {0.25, -0.25, 0.5, -0.5, std::numbers::pi};  // radians
+  std::vector<double> track_heading_turns = {0.15, -0.15};                              // radians
   int cold_jump_rounds = 2;
   int track_jump_rounds = 1;
   // A jump whose refinement is still above this multiple of the answer's objective after its

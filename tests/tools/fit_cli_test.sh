@@ -18,9 +18,9 @@ trap 'rm -rf "$dir"' EXIT
 test "$(grep -c 'frame 0: a heading branch at .* ends the limb stage' "$dir/fit.json")" -eq 8
 test "$(grep -c 'frame 0: a heading branch at .* rad (stride) ends the limb stage' \
   "$dir/fit.json")" -eq 4
-# Its jumps include the 4 cold heading turns; the tracked frame's are its 3 limb swaps (arms, legs,
-# both; no root untwisting) and the 2 tracked turns.
-grep -q 'frame 0: jump round 1 tries .* jumps, 4 of them heading turns' "$dir/fit.json"
+# Its jumps include the 5 cold heading turns (±0.25, ±0.5 and π rad); the tracked frame's are its
+# 3 limb swaps (arms, legs, both; no root untwisting) and the 2 tracked turns.
+grep -q 'frame 0: jump round 1 tries .* jumps, 5 of them heading turns' "$dir/fit.json"
 grep -q 'frame 1: jump round 1 tries 5 jumps, 2 of them heading turns' "$dir/fit.json"
 # A second round of jumps follows on the cold frame exactly when its first round lowered the cost;
 # a tracked frame has one round.
