@@ -374,8 +374,8 @@ absl::StatusOr<ScapeModel> LearnScapeModel(const Database& db, const LearnOption
   // 5. PCA through the Gram matrix of the centred deformations, in the norm of the edges they
   // make: Σ_k ‖D_k (Q_k x_k)‖² over each triangle's two standard-pose edges. The plain norm ‖D‖²
   // weighs a fingertip's triangle as much as a thigh's, and counts D's action on the normal,
-  // which moves no vertex: on MakeHuman its first three components barely lowered the held-out
-  // vertex error (21.5, 21.0, 19.4 mm).
+  // which moves no vertex: in scape bench learn on MakeHuman its first three components barely
+  // lowered the held-out vertex error (21.5, 21.0, 19.4 mm).
   t0 = Clock::now();
   const auto edges_of = [&](const Eigen::VectorXd& d) {
     Eigen::VectorXd e(6 * static_cast<Eigen::Index>(nf));

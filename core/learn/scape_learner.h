@@ -20,8 +20,8 @@
 //      explained variance or given; the joint regressor from the template. The PCA's norm is that
 //      of the edges D makes, Σ_k ‖D_k Q_k x_k‖² over each triangle's standard-pose edges, not the
 //      plain ‖D‖²: each triangle then counts by its size, and D's action on the normal, which
-//      moves no vertex, not at all (on MakeHuman, 12 components reconstruct held-out subjects
-//      to 8.7 mm instead of 14.9 mm).
+//      moves no vertex, not at all (scape bench learn on MakeHuman: 12 components reconstruct
+//      held-out subjects to 8.7 mm instead of 14.9 mm).
 // Held-out meshes of both sets measure the model (vertex errors in mm) against a rigid-parts
 // baseline (Q = I) and, when the database has skin weights, linear blend skinning.
 
