@@ -83,7 +83,7 @@ struct SearchArgs {
   int track_layers = SequenceFitOptions().track.search.layers;
   double fps = 30;  // frame rate: timestamp_s = frame / fps
   int threads = 2;
-  int betas = 6;
+  int betas = BodyFitOptions().betas;
   int refine_sweeps = SequenceFitOptions().cold.refine_sweeps;
   int track_refine_sweeps = SequenceFitOptions().track.refine_sweeps;
   int shape_frames = SequenceFitOptions().shape_frames;
@@ -133,8 +133,8 @@ struct SearchArgs {
         ->capture_default_str();
     c->add_flag("--plain", plain, "search every parameter from the first layer (not hierarchical)");
     c->add_flag("--no-jumps", no_jumps,
-                "no kinematic jumps (each frame's body with arms or legs swapped, root untwisted; "
-                "on cold frames also turned about the up axis)");
+                "no kinematic jumps (each frame's body with arms or legs swapped and turned about "
+                "the up axis; on cold frames also with the root untwisted and turned by pi)");
     c->add_option("--seed", seed, "search seed")->capture_default_str();
     c->add_option("--time-budget", time_budget_s, "seconds per frame (0: none)")
         ->capture_default_str();
