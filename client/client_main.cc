@@ -49,12 +49,12 @@ using SteadyClock = std::chrono::steady_clock;
 struct FitFlags {
   CLI::Option *particles = nullptr, *layers = nullptr, *track_particles = nullptr,
               *track_layers = nullptr, *threads = nullptr, *betas = nullptr, *seed = nullptr,
-              *time_budget = nullptr, *shape_frames = nullptr, *refine = nullptr,
-              *track_refine = nullptr;
+              *time_budget = nullptr, *shape_frames = nullptr, *shape_rounds = nullptr,
+              *motion_prior = nullptr, *refine = nullptr, *track_refine = nullptr;
   uint32_t particles_v = 0, layers_v = 0, track_particles_v = 0, track_layers_v = 0, threads_v = 0,
-           betas_v = 0, shape_frames_v = 0, refine_v = 0, track_refine_v = 0;
+           betas_v = 0, shape_frames_v = 0, shape_rounds_v = 0, refine_v = 0, track_refine_v = 0;
   uint64_t seed_v = 0;
-  double time_budget_v = 0;
+  double time_budget_v = 0, motion_prior_v = 0;
   bool plain = false, no_jumps = false;
 
   void Add(CLI::App* c) {
@@ -70,6 +70,12 @@ struct FitFlags {
     time_budget = c->add_option("--time-budget", time_budget_v, "seconds per frame (0: none)");
     shape_frames =
         c->add_option("--shape-frames", shape_frames_v, "frames whose shapes make the sequence's");
+    shape_rounds = c->add_option("--shape-rounds", shape_rounds_v,
+                                 "rounds of the shape fitted to those frames at once (0: their "
+                                 "mean shape)");
+    motion_prior = c->add_option("--motion-prior", motion_prior_v,
+                                 "radians: a tracked frame's joint angles held near the previous "
+                                 "frame's (0: no such prior)");
     refine = c->add_option("--refine-sweeps", refine_v, "local refinement sweeps, cold frames");
     track_refine = c->add_option("--track-refine-sweeps", track_refine_v,
                                  "local refinement sweeps, tracked frames");
@@ -89,6 +95,8 @@ struct FitFlags {
     if (seed->count()) o.set_seed(seed_v);
     if (time_budget->count()) o.set_frame_time_budget_s(time_budget_v);
     if (shape_frames->count()) o.set_shape_frames(shape_frames_v);
+    if (shape_rounds->count()) o.set_shape_rounds(shape_rounds_v);
+    if (motion_prior->count()) o.set_motion_prior_stddev(motion_prior_v);
     if (refine->count()) o.mutable_cold()->set_refine_sweeps(refine_v);
     if (track_refine->count()) o.mutable_track()->set_refine_sweeps(track_refine_v);
     if (plain) o.set_hierarchical(false);

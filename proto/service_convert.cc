@@ -215,6 +215,17 @@ absl::StatusOr<SequenceFitOptions> FitOptionsFromProto(const v1::FitOptions& o,
                  absl::StrCat(o.shape_frames(), " is not in 1..", kMaxShapeFrames));
     out.shape_frames = static_cast<int>(o.shape_frames());
   }
+  if (o.has_shape_rounds()) {
+    if (o.shape_rounds() > 8)
+      return Bad(field + ".shape_rounds", absl::StrCat(o.shape_rounds(), " is not in 0..8"));
+    out.shape_rounds = static_cast<int>(o.shape_rounds());
+  }
+  if (o.has_motion_prior_stddev()) {
+    if (!(o.motion_prior_stddev() >= 0 && o.motion_prior_stddev() <= 1))
+      return Bad(field + ".motion_prior_stddev",
+                 absl::StrCat(o.motion_prior_stddev(), " is not in [0, 1]"));
+    out.motion_prior_stddev = o.motion_prior_stddev();
+  }
   if (o.has_lost_threshold()) {
     if (!(o.lost_threshold() >= 0 && o.lost_threshold() <= 1))
       return Bad(field + ".lost_threshold", absl::StrCat(o.lost_threshold(), " is not in [0, 1]"));
@@ -249,6 +260,8 @@ void FitOptionsToProto(const SequenceFitOptions& o, v1::FitOptions* out) {
   out->set_seed(o.cold.search.seed);
   out->set_frame_time_budget_s(o.cold.search.time_budget_s);
   out->set_shape_frames(o.shape_frames);
+  out->set_shape_rounds(o.shape_rounds);
+  out->set_motion_prior_stddev(o.motion_prior_stddev);
   out->set_lost_threshold(o.lost_threshold);
   out->set_hierarchical(o.cold.hierarchical);
   out->set_kinematic_jumps(o.kinematic_jumps);

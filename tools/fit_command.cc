@@ -87,6 +87,8 @@ struct SearchArgs {
   int refine_sweeps = SequenceFitOptions().cold.refine_sweeps;
   int track_refine_sweeps = SequenceFitOptions().track.refine_sweeps;
   int shape_frames = SequenceFitOptions().shape_frames;
+  int shape_rounds = SequenceFitOptions().shape_rounds;
+  double motion_prior = SequenceFitOptions().motion_prior_stddev;
   int cold_jump_rounds = SequenceFitOptions().cold_jump_rounds;
   int headings = BodyFitOptions().headings;
   int heading_branches = BodyFitOptions().heading_branches;
@@ -123,6 +125,14 @@ struct SearchArgs {
                   "rounds of kinematic jumps on a cold frame, each after one that lowered the cost")
         ->capture_default_str();
     c->add_option("--shape-frames", shape_frames, "frames whose shapes make the sequence's shape")
+        ->capture_default_str();
+    c->add_option("--shape-rounds", shape_rounds,
+                  "rounds of the shape fitted to those frames at once, shape then poses (0: the "
+                  "mean of the frames' own shapes)")
+        ->capture_default_str();
+    c->add_option("--motion-prior", motion_prior,
+                  "standard deviation (radians) of a tracked frame's joint angles about the "
+                  "previous frame's (0: no such prior)")
         ->capture_default_str();
     c->add_option("--headings", headings, "heading hypotheses of a cold start")
         ->capture_default_str();
@@ -165,6 +175,8 @@ struct SearchArgs {
     o.cold.refine_sweeps = refine_sweeps;
     o.track.refine_sweeps = track_refine_sweeps;
     o.shape_frames = shape_frames;
+    o.shape_rounds = shape_rounds;
+    o.motion_prior_stddev = motion_prior;
     o.cold_jump_rounds = cold_jump_rounds;
     o.kinematic_jumps = !no_jumps;
     o.evaluator.cost.a = cost_a;

@@ -65,8 +65,9 @@ absl::Status BodyFitOptions::Validate() const {
         "BodyFitOptions: refine_sweeps must be >= 0 and refine_step_scale > 0");
   if (std::isnan(refine_give_up_above))
     return absl::InvalidArgumentError("BodyFitOptions.refine_give_up_above must not be NaN");
-  if (!(beta_prior_stddev > 0))
-    return absl::InvalidArgumentError("BodyFitOptions.beta_prior_stddev must be > 0");
+  if (!(beta_prior_stddev > 0) || !(motion_prior_stddev > 0))
+    return absl::InvalidArgumentError(
+        "BodyFitOptions: beta_prior_stddev and motion_prior_stddev must be > 0");
   if (!(coarse_fraction >= 0 && coarse_fraction <= medium_fraction && medium_fraction <= 1))
     return absl::InvalidArgumentError(
         "BodyFitOptions: need 0 <= coarse_fraction <= medium_fraction <= 1");
@@ -214,6 +215,11 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
   const Eigen::VectorXd beta_mean = options.beta_prior_mean.size() == 0
                                         ? Eigen::VectorXd::Zero(nb)
                                         : Eigen::VectorXd(options.beta_prior_mean.head(nb));
+  const bool motion_prior = options.motion_prior_mean.size() != 0;
+  if (motion_prior && options.motion_prior_mean.size() != nd)
+    return absl::InvalidArgumentError(absl::StrCat("BodyFitOptions.motion_prior_mean has ",
+                                                   options.motion_prior_mean.size(),
+                                                   " entries, the skeleton has ", nd, " DOFs"));
 
   // The space: joint limits, ±3σ betas, a metre around the start, any heading.
   Eigen::VectorXd lower, upper;
@@ -278,9 +284,12 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
 
   const double s2 = options.pose_prior_stddev * options.pose_prior_stddev;
   const double b2 = options.beta_prior_stddev * options.beta_prior_stddev;
+  const double m2 = options.motion_prior_stddev * options.motion_prior_stddev;
   const auto prior = [&](const Eigen::VectorXd& x) {
-    return options.prior_weight * (0.5 * x.segment(6, nd).squaredNorm() / s2 +
-                                   0.5 * (x.segment(6 + nd, nb) - beta_mean).squaredNorm() / b2);
+    double p = 0.5 * x.segment(6, nd).squaredNorm() / s2 +
+               0.5 * (x.segment(6 + nd, nb) - beta_mean).squaredNorm() / b2;
+    if (motion_prior) p += 0.5 * (x.segment(6, nd) - options.motion_prior_mean).squaredNorm() / m2;
+    return options.prior_weight * p;
   };
   double budget = options.search.time_budget_s;
   if (control.time_budget_s > 0)
@@ -537,6 +546,141 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
   SCAPE_ASSIGN_OR_RETURN(fit.cost, evaluator.Evaluate(fit.params, {0, false}, &fit.per_view));
   fit.seconds = Seconds(t0);
   return fit;
+}
+
+absl::StatusOr<SharedShapeFit> FitSharedShape(
+    const std::vector<const HypothesisEvaluator*>& evaluators, const BodyFitOptions& options,
+    int rounds, std::vector<BodyParams>* bodies, const FitControl& control) {
+  SCAPE_RETURN_IF_ERROR(options.Validate());
+  if (bodies == nullptr || bodies->empty() || evaluators.size() != bodies->size())
+    return absl::InvalidArgumentError("shared shape: one evaluator per body, at least one body");
+  if (rounds < 1) return absl::InvalidArgumentError("shared shape: rounds must be >= 1");
+  for (const HypothesisEvaluator* e : evaluators)
+    if (e == nullptr) return absl::InvalidArgumentError("shared shape: a null evaluator");
+  const auto t0 = Clock::now();
+  const ScapeModel& model = evaluators[0]->synthesizer().model();
+  const int nb = std::min(options.betas, model.NumBetas());
+  const int frames = static_cast<int>(bodies->size());
+  for (int f = 0; f < frames; ++f) {
+    SCAPE_RETURN_IF_ERROR(model.skeleton.CheckParams((*bodies)[f], model.NumBetas()));
+    if ((*bodies)[f].betas.size() < nb)
+      return absl::InvalidArgumentError(absl::StrCat(
+          "shared shape: body ", f, " has ", (*bodies)[f].betas.size(), " betas, ", nb, " needed"));
+  }
+  if (options.beta_prior_mean.size() != 0 && options.beta_prior_mean.size() < nb)
+    return absl::InvalidArgumentError(absl::StrCat("BodyFitOptions.beta_prior_mean has ",
+                                                   options.beta_prior_mean.size(),
+                                                   " entries, the fit searches ", nb, " betas"));
+  std::optional<WorkerPool> own_pool;
+  SCAPE_ASSIGN_OR_RETURN(WorkerPool* const pool,
+                         PoolFor(control.pool, options.search.threads, &own_pool, "shared shape"));
+  const Eigen::VectorXd beta_mean = options.beta_prior_mean.size() == 0
+                                        ? Eigen::VectorXd::Zero(nb)
+                                        : Eigen::VectorXd(options.beta_prior_mean.head(nb));
+  const double s2 = options.pose_prior_stddev * options.pose_prior_stddev;
+  const double b2 = options.beta_prior_stddev * options.beta_prior_stddev;
+  double budget = options.search.time_budget_s;
+  if (control.time_budget_s > 0)
+    budget = budget > 0 ? std::min(budget, control.time_budget_s) : control.time_budget_s;
+  const auto out_of_time = [&] {
+    if (control.cancel != nullptr && control.cancel->load(std::memory_order_relaxed)) return true;
+    return budget > 0 && Seconds(t0) > budget;
+  };
+
+  // The batch objective of shared betas with every frame's body held: the frames' objectives
+  // (image cost + pose prior) are independent evidence and add up, the one shape's prior counts
+  // once; divided by the frames, so that one frame's batch objective is its own fit's.
+  std::atomic<bool> failed{false};
+  const SearchCost objective = [&](const Eigen::VectorXd& betas) {
+    double total = 0;
+    for (int f = 0; f < frames; ++f) {
+      BodyParams p = (*bodies)[f];
+      p.betas = betas;
+      auto c = evaluators[f]->Evaluate(p, {0, false});
+      if (!c.ok()) {
+        failed = true;
+        return 1e9;
+      }
+      total += *c + options.prior_weight * 0.5 * p.body_pose.squaredNorm() / s2;
+    }
+    return (total + options.prior_weight * 0.5 * (betas - beta_mean).squaredNorm() / b2) / frames;
+  };
+  SharedShapeFit out;
+  // The start: the frames' mean betas or one frame's own, whichever the batch objective prefers.
+  std::vector<Eigen::VectorXd> candidates(1, Eigen::VectorXd::Zero(nb));
+  for (const BodyParams& b : *bodies) candidates[0] += b.betas.head(nb) / frames;
+  if (frames > 1)
+    for (const BodyParams& b : *bodies) candidates.push_back(b.betas.head(nb));
+  Eigen::VectorXd betas;
+  double best = std::numeric_limits<double>::infinity();
+  for (const Eigen::VectorXd& c : candidates) {
+    const double o = objective(c);
+    out.evaluations += frames;
+    if (o < best) {
+      best = o;
+      betas = c;
+    }
+  }
+  if (failed) return absl::InternalError("shared shape: an evaluation failed");
+  for (BodyParams& b : *bodies) b.betas = betas;
+  out.start_objective = best;
+
+  const std::vector<int> free = [&] {
+    std::vector<int> v(nb);
+    for (int i = 0; i < nb; ++i) v[i] = i;
+    return v;
+  }();
+  // The shape's steps start at 0.25σ and halve 4 times, up to 3 sweeps each: the frames' own
+  // betas can be a σ or more from the shape they share, and a step of the shape is cheap beside a
+  // step of every pose (12 betas against ~40 pose dimensions per frame).
+  const Eigen::VectorXd steps = Eigen::VectorXd::Constant(nb, 0.25 * options.refine_step_scale);
+  const Eigen::VectorXd lower = Eigen::VectorXd::Constant(nb, -3), upper = -lower;
+  const int sweeps = std::max(1, options.refine_sweeps);
+  const int shape_sweeps = std::max(3, options.refine_sweeps);
+  for (int round = 0; round < rounds && !out.stopped; ++round) {
+    const double before = best;
+    // (1) The shape, every body held.
+    RefineResult rr = PatternSearch(objective, betas, best, free, steps, lower, upper, shape_sweeps,
+                                    5, options.search.threads,
+                                    std::numeric_limits<double>::infinity(), out_of_time, pool);
+    if (failed) return absl::InternalError("shared shape: an evaluation failed");
+    out.evaluations += rr.evaluations * frames;
+    out.stopped = rr.stopped;
+    betas = rr.x;
+    for (BodyParams& b : *bodies) b.betas = betas;
+    // (2) Each frame's pose, the shape held.
+    for (int f = 0; f < frames && !out.stopped; ++f) {
+      BodyFitOptions o = options;
+      o.refine_only = true;
+      o.fix_betas = true;
+      o.refine_sweeps = sweeps;
+      FitControl c = control;
+      c.pool = pool;
+      c.time_budget_s = budget > 0 ? std::max(1e-3, budget - Seconds(t0)) : 0;
+      SCAPE_ASSIGN_OR_RETURN(BodyFit fit,
+                             FitBody(*evaluators[f], o, &(*bodies)[f], Eigen::Vector3d::Zero(), c));
+      out.evaluations += fit.evaluations;
+      out.stopped = fit.stopped;
+      (*bodies)[f] = fit.params;
+      (*bodies)[f].betas = betas;
+    }
+    best = objective(betas);
+    out.evaluations += frames;
+    if (failed) return absl::InternalError("shared shape: an evaluation failed");
+    spdlog::debug("shared shape over {} frames: round {} takes the objective from {:.6f} to {:.6f}",
+                  frames, round + 1, before, best);
+    if (!(best < before)) break;
+    ++out.rounds;
+  }
+  out.betas = betas;
+  out.objective = best;
+  out.costs.resize(frames);
+  out.per_view.resize(frames);
+  for (int f = 0; f < frames; ++f) {
+    SCAPE_ASSIGN_OR_RETURN(out.costs[f],
+                           evaluators[f]->Evaluate((*bodies)[f], {0, false}, &out.per_view[f]));
+  }
+  return out;
 }
 
 }  // namespace scape

@@ -88,6 +88,10 @@ struct BodyFitOptions {
   // Centre of the shape prior (empty: 0) and its standard deviation in units of σ.
   Eigen::VectorXd beta_prior_mean;
   double beta_prior_stddev = 1.0;
+  // A tracked frame's dynamics p(θ_t | θ_t−1): the joint angles also ~ N(motion_prior_mean,
+  // motion_prior_stddev²), weighed by prior_weight like the rest of the prior (empty: none).
+  Eigen::VectorXd motion_prior_mean;
+  double motion_prior_stddev = 0.1;  // radians
   absl::Status Validate() const;
 };
 
@@ -138,5 +142,30 @@ absl::StatusOr<Eigen::Vector3d> SilhouetteCentre(const CameraRig& rig,
 absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const BodyFitOptions& options,
                                 const BodyParams* start, const Eigen::Vector3d& centre,
                                 const FitControl& control = {});
+
+// The shape several frames of one person share (the seed's §4 remark on processing "several
+// frames in a batch fashion where the shape parameters are shared across frames"): alternating
+// rounds of (1) a pattern search over the first options.betas betas on the frames' image costs
+// and pose priors with every frame's body held, plus the shape prior N(beta_prior_mean, σ²)
+// counted once for all of them (so each frame's share of it shrinks as frames are added), all
+// divided by the frames; and (2) each frame's pose refined on its own with the shape held
+// (refine_only, fix_betas). A frame alone cannot tell a longer thigh from a bent knee; the same
+// thigh in several poses can. `evaluators` hold the frames' observations, one per body in
+// `bodies`; the bodies are updated in place and share the resulting betas. The start is the
+// frames' mean betas or one frame's own, whichever the batch objective prefers; no step raises
+// the objective, and the rounds stop after one that does not lower it.
+struct SharedShapeFit {
+  Eigen::VectorXd betas;
+  std::vector<double> costs;  // each frame's image cost at full detail
+  std::vector<std::vector<SilhouetteScore>> per_view;
+  double objective = 0;        // the batch objective (above) at the answer
+  double start_objective = 0;  // the same at the start
+  int rounds = 0;              // rounds that lowered it
+  int64_t evaluations = 0;
+  bool stopped = false;
+};
+absl::StatusOr<SharedShapeFit> FitSharedShape(
+    const std::vector<const HypothesisEvaluator*>& evaluators, const BodyFitOptions& options,
+    int rounds, std::vector<BodyParams>* bodies, const FitControl& control = {});
 
 }  // namespace scape

@@ -35,8 +35,13 @@ absl::Status SequenceFitOptions::Validate() const {
   SCAPE_RETURN_IF_ERROR(evaluator.Validate());
   if (shape_frames < 1)
     return absl::InvalidArgumentError("SequenceFitOptions.shape_frames must be >= 1");
+  if (shape_batch_frames < 1 || shape_batch_frames > 16 || shape_rounds < 0 || shape_rounds > 8)
+    return absl::InvalidArgumentError(
+        "SequenceFitOptions: shape_batch_frames must be in [1, 16] and shape_rounds in [0, 8]");
   if (!(lost_threshold >= 0 && lost_threshold < 1))
     return absl::InvalidArgumentError("SequenceFitOptions.lost_threshold must be in [0, 1)");
+  if (!(motion_prior_stddev >= 0))
+    return absl::InvalidArgumentError("SequenceFitOptions.motion_prior_stddev must be >= 0");
   if (!(jump_give_up_ratio >= 1))
     return absl::InvalidArgumentError("SequenceFitOptions.jump_give_up_ratio must be >= 1");
   if (cold_jump_rounds < 1 || track_jump_rounds < 1)
@@ -87,6 +92,8 @@ void SequenceFitter::Reset() {
   have_previous_ = false;
   shape_.resize(0);
   shape_weight_ = 0;
+  shape_bodies_.clear();
+  shape_next_ = 0;
   frames_fitted_ = 0;
 }
 
@@ -111,6 +118,10 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
   if (have_previous_) {
     BodyFitOptions o = options_.track;
     BodyParams start = previous_;
+    if (options_.motion_prior_stddev > 0) {
+      o.motion_prior_mean = previous_.body_pose;
+      o.motion_prior_stddev = options_.motion_prior_stddev;
+    }
     if (shape_settled) {
       start.betas = shape_;
       o.fix_betas = true;
@@ -234,9 +245,52 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
 
   // The shared shape: a quality-weighted running mean of the frames' betas (a settled shape is held
   // in the search, so later frames only confirm it).
-  const double p = MeanOf(fit.per_view, &SilhouetteScore::precision);
-  const double r = MeanOf(fit.per_view, &SilhouetteScore::recall);
-  if (!fit.stopped && !shape_settled && fit.params.betas.size() == nb) {
+  double p = MeanOf(fit.per_view, &SilhouetteScore::precision);
+  double r = MeanOf(fit.per_view, &SilhouetteScore::recall);
+  if (!fit.stopped && !shape_settled && fit.params.betas.size() == nb &&
+      options_.shape_rounds > 0) {
+    // Kept for the batch: this frame's observations and body, in the ring of the last
+    // shape_batch_frames frames.
+    const size_t window = static_cast<size_t>(options_.shape_batch_frames);
+    const size_t slot = shape_next_;
+    shape_next_ = (shape_next_ + 1) % window;
+    if (shape_evaluators_.size() <= slot) {
+      HypothesisEvaluatorOptions eo = options_.evaluator;
+      eo.levels = 1;  // the batch refines at full detail only
+      eo.low_detail_faces = 0;
+      SCAPE_ASSIGN_OR_RETURN(auto e, HypothesisEvaluator::Create(model_, rig_, renderer_, eo));
+      shape_evaluators_.push_back(std::move(e));
+    }
+    SCAPE_RETURN_IF_ERROR(shape_evaluators_[slot]->SetObservations(masks));
+    if (shape_bodies_.size() <= slot) shape_bodies_.resize(slot + 1);
+    shape_bodies_[slot] = fit.params;
+    if (shape_bodies_.size() < 2) {
+      shape_ = fit.params.betas;
+    } else {
+      std::vector<const HypothesisEvaluator*> evaluators;
+      for (size_t i = 0; i < shape_bodies_.size(); ++i)
+        evaluators.push_back(shape_evaluators_[i].get());
+      BodyFitOptions o = tracked ? options_.track : options_.cold;
+      o.betas = nb;
+      o.beta_prior_mean.resize(0);
+      SCAPE_ASSIGN_OR_RETURN(
+          const SharedShapeFit shared,
+          FitSharedShape(evaluators, o, options_.shape_rounds, &shape_bodies_, ctl));
+      spdlog::debug(
+          "frame {}: the shape over {} frames: objective {:.6f} -> {:.6f} in {} rounds, "
+          "{} evaluations",
+          frame, shape_bodies_.size(), shared.start_objective, shared.objective, shared.rounds,
+          shared.evaluations);
+      shape_ = shared.betas;
+      fit.params = shape_bodies_[slot];
+      fit.cost = shared.costs[slot];
+      fit.per_view = shared.per_view[slot];
+      fit.evaluations += shared.evaluations;
+      fit.stopped = shared.stopped;
+      p = MeanOf(fit.per_view, &SilhouetteScore::precision);
+      r = MeanOf(fit.per_view, &SilhouetteScore::recall);
+    }
+  } else if (!fit.stopped && !shape_settled && fit.params.betas.size() == nb) {
     const double w = std::max(1e-3, p * r);
     if (shape_.size() != nb) {
       shape_ = fit.params.betas;

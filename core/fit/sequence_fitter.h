@@ -3,10 +3,10 @@
 // Fitting a sequence of frames (seed: scape-shape-and-pose-from-images §4 and §6): each frame is
 // one annealed search (FitBody) started either from the silhouettes alone (the first frame, or
 // after Reset) or from the previous frame with motion noise (tracking), followed by an optional
-// deterministic local refinement. One body shape is shared by the whole sequence: the betas of the
-// first `shape_frames` frames are searched and averaged (weighted by fit quality) into the
-// sequence's shape, which later frames keep fixed while it goes on being refined slowly from the
-// fits (the person does not change between frames).
+// deterministic local refinement. One body shape is shared by the whole sequence (the person does
+// not change between frames): the betas of the first `shape_frames` frames are searched and
+// averaged (weighted by fit quality), or, with shape_rounds > 0, fitted to those frames at once as
+// the seed's §4 suggests (FitSharedShape); later frames keep the shape fixed.
 //
 // This is the unit the offline tool (`scape fit`), the daemon's sessions and the benchmark share:
 // one SequenceFitter per sequence; FitFrame is called from one thread at a time and spreads its
@@ -59,6 +59,24 @@ struct SequenceFitOptions {
   }();
   // Frames whose searched betas make up the sequence's shape; later frames fix betas to it.
   int shape_frames = 3;
+  // With shape_rounds > 0, from the second of those frames on the shape is fitted to the last
+  // `shape_batch_frames` of them at once (FitSharedShape: `shape_rounds` rounds of the shape, then
+  // every frame's pose), and the frame that fitted it carries it; with 0 the shape is the
+  // quality-weighted mean of the frames' own betas. Off by default: on bench fit --quick (seed 7)
+  // 2 rounds took the default model's tracking from MPJPE 18.4 to 18.2 mm (vertex 14.8 -> 14.3,
+  // height 4.2 -> 2.9 mm) and MakeHuman's from 22.5 to 23.0 mm (vertex 15.2 -> 15.5), 1 round
+  // 17.9 and 23.2 mm: within what one draw of 6 tracked frames can tell, for 1.5–2 times the
+  // evaluations of each shape frame. The batch lowers the shared objective (a MakeHuman subject's
+  // tracked costs 0.0023 -> 0.0020) but the error is the pose search's: started from the truth's
+  // registered body and shape, tracking drifts to 12–17 mm within 3 frames.
+  int shape_batch_frames = 3;
+  int shape_rounds = 0;
+  // With motion_prior_stddev > 0, a tracked frame's search also holds its joint angles near the
+  // previous frame's (BodyFitOptions.motion_prior_mean) with this standard deviation, radians.
+  // Off by default: at 0.1 (with the batch shape) MakeHuman's tracking went from 23.0 to 22.3 mm
+  // (vertex 15.5 -> 14.4 mm), but the default model's, whose walk moves further between frames,
+  // from 18.2 to 19.1 mm (vertex 14.3 -> 15.8 mm); 0.05 and 0.2 did worse than 0.1 on MakeHuman.
+  double motion_prior_stddev = 0;
   // After a cold fit, a tracked search from its answer (polishing it at the tracking cost).
   bool polish_cold = true;
   // Kinematic jumps (core/fit/kinematic_jumps.h): after each frame's search, its body (and on a
@@ -171,6 +189,10 @@ class SequenceFitter {
   BodyParams previous_;
   Eigen::VectorXd shape_;
   double shape_weight_ = 0;
+  // The frames the shape is fitted to at once: each one's observations and body (its latest).
+  std::vector<std::unique_ptr<HypothesisEvaluator>> shape_evaluators_;
+  std::vector<BodyParams> shape_bodies_;
+  size_t shape_next_ = 0;  // the slot the next kept frame takes (a ring)
   int frames_fitted_ = 0;
   bool have_measurements_ = false;
   Eigen::VectorXd measured_shape_;

@@ -69,6 +69,7 @@ class BodyFitterTest : public ::testing::Test {
         &scene);
     model_ = scene.model;
     rig_ = scene.rig;
+    renderer_ = scene.renderer;
     evaluator_ = std::move(scene.evaluator);
     truth_ = scene.truth;
     masks_ = scene.masks;
@@ -77,6 +78,7 @@ class BodyFitterTest : public ::testing::Test {
 
   std::shared_ptr<const ScapeModel> model_;
   CameraRig rig_;
+  std::shared_ptr<SilhouetteRenderer> renderer_;
   std::unique_ptr<HypothesisEvaluator> evaluator_;
   BodyParams truth_;
   std::vector<cv::Mat> masks_;
@@ -181,6 +183,21 @@ TEST_F(BodyFitterTest, ARefinementGivesUpAfterAStepSizeThatLeavesItAboveItsThres
   ASSERT_TRUE(with_prior.ok());
   EXPECT_GT(with_prior->objective, with_prior->cost);
 
+  // A tight motion prior about the start's joint angles holds them there; without it they move.
+  const double moved = (full->params.body_pose - start.body_pose).cwiseAbs().maxCoeff();
+  EXPECT_GT(moved, 0.03);
+  o.motion_prior_mean = start.body_pose;
+  o.motion_prior_stddev = 1e-3;
+  auto held = FitBody(*evaluator_, o, &start, Eigen::Vector3d::Zero());
+  ASSERT_TRUE(held.ok()) << held.status();
+  EXPECT_LT((held->params.body_pose - start.body_pose).cwiseAbs().maxCoeff(), 0.25 * moved);
+  EXPECT_GT(held->objective, with_prior->objective);
+  o.motion_prior_mean = Eigen::VectorXd::Zero(1);
+  auto wrong = FitBody(*evaluator_, o, &start, Eigen::Vector3d::Zero());
+  ASSERT_FALSE(wrong.ok());
+  EXPECT_NE(wrong.status().message().find("motion_prior_mean"), std::string::npos);
+  o.motion_prior_mean.resize(0);
+
   o.refine_give_up_above = std::numeric_limits<double>::quiet_NaN();
   EXPECT_FALSE(FitBody(*evaluator_, o, &start, Eigen::Vector3d::Zero()).ok());
 }
@@ -195,6 +212,61 @@ TEST_F(BodyFitterTest, StopsWhenCancelled) {
   ASSERT_TRUE(fit.ok());
   EXPECT_TRUE(fit->stopped);
   EXPECT_EQ(fit->evaluations, 0);
+}
+
+TEST_F(BodyFitterTest, ASharedShapeFitsSeveralFramesAtOnce) {
+  // A second frame: the tube bent the other way, seen by its own evaluator.
+  BodyParams second = truth_;
+  second.body_pose[0] = -0.3;
+  BodyMesh body;
+  ASSERT_TRUE(Synthesizer::Create(model_).value()->Synthesize(second, &body).ok());
+  std::vector<cv::Mat> masks;
+  ASSERT_TRUE(
+      renderer_->Render(body.vertices, model_->template_mesh.faces, rig_.cameras, &masks).ok());
+  auto other = HypothesisEvaluator::Create(model_, rig_, renderer_).value();
+  ASSERT_TRUE(other->SetObservations(masks).ok());
+  // Each frame starts with a shape of its own, both off the truth, and a pose a little off.
+  std::vector<BodyParams> bodies = {truth_, second};
+  bodies[0].betas = Eigen::Vector3d(0.2, 0.0, 0.0);
+  bodies[0].body_pose[0] += 0.05;
+  bodies[1].betas = Eigen::Vector3d(0.4, -0.1, 0.0);
+  bodies[1].transl.x() -= 0.01;
+  const std::vector<const HypothesisEvaluator*> evaluators = {evaluator_.get(), other.get()};
+  BodyFitOptions o;
+  o.betas = 3;
+  o.search.threads = 2;
+  o.prior_weight = 1e-5;  // the test is of the images' evidence
+  auto shared = FitSharedShape(evaluators, o, 2, &bodies);
+  ASSERT_TRUE(shared.ok()) << shared.status();
+  EXPECT_FALSE(shared->stopped);
+  EXPECT_GE(shared->rounds, 1);
+  EXPECT_LT(shared->objective, 0.5 * shared->start_objective);
+  EXPECT_GT(shared->evaluations, 0);
+  // Both bodies carry the one shape, which is near the truth's; each pose moved back to its own.
+  EXPECT_EQ(bodies[0].betas, shared->betas);
+  EXPECT_EQ(bodies[1].betas, shared->betas);
+  EXPECT_LT((shared->betas.head(2) - truth_.betas.head(2)).norm(), 0.25) << shared->betas;
+  EXPECT_NEAR(bodies[0].body_pose[0], truth_.body_pose[0], 0.03);
+  EXPECT_NEAR(bodies[1].transl.x(), second.transl.x(), 0.005);
+  ASSERT_EQ(shared->costs.size(), 2u);
+  ASSERT_EQ(shared->per_view.size(), 2u);
+  for (int f = 0; f < 2; ++f) {
+    EXPECT_NEAR(shared->costs[f], evaluators[f]->Evaluate(bodies[f], {0, false}).value(), 1e-12);
+    ASSERT_EQ(shared->per_view[f].size(), 4u);
+    for (const SilhouetteScore& s : shared->per_view[f]) EXPECT_GT(s.recall, 0.9);
+  }
+
+  // Bad input is named.
+  std::vector<BodyParams> one = {truth_};
+  EXPECT_FALSE(FitSharedShape(evaluators, o, 2, &one).ok());  // two evaluators, one body
+  EXPECT_FALSE(FitSharedShape({evaluator_.get(), nullptr}, o, 2, &bodies).ok());
+  EXPECT_FALSE(FitSharedShape(evaluators, o, 0, &bodies).ok());
+  std::vector<BodyParams> few = bodies;
+  few[1].betas = Eigen::VectorXd::Zero(1);
+  auto short_betas = FitSharedShape(evaluators, o, 2, &few);
+  ASSERT_FALSE(short_betas.ok());
+  EXPECT_NE(short_betas.status().message().find("body 1"), std::string::npos)
+      << short_betas.status();
 }
 
 }  // namespace

@@ -165,13 +165,49 @@ TEST_F(SequenceFitterTest, CancellationStopsTheFitAndKeepsTheBestSoFar) {
   EXPECT_LT(fit->evaluations, 8 * 60);
 }
 
+TEST_F(SequenceFitterTest, ABatchShapeIsFittedToTheShapeFramesAndCarriedByTheLast) {
+  SequenceFitOptions o = options_;
+  o.shape_rounds = 2;
+  o.motion_prior_stddev = 0.1;
+  auto fitter = SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, o).value();
+  std::vector<FrameFit> fits;
+  for (int f = 0; f < 3; ++f) {
+    BodyParams p = scene_.truth;
+    p.body_pose[0] += 0.15 * f;
+    auto fit = fitter->FitFrame(f, 0.04 * f, MasksOf(p));
+    ASSERT_TRUE(fit.ok()) << fit.status();
+    EXPECT_GT(fit->recall, 0.85) << "frame " << f;
+    fits.push_back(*fit);
+  }
+  // The second frame (options_.shape_frames = 2) fits the shape to both and carries it; the third
+  // holds it.
+  EXPECT_EQ(fits[1].params.betas, fitter->shape());
+  EXPECT_EQ(fits[2].params.betas, fitter->shape());
+  EXPECT_NE(fits[0].params.betas, fitter->shape());
+  // Its first two betas (the tube's radius and length) are near the truth's.
+  EXPECT_LT((fitter->shape().head(2) - scene_.truth.betas.head(2)).norm(), 0.35)
+      << fitter->shape().transpose();
+
+  SequenceFitOptions bad = options_;
+  bad.shape_rounds = 9;
+  EXPECT_FALSE(SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, bad).ok());
+  bad = options_;
+  bad.motion_prior_stddev = -1;
+  EXPECT_FALSE(SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, bad).ok());
+}
+
 TEST_F(SequenceFitterTest, IsDeterministicForASeedWhateverTheThreads) {
   std::vector<BodyParams> results;
   for (int threads : {1, 2}) {
     SequenceFitOptions o = options_;
+    o.shape_rounds = 2;  // the batch shape too
     o.cold.search.threads = o.track.search.threads = threads;
     auto fitter = SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, o).value();
-    auto fit = fitter->FitFrame(0, 0, scene_.masks);
+    ASSERT_TRUE(fitter->FitFrame(0, 0, scene_.masks).ok());
+    // The second frame fits the shared shape to both (options_.shape_frames = 2).
+    BodyParams bent = scene_.truth;
+    bent.body_pose[0] += 0.1;
+    auto fit = fitter->FitFrame(1, 0.04, MasksOf(bent));
     ASSERT_TRUE(fit.ok()) << fit.status();
     results.push_back(fit->params);
   }
