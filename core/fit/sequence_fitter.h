@@ -73,9 +73,11 @@ struct SequenceFitOptions {
   int shape_rounds = 0;
   // With motion_prior_stddev > 0, a tracked frame's search also holds its joint angles near the
   // previous frame's (BodyFitOptions.motion_prior_mean) with this standard deviation, radians.
-  // Off by default: at 0.1 (with the batch shape) MakeHuman's tracking went from 23.0 to 22.3 mm
-  // (vertex 15.5 -> 14.4 mm), but the default model's, whose walk moves further between frames,
-  // from 18.2 to 19.1 mm (vertex 14.3 -> 15.8 mm); 0.05 and 0.2 did worse than 0.1 on MakeHuman.
+  // Off by default: at 0.1 alone, MakeHuman's tracking on bench fit --quick went from 22.5 to
+  // 21.9 mm (vertex 15.2 -> 14.7 mm), but the default model's from 18.4 to 19.2 mm (vertex 14.8 ->
+  // 15.2 mm); with the batch shape, 22.3 and 19.1 mm. Tracked from a MakeHuman subject's
+  // registered body, 3 search seeds each, its tracked frames came to 13.3 mm at 0.1 against 15.5
+  // without, 14.0 at 0.05 and 15.1 at 0.2.
   double motion_prior_stddev = 0;
   // After a cold fit, a tracked search from its answer (polishing it at the tracking cost).
   bool polish_cold = true;
