@@ -108,6 +108,20 @@ double Seconds(Clock::time_point since) {
   return std::chrono::duration<double>(Clock::now() - since).count();
 }
 
+// The seconds a fit may run: the tighter of the options' and the caller's budgets (0: none).
+double TimeBudget(const BodyFitOptions& options, const FitControl& control) {
+  const double own = options.search.time_budget_s;
+  if (control.time_budget_s > 0)
+    return own > 0 ? std::min(own, control.time_budget_s) : control.time_budget_s;
+  return own;
+}
+
+// Whether a fit started at t0 must stop: cancelled, or past its budget.
+bool OutOfTime(const FitControl& control, double budget, Clock::time_point t0) {
+  if (control.cancel != nullptr && control.cancel->load(std::memory_order_relaxed)) return true;
+  return budget > 0 && Seconds(t0) > budget;
+}
+
 // A deterministic pattern search (Hooke and Jeeves) on `cost` over the `free` dimensions of x:
 // each sweep tries x ± step_i along every free dimension in turn (both in parallel when threads
 // allow) and moves to the better one when it lowers the cost; a sweep that moved is followed by
@@ -291,13 +305,8 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
     if (motion_prior) p += 0.5 * (x.segment(6, nd) - options.motion_prior_mean).squaredNorm() / m2;
     return options.prior_weight * p;
   };
-  double budget = options.search.time_budget_s;
-  if (control.time_budget_s > 0)
-    budget = budget > 0 ? std::min(budget, control.time_budget_s) : control.time_budget_s;
-  const auto out_of_time = [&] {
-    if (control.cancel != nullptr && control.cancel->load(std::memory_order_relaxed)) return true;
-    return budget > 0 && Seconds(t0) > budget;
-  };
+  const double budget = TimeBudget(options, control);
+  const auto out_of_time = [&] { return OutOfTime(control, budget, t0); };
 
   // Coarse to fine: three chained searches; in hierarchical mode over torso, limbs, then all.
   const int layers = options.search.layers;
@@ -579,13 +588,8 @@ absl::StatusOr<SharedShapeFit> FitSharedShape(
                                         : Eigen::VectorXd(options.beta_prior_mean.head(nb));
   const double s2 = options.pose_prior_stddev * options.pose_prior_stddev;
   const double b2 = options.beta_prior_stddev * options.beta_prior_stddev;
-  double budget = options.search.time_budget_s;
-  if (control.time_budget_s > 0)
-    budget = budget > 0 ? std::min(budget, control.time_budget_s) : control.time_budget_s;
-  const auto out_of_time = [&] {
-    if (control.cancel != nullptr && control.cancel->load(std::memory_order_relaxed)) return true;
-    return budget > 0 && Seconds(t0) > budget;
-  };
+  const double budget = TimeBudget(options, control);
+  const auto out_of_time = [&] { return OutOfTime(control, budget, t0); };
 
   // The batch objective of shared betas with every frame's body held: the frames' objectives
   // (image cost + pose prior) are independent evidence and add up, the one shape's prior counts
