@@ -243,8 +243,8 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
     fit.stopped = fit.stopped || stopped;
   }
 
-  // The shared shape: a quality-weighted running mean of the frames' betas (a settled shape is held
-  // in the search, so later frames only confirm it).
+  // The shared shape, until it settles (then the search holds it): fitted to the kept shape frames
+  // at once (shape_rounds > 0), or a quality-weighted running mean of the frames' betas.
   double p = MeanOf(fit.per_view, &SilhouetteScore::precision);
   double r = MeanOf(fit.per_view, &SilhouetteScore::recall);
   if (!fit.stopped && !shape_settled && fit.params.betas.size() == nb &&
