@@ -303,8 +303,16 @@ TEST_F(DaemonTest, ADeadlineStopsAFitAndFreesTheWorker) {
   grpc::ClientContext context;
   context.set_deadline(std::chrono::system_clock::now() + std::chrono::milliseconds(300));
   v1::FitResponse response;
-  EXPECT_EQ(stub_->Fit(&context, request, &response).error_code(),
-            grpc::StatusCode::DEADLINE_EXCEEDED);
+  // The frame's search stops at the deadline and the call ends: past it, the client's own deadline
+  // answers DEADLINE_EXCEEDED; a stopped result that reaches the client just before it is an OK
+  // answer with every frame stopped (a loaded machine can order them either way).
+  const grpc::Status status = stub_->Fit(&context, request, &response);
+  if (status.ok()) {
+    ASSERT_EQ(response.results_size(), 1);
+    EXPECT_TRUE(response.results(0).stopped());
+  } else {
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::DEADLINE_EXCEEDED) << status.error_message();
+  }
   EXPECT_TRUE(Eventually([&] {
     const v1::Metrics m = GetMetrics(*stub_);
     return m.frames_running() == 0 && m.fits_admitted() == 0;
