@@ -106,9 +106,24 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
                                                    " masks for a rig of ", rig_.NumCameras(),
                                                    " cameras"));
   SCAPE_RETURN_IF_ERROR(evaluator_->SetObservations(masks));
-  FitControl ctl = control;
-  ctl.frame = frame;
-  if (ctl.pool == nullptr) ctl.pool = pool_.get();
+  FitControl base = control;
+  base.frame = frame;
+  if (base.pool == nullptr) base.pool = pool_.get();
+  // One time budget for the whole frame (the caller's or the frame's search's, the tighter): each
+  // search, polish, jump and shape fit gets what is left of it, not a budget of its own.
+  double frame_budget = (have_previous_ ? options_.track : options_.cold).search.time_budget_s;
+  if (control.time_budget_s > 0)
+    frame_budget =
+        frame_budget > 0 ? std::min(frame_budget, control.time_budget_s) : control.time_budget_s;
+  const auto ctl_left = [&] {
+    FitControl c = base;
+    if (frame_budget > 0) {
+      const double spent =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      c.time_budget_s = std::max(1e-3, frame_budget - spent);
+    }
+    return c;
+  };
   const int nb = std::min(options_.cold.betas, model_->NumBetas());
   const bool shape_settled = shape_.size() > 0 && frames_fitted_ >= options_.shape_frames;
 
@@ -128,7 +143,8 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
     } else if (shape_.size() > 0) {
       o.beta_prior_mean = shape_;
     }
-    SCAPE_ASSIGN_OR_RETURN(fit, FitBody(*evaluator_, o, &start, Eigen::Vector3d::Zero(), ctl));
+    SCAPE_ASSIGN_OR_RETURN(fit,
+                           FitBody(*evaluator_, o, &start, Eigen::Vector3d::Zero(), ctl_left()));
     tracked = true;
     const double p = MeanOf(fit.per_view, &SilhouetteScore::precision);
     const double r = MeanOf(fit.per_view, &SilhouetteScore::recall);
@@ -141,7 +157,7 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
         BodyFitOptions c = options_.cold;
         if (c.initial_pose.size() == 0) c.initial_pose = RelaxedPose(model_->skeleton);
         if (shape_.size() > 0) c.beta_prior_mean = shape_;
-        SCAPE_ASSIGN_OR_RETURN(BodyFit cold, FitBody(*evaluator_, c, nullptr, *centre, ctl));
+        SCAPE_ASSIGN_OR_RETURN(BodyFit cold, FitBody(*evaluator_, c, nullptr, *centre, ctl_left()));
         cold.evaluations += fit.evaluations;
         if (cold.cost < fit.cost) {
           fit = std::move(cold);
@@ -155,7 +171,7 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
     SCAPE_ASSIGN_OR_RETURN(const Eigen::Vector3d centre, SilhouetteCentre(rig_, masks));
     BodyFitOptions o = options_.cold;
     if (o.initial_pose.size() == 0) o.initial_pose = RelaxedPose(model_->skeleton);
-    SCAPE_ASSIGN_OR_RETURN(fit, FitBody(*evaluator_, o, nullptr, centre, ctl));
+    SCAPE_ASSIGN_OR_RETURN(fit, FitBody(*evaluator_, o, nullptr, centre, ctl_left()));
     if (options_.polish_cold && !fit.stopped) {
       // A tracked search from the cold answer and from each other surviving heading branch, as
       // if it were the previous frame; the best polished one wins. A polished fit is never worse
@@ -170,7 +186,7 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
         t.refine_sweeps = options_.cold.refine_sweeps;
         t.beta_prior_mean = s.betas;
         SCAPE_ASSIGN_OR_RETURN(BodyFit polished,
-                               FitBody(*evaluator_, t, &s, Eigen::Vector3d::Zero(), ctl));
+                               FitBody(*evaluator_, t, &s, Eigen::Vector3d::Zero(), ctl_left()));
         evaluations += polished.evaluations;
         spdlog::debug("frame {}: a cold branch at heading {:.3f} rad polishes to {:.3f}, cost "
                       "{:.5f}",
@@ -226,8 +242,8 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
                     round + 1, jumps.size(), turns.size());
       for (size_t i = 0; i < jumps.size() && !stopped; ++i) {
         t.refine_give_up_above = options_.jump_give_up_ratio * fit.objective;
-        SCAPE_ASSIGN_OR_RETURN(BodyFit refined,
-                               FitBody(*evaluator_, t, &jumps[i], Eigen::Vector3d::Zero(), ctl));
+        SCAPE_ASSIGN_OR_RETURN(BodyFit refined, FitBody(*evaluator_, t, &jumps[i],
+                                                        Eigen::Vector3d::Zero(), ctl_left()));
         evaluations += refined.evaluations;
         stopped = refined.stopped;
         if (refined.cost < fit.cost) {
@@ -275,7 +291,7 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
       o.beta_prior_mean.resize(0);
       SCAPE_ASSIGN_OR_RETURN(
           const SharedShapeFit shared,
-          FitSharedShape(evaluators, o, options_.shape_rounds, &shape_bodies_, ctl));
+          FitSharedShape(evaluators, o, options_.shape_rounds, &shape_bodies_, ctl_left()));
       spdlog::debug(
           "frame {}: the shape over {} frames: objective {:.6f} -> {:.6f} in {} rounds, "
           "{} evaluations",

@@ -1,8 +1,10 @@
 #include "core/fit/sequence_fitter.h"
 
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <numbers>
+#include <thread>
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -163,6 +165,34 @@ TEST_F(SequenceFitterTest, CancellationStopsTheFitAndKeepsTheBestSoFar) {
   ASSERT_TRUE(fit.ok()) << fit.status();
   EXPECT_TRUE(fit->stopped);
   EXPECT_LT(fit->evaluations, 8 * 60);
+}
+
+TEST_F(SequenceFitterTest, ATimeBudgetIsTheWholeFramesNotEachSearchs) {
+  // Each progress report (a layer or a refinement) takes 10 ms more, so the cold search (about 16
+  // reports, 0.35 s here) ends inside the frame's 0.5 s and its polish and heading turns (about
+  // 70 more reports) cannot: they get what is left of the frame's budget, not a budget each, and
+  // the frame stops (with a budget per call it ran 1.9 s). On a machine slow enough to stop the
+  // cold search itself, the frame stops there.
+  auto fitter = SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, options_).value();
+  FitControl control;
+  control.time_budget_s = 0.5;
+  int reports = 0;
+  control.progress = [&](const FitProgress&) {
+    ++reports;
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  };
+  auto fit = fitter->FitFrame(0, 0, scene_.masks, control);
+  ASSERT_TRUE(fit.ok()) << fit.status();
+  EXPECT_TRUE(fit->stopped);
+  EXPECT_LT(reports, 0.5 / 0.01 + 2);
+  EXPECT_EQ(fit->per_view.size(), 4u);
+  // Without a budget the same frame runs to its end.
+  auto free_fitter =
+      SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, options_).value();
+  auto full = free_fitter->FitFrame(0, 0, scene_.masks);
+  ASSERT_TRUE(full.ok());
+  EXPECT_FALSE(full->stopped);
+  EXPECT_GT(full->evaluations, fit->evaluations);
 }
 
 TEST_F(SequenceFitterTest, ABatchShapeIsFittedToTheShapeFramesAndCarriedByTheLast) {
