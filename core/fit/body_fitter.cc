@@ -108,14 +108,6 @@ double Seconds(Clock::time_point since) {
   return std::chrono::duration<double>(Clock::now() - since).count();
 }
 
-// The seconds a fit may run: the tighter of the options' and the caller's budgets (0: none).
-double TimeBudget(const BodyFitOptions& options, const FitControl& control) {
-  const double own = options.search.time_budget_s;
-  if (control.time_budget_s > 0)
-    return own > 0 ? std::min(own, control.time_budget_s) : control.time_budget_s;
-  return own;
-}
-
 // Whether a fit started at t0 must stop: cancelled, or past its budget.
 bool OutOfTime(const FitControl& control, double budget, Clock::time_point t0) {
   if (control.cancel != nullptr && control.cancel->load(std::memory_order_relaxed)) return true;
@@ -201,6 +193,17 @@ RefineResult PatternSearch(const SearchCost& cost, Eigen::VectorXd x, double fx,
 }
 
 }  // namespace
+
+double TimeBudget(const BodyFitOptions& options, const FitControl& control) {
+  const double own = options.search.time_budget_s;
+  if (control.time_budget_s > 0)
+    return own > 0 ? std::min(own, control.time_budget_s) : control.time_budget_s;
+  return own;
+}
+
+double TimeLeft(double budget, std::chrono::steady_clock::time_point since) {
+  return budget > 0 ? std::max(1e-3, budget - Seconds(since)) : 0;
+}
 
 absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const BodyFitOptions& options,
                                 const BodyParams* start, const Eigen::Vector3d& centre,
@@ -381,7 +384,7 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
     so.layers = stage_layers;
     so.particles = particles;
     so.seed = seed++;
-    so.time_budget_s = budget > 0 ? std::max(1e-3, budget - Seconds(t0)) : 0;
+    so.time_budget_s = TimeLeft(budget, t0);
     if (control.progress) {
       so.on_layer = [&, name = stage.name](int, const SearchLayer& info, int64_t evaluations) {
         FitProgress p;
@@ -660,7 +663,7 @@ absl::StatusOr<SharedShapeFit> FitSharedShape(
       o.refine_sweeps = sweeps;
       FitControl c = control;
       c.pool = pool;
-      c.time_budget_s = budget > 0 ? std::max(1e-3, budget - Seconds(t0)) : 0;
+      c.time_budget_s = TimeLeft(budget, t0);
       SCAPE_ASSIGN_OR_RETURN(BodyFit fit,
                              FitBody(*evaluators[f], o, &(*bodies)[f], Eigen::Vector3d::Zero(), c));
       out.evaluations += fit.evaluations;

@@ -16,6 +16,7 @@
 // steps, then moves along each sweep's net step while they pay; steps halving).
 
 #include <atomic>
+#include <chrono>
 #include <functional>
 #include <limits>
 #include <string>
@@ -134,6 +135,12 @@ struct BodyFit {
 // centroid; `masks` are full-resolution, one per camera (empty = dropped).
 absl::StatusOr<Eigen::Vector3d> SilhouetteCentre(const CameraRig& rig,
                                                  const std::vector<cv::Mat>& masks);
+
+// The seconds a fit may run: the tighter of options.search.time_budget_s and
+// control.time_budget_s (0: no budget).
+double TimeBudget(const BodyFitOptions& options, const FitControl& control);
+// What is left of `budget` seconds counted from `since`, at least a millisecond (0: no budget).
+double TimeLeft(double budget, std::chrono::steady_clock::time_point since);
 
 // Fits one frame whose observations are already set on the evaluator. `start` (may be null) is
 // the starting body (previous frame or a given body); otherwise the body starts at the silhouette

@@ -111,17 +111,10 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
   if (base.pool == nullptr) base.pool = pool_.get();
   // One time budget for the whole frame (the caller's or the frame's search's, the tighter): each
   // search, polish, jump and shape fit gets what is left of it, not a budget of its own.
-  double frame_budget = (have_previous_ ? options_.track : options_.cold).search.time_budget_s;
-  if (control.time_budget_s > 0)
-    frame_budget =
-        frame_budget > 0 ? std::min(frame_budget, control.time_budget_s) : control.time_budget_s;
+  const double frame_budget = TimeBudget(have_previous_ ? options_.track : options_.cold, control);
   const auto ctl_left = [&] {
     FitControl c = base;
-    if (frame_budget > 0) {
-      const double spent =
-          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      c.time_budget_s = std::max(1e-3, frame_budget - spent);
-    }
+    c.time_budget_s = TimeLeft(frame_budget, t0);
     return c;
   };
   const int nb = std::min(options_.cold.betas, model_->NumBetas());
