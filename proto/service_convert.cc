@@ -238,6 +238,11 @@ absl::StatusOr<SequenceFitOptions> FitOptionsFromProto(const v1::FitOptions& o,
       return Bad(field + ".cost_a", absl::StrCat(o.cost_a(), " is not in (0, 1)"));
     out.evaluator.cost.a = o.cost_a();
   }
+  if (o.has_supersample()) {
+    if (o.supersample() != 1 && o.supersample() != 2 && o.supersample() != 4)
+      return Bad(field + ".supersample", absl::StrCat(o.supersample(), " is not 1, 2 or 4"));
+    out.evaluator.supersample = static_cast<int>(o.supersample());
+  }
   if (o.has_low_detail_faces()) {
     if (o.low_detail_faces() != 0 && (o.low_detail_faces() < 100 || o.low_detail_faces() > 1000000))
       return Bad(field + ".low_detail_faces",
@@ -267,6 +272,7 @@ void FitOptionsToProto(const SequenceFitOptions& o, v1::FitOptions* out) {
   out->set_kinematic_jumps(o.kinematic_jumps);
   out->set_cost_a(o.evaluator.cost.a);
   out->set_low_detail_faces(o.evaluator.low_detail_faces);
+  out->set_supersample(o.evaluator.supersample);
 }
 
 void FrameFitToProto(const FrameFit& fit, v1::FrameResult* out) {

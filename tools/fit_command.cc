@@ -101,10 +101,15 @@ struct SearchArgs {
   std::string renderer = "cpu";
   std::string start;  // a JSON line (frames.jsonl) the first frame starts from
   double cost_a = SequenceFitOptions().evaluator.cost.a;
+  int supersample = SequenceFitOptions().evaluator.supersample;
 
   void Add(CLI::App* c) {
     c->add_option("--cost-a", cost_a,
                   "weight of the body-outside-silhouette term of the cost, (0, 1)")
+        ->capture_default_str();
+    c->add_option("--supersample", supersample,
+                  "full resolution renders hypotheses at this multiple of the camera's size: 1, "
+                  "2 or 4")
         ->capture_default_str();
     c->add_option("--particles", particles, "particles per layer, cold frames")
         ->capture_default_str();
@@ -180,6 +185,7 @@ struct SearchArgs {
     o.cold_jump_rounds = cold_jump_rounds;
     o.kinematic_jumps = !no_jumps;
     o.evaluator.cost.a = cost_a;
+    o.evaluator.supersample = supersample;
     return o;
   }
 };
@@ -372,6 +378,7 @@ struct EvaluateArgs {
   std::string capture, fits, model = "out/default.scape", out;
   bool rescore = false;
   double cost_a = SearchArgs().cost_a;
+  int supersample = SearchArgs().supersample;
 };
 
 absl::StatusOr<json> RunEvaluate(const EvaluateArgs& a) {
@@ -389,6 +396,7 @@ absl::StatusOr<json> RunEvaluate(const EvaluateArgs& a) {
     SCAPE_ASSIGN_OR_RETURN(auto renderer, MakeRenderer("cpu"));
     HypothesisEvaluatorOptions eo = SequenceFitOptions().evaluator;
     eo.cost.a = a.cost_a;
+    eo.supersample = a.supersample;
     SCAPE_ASSIGN_OR_RETURN(evaluator, HypothesisEvaluator::Create(model, cap.rig, renderer, eo));
   }
   std::ifstream in(a.fits);
@@ -441,6 +449,7 @@ struct RegisterArgs {
   int threads = 2;
   int iterations = MeshRegistrationOptions().iterations;
   double cost_a = SearchArgs().cost_a;
+  int supersample = SearchArgs().supersample;
 };
 
 struct Registered {
@@ -463,6 +472,7 @@ absl::StatusOr<Registered> RegisterCapture(std::shared_ptr<const ScapeModel> mod
   SCAPE_ASSIGN_OR_RETURN(auto renderer, MakeRenderer("cpu"));
   HypothesisEvaluatorOptions eo = SequenceFitOptions().evaluator;
   eo.cost.a = a.cost_a;
+  eo.supersample = a.supersample;
   SCAPE_ASSIGN_OR_RETURN(auto evaluator, HypothesisEvaluator::Create(model, cap.rig, renderer, eo));
   MeshRegistrationOptions ro;
   ro.betas = a.betas;
@@ -747,6 +757,7 @@ absl::StatusOr<json> RunBenchFit(const BenchFitArgs& a) {
         ra.betas = s.search.betas;
         ra.threads = s.search.threads;
         ra.cost_a = s.search.cost_a;
+        ra.supersample = s.search.supersample;
         SCAPE_ASSIGN_OR_RETURN(
             const Registered reg,
             RegisterCapture(model, cap, ra, (fs::path(dir) / "registered").string()));
@@ -815,6 +826,8 @@ Command AddFitCommands(CLI::App& app, CLI::App& bench) {
                "(per frame: rescored cost, precision, recall)");
   ev->add_option("--cost-a", ea->cost_a, "weight of the cost's body-outside-silhouette term")
       ->capture_default_str();
+  ev->add_option("--supersample", ea->supersample, "the cost's supersampling, as for fit")
+      ->capture_default_str();
 
   CLI::App* reg = app.add_subcommand(
       "register",
@@ -828,6 +841,8 @@ Command AddFitCommands(CLI::App& app, CLI::App& bench) {
   reg->add_option("--iterations", ra->iterations, "Levenberg-Marquardt iterations at most")
       ->capture_default_str();
   reg->add_option("--cost-a", ra->cost_a, "the silhouette cost's weight, as for fit")
+      ->capture_default_str();
+  reg->add_option("--supersample", ra->supersample, "the cost's supersampling, as for fit")
       ->capture_default_str();
 
   CLI::App* capture = app.add_subcommand("capture", "capture folders");

@@ -1,6 +1,7 @@
 #include "core/fit/hypothesis_evaluator.h"
 
 #include <atomic>
+#include <bit>
 #include <chrono>
 #include <cmath>
 
@@ -38,6 +39,9 @@ absl::Status HypothesisEvaluatorOptions::Validate() const {
     return absl::InvalidArgumentError("HypothesisEvaluatorOptions.levels must be in [1, 4]");
   if (low_detail_faces < 0)
     return absl::InvalidArgumentError("HypothesisEvaluatorOptions.low_detail_faces must be >= 0");
+  if (supersample != 1 && supersample != 2 && supersample != 4)
+    return absl::InvalidArgumentError(absl::StrCat(
+        "HypothesisEvaluatorOptions.supersample must be 1, 2 or 4, got ", supersample));
   return absl::OkStatus();
 }
 
@@ -92,9 +96,12 @@ absl::Status HypothesisEvaluator::SetObservations(const std::vector<cv::Mat>& ma
   cameras_.assign(options_.levels, {});
   observed_.assign(options_.levels, {});
   for (int l = 0; l < options_.levels; ++l) {
+    const double scale = l == 0 ? options_.supersample : std::ldexp(1.0, -l);
     for (int v : observed_views_) {
-      cameras_[l].push_back(rig_.cameras[v].Scaled(std::ldexp(1.0, -l)));
-      cv::Mat mask = DownsampleSilhouette(masks[v], l);
+      cameras_[l].push_back(rig_.cameras[v].Scaled(scale));
+      // Level 0 enlarges the mask by the supersampling factor (each pixel a block); the others
+      // shrink it, rounding sizes as Camera::Scaled does.
+      cv::Mat mask = l == 0 ? masks[v] : DownsampleSilhouette(masks[v], l);
       if (mask.cols != cameras_[l].back().width || mask.rows != cameras_[l].back().height)
         cv::resize(mask, mask, cv::Size(cameras_[l].back().width, cameras_[l].back().height), 0, 0,
                    cv::INTER_NEAREST);
@@ -138,7 +145,12 @@ absl::Status HypothesisEvaluator::Render(const BodyParams& params, const Evaluat
 absl::Status HypothesisEvaluator::RenderHypothesis(const BodyParams& params,
                                                    const EvaluationLevel& level,
                                                    std::vector<cv::Mat>* masks) const {
-  return Render(params, level, masks, nullptr);
+  SCAPE_RETURN_IF_ERROR(Render(params, level, masks, nullptr));
+  if (level.level == 0 && options_.supersample > 1) {
+    const int down = std::countr_zero(static_cast<unsigned>(options_.supersample));
+    for (cv::Mat& m : *masks) m = DownsampleSilhouette(m, down);
+  }
+  return absl::OkStatus();
 }
 
 absl::StatusOr<double> HypothesisEvaluator::Evaluate(const BodyParams& params,
@@ -158,10 +170,14 @@ absl::StatusOr<double> HypothesisEvaluator::Evaluate(const BodyParams& params,
   }
   if (timing) timing->distance += Since(t);
   if (per_view) per_view->resize(masks.size());
+  // Distances are in pixels of the level's cameras: at a supersampled level 0, 1/supersample of
+  // the camera's pixel.
+  const double unit = level.level == 0 ? options_.supersample : 1.0;
   double total = 0;
   for (size_t v = 0; v < masks.size(); ++v) {
-    const SilhouetteScore s =
+    SilhouetteScore s =
         ScoreWithDistance(masks[v], regions[v], distance[v], observed[v], options_.cost);
+    s.cost /= unit;
     total += s.cost;
     if (per_view) (*per_view)[v] = s;
   }

@@ -28,6 +28,13 @@ struct HypothesisEvaluatorOptions {
   SynthesisPrecision precision = SynthesisPrecision::kFloat;
   int levels = 3;               // resolution levels prepared: full, ½, ¼ (1..4)
   int low_detail_faces = 4000;  // faces of the low-detail mesh; 0 builds none
+  // Full resolution (level 0) renders each hypothesis at this multiple of the camera's size (1, 2
+  // or 4) and scores it against the observed mask enlarged to match (each pixel a block), the cost
+  // divided by the factor so that it stays on the scale of pixels of the camera. A body's cost
+  // then moves in steps of a quarter pixel (at 2) instead of jumping as whole pixels cross its
+  // outline, so the local refinement sees the slope a step of a few millimetres makes instead of
+  // the pixel noise around it (see SequenceFitOptions.evaluator).
+  int supersample = 1;
   absl::Status Validate() const;
 };
 
@@ -65,13 +72,14 @@ class HypothesisEvaluator {
                                   std::vector<SilhouetteScore>* per_view = nullptr,
                                   EvaluationTiming* timing = nullptr) const;
 
-  // The rendered silhouettes of a hypothesis at a level (for overlays), one per observed view.
+  // The rendered silhouettes of a hypothesis at a level (for overlays), one per observed view, of
+  // the level's size (at level 0 the camera's, whatever `supersample`).
   absl::Status RenderHypothesis(const BodyParams& params, const EvaluationLevel& level,
                                 std::vector<cv::Mat>* masks) const;
 
   const Synthesizer& synthesizer() const { return *synthesizer_; }
   const LevelOfDetail* low_detail() const { return low_detail_ ? &*low_detail_ : nullptr; }
-  // Cameras of the observed views at a level.
+  // Cameras of the observed views at a level (at level 0, of `supersample` times the size).
   const std::vector<Camera>& Cameras(int level) const { return cameras_[level]; }
   int NumLevels() const { return options_.levels; }
 

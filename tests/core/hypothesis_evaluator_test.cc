@@ -1,5 +1,7 @@
 #include "core/fit/hypothesis_evaluator.h"
 
+#include <cmath>
+#include <cstdio>
 #include <random>
 #include <thread>
 
@@ -107,6 +109,60 @@ TEST_F(HypothesisEvaluatorTest, ConcurrentEvaluationsAgree) {
     });
   for (auto& th : pool) th.join();
   EXPECT_EQ(serial, parallel);
+}
+
+// The cost along a scan of transl.x over [0, 12 mm] in steps of 0.25 mm.
+std::vector<double> Scan(const HypothesisEvaluator& e, const BodyParams& truth) {
+  std::vector<double> c;
+  for (int k = 0; k <= 48; ++k) {
+    BodyParams p = truth;
+    p.transl.x() += 0.00025 * k;
+    c.push_back(e.Evaluate(p, {0, false}).value());
+  }
+  return c;
+}
+
+TEST_F(HypothesisEvaluatorTest, SupersamplingKeepsTheCostsScaleAndSmoothsIt) {
+  ASSERT_TRUE(evaluator_->SetObservations(masks_).ok());
+  HypothesisEvaluatorOptions eo;
+  eo.supersample = 2;
+  auto fine = HypothesisEvaluator::Create(model_, rig_, renderer_, eo).value();
+  ASSERT_TRUE(fine->SetObservations(masks_).ok());
+  EXPECT_EQ(fine->Cameras(0)[0].width, 320);  // level 0 at twice the camera's size
+  EXPECT_EQ(fine->Cameras(1)[0].width, 80);   // the others as before
+  std::vector<cv::Mat> rendered;
+  ASSERT_TRUE(fine->RenderHypothesis(truth_, {0, false}, &rendered).ok());
+  ASSERT_EQ(rendered.size(), 4u);
+  EXPECT_EQ(rendered[0].size(), masks_[0].size());  // overlays get the camera's size
+  // The same scale: in pixels of the camera, whatever the factor; the same precision and recall.
+  for (double dx : {0.02, 0.05, 0.1}) {
+    BodyParams p = truth_;
+    p.transl.x() += dx;
+    std::vector<SilhouetteScore> v1, v2;
+    const double c1 = evaluator_->Evaluate(p, {0, false}, &v1).value();
+    const double c2 = fine->Evaluate(p, {0, false}, &v2).value();
+    EXPECT_GT(c2, 0.7 * c1) << dx;
+    EXPECT_LT(c2, 1.4 * c1) << dx;
+    ASSERT_EQ(v2.size(), 4u);
+    for (int v = 0; v < 4; ++v) {
+      EXPECT_NEAR(v2[v].precision, v1[v].precision, 0.03) << dx;
+      EXPECT_NEAR(v2[v].recall, v1[v].recall, 0.03) << dx;
+    }
+  }
+  // A body moving by fractions of a pixel: the cost at 1x stays flat over some steps, where no
+  // pixel centre crosses the outline; supersampled it moves at every step.
+  const std::vector<double> s1 = Scan(*evaluator_, truth_), s2 = Scan(*fine, truth_);
+  const auto flat = [](const std::vector<double>& s) {
+    int n = 0;
+    for (size_t k = 1; k < s.size(); ++k) n += s[k] == s[k - 1];
+    return n;
+  };
+  EXPECT_GT(flat(s1), 0);
+  EXPECT_LT(flat(s2), flat(s1));
+  eo.supersample = 3;
+  auto bad = HypothesisEvaluator::Create(model_, rig_, renderer_, eo);
+  EXPECT_THAT(std::string(bad.status().message()),
+              HasSubstr("supersample must be 1, 2 or 4, got 3"));
 }
 
 TEST_F(HypothesisEvaluatorTest, NeedsObservationsAndValidLevels) {
