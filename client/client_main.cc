@@ -51,10 +51,10 @@ struct FitFlags {
               *track_layers = nullptr, *threads = nullptr, *betas = nullptr, *seed = nullptr,
               *time_budget = nullptr, *shape_frames = nullptr, *shape_rounds = nullptr,
               *motion_prior = nullptr, *refine = nullptr, *track_refine = nullptr,
-              *supersample = nullptr;
+              *supersample = nullptr, *cold_restarts = nullptr;
   uint32_t particles_v = 0, layers_v = 0, track_particles_v = 0, track_layers_v = 0, threads_v = 0,
            betas_v = 0, shape_frames_v = 0, shape_rounds_v = 0, refine_v = 0, track_refine_v = 0,
-           supersample_v = 0;
+           supersample_v = 0, cold_restarts_v = 0;
   uint64_t seed_v = 0;
   double time_budget_v = 0, motion_prior_v = 0;
   bool plain = false, no_jumps = false;
@@ -81,6 +81,9 @@ struct FitFlags {
     supersample = c->add_option("--supersample", supersample_v,
                                 "full resolution renders hypotheses at this multiple of the "
                                 "camera's size: 1, 2 or 4");
+    cold_restarts = c->add_option("--cold-restarts", cold_restarts_v,
+                                  "whole fits of a cold frame, each with its own seeds; the "
+                                  "lowest cost wins");
     refine = c->add_option("--refine-sweeps", refine_v, "local refinement sweeps, cold frames");
     track_refine = c->add_option("--track-refine-sweeps", track_refine_v,
                                  "local refinement sweeps, tracked frames");
@@ -103,6 +106,7 @@ struct FitFlags {
     if (shape_rounds->count()) o.set_shape_rounds(shape_rounds_v);
     if (motion_prior->count()) o.set_motion_prior_stddev(motion_prior_v);
     if (supersample->count()) o.set_supersample(supersample_v);
+    if (cold_restarts->count()) o.set_cold_restarts(cold_restarts_v);
     if (refine->count()) o.mutable_cold()->set_refine_sweeps(refine_v);
     if (track_refine->count()) o.mutable_track()->set_refine_sweeps(track_refine_v);
     if (plain) o.set_hierarchical(false);

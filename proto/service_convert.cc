@@ -243,6 +243,11 @@ absl::StatusOr<SequenceFitOptions> FitOptionsFromProto(const v1::FitOptions& o,
       return Bad(field + ".supersample", absl::StrCat(o.supersample(), " is not 1, 2 or 4"));
     out.evaluator.supersample = static_cast<int>(o.supersample());
   }
+  if (o.has_cold_restarts()) {
+    if (o.cold_restarts() < 1 || o.cold_restarts() > 16)
+      return Bad(field + ".cold_restarts", absl::StrCat(o.cold_restarts(), " is not in 1..16"));
+    out.cold_restarts = static_cast<int>(o.cold_restarts());
+  }
   if (o.has_low_detail_faces()) {
     if (o.low_detail_faces() != 0 && (o.low_detail_faces() < 100 || o.low_detail_faces() > 1000000))
       return Bad(field + ".low_detail_faces",
@@ -273,6 +278,7 @@ void FitOptionsToProto(const SequenceFitOptions& o, v1::FitOptions* out) {
   out->set_cost_a(o.evaluator.cost.a);
   out->set_low_detail_faces(o.evaluator.low_detail_faces);
   out->set_supersample(o.evaluator.supersample);
+  out->set_cold_restarts(o.cold_restarts);
 }
 
 void FrameFitToProto(const FrameFit& fit, v1::FrameResult* out) {

@@ -90,6 +90,7 @@ struct SearchArgs {
   int shape_rounds = SequenceFitOptions().shape_rounds;
   double motion_prior = SequenceFitOptions().motion_prior_stddev;
   int cold_jump_rounds = SequenceFitOptions().cold_jump_rounds;
+  int cold_restarts = SequenceFitOptions().cold_restarts;
   int headings = BodyFitOptions().headings;
   int heading_branches = BodyFitOptions().heading_branches;
   double prior_weight = BodyFitOptions().prior_weight;
@@ -128,6 +129,9 @@ struct SearchArgs {
         ->capture_default_str();
     c->add_option("--jump-rounds", cold_jump_rounds,
                   "rounds of kinematic jumps on a cold frame, each after one that lowered the cost")
+        ->capture_default_str();
+    c->add_option("--cold-restarts", cold_restarts,
+                  "whole fits of a cold frame, each with its own seeds; the lowest cost wins")
         ->capture_default_str();
     c->add_option("--shape-frames", shape_frames, "frames whose shapes make the sequence's shape")
         ->capture_default_str();
@@ -183,6 +187,7 @@ struct SearchArgs {
     o.shape_rounds = shape_rounds;
     o.motion_prior_stddev = motion_prior;
     o.cold_jump_rounds = cold_jump_rounds;
+    o.cold_restarts = cold_restarts;
     o.kinematic_jumps = !no_jumps;
     o.evaluator.cost.a = cost_a;
     o.evaluator.supersample = supersample;

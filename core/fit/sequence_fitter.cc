@@ -44,6 +44,9 @@ absl::Status SequenceFitOptions::Validate() const {
     return absl::InvalidArgumentError("SequenceFitOptions.motion_prior_stddev must be >= 0");
   if (!(jump_give_up_ratio >= 1))
     return absl::InvalidArgumentError("SequenceFitOptions.jump_give_up_ratio must be >= 1");
+  if (cold_restarts < 1 || cold_restarts > 16)
+    return absl::InvalidArgumentError(
+        absl::StrCat("SequenceFitOptions.cold_restarts must be in [1, 16], got ", cold_restarts));
   if (cold_jump_rounds < 1 || track_jump_rounds < 1)
     return absl::InvalidArgumentError(
         "SequenceFitOptions.cold_jump_rounds and track_jump_rounds must be >= 1");
@@ -120,92 +123,59 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
   const int nb = std::min(options_.cold.betas, model_->NumBetas());
   const bool shape_settled = shape_.size() > 0 && frames_fitted_ >= options_.shape_frames;
 
-  BodyFit fit;
+  // Restart k of a cold frame searches with seeds of its own (restart 0 with the options' seeds).
+  const auto reseeded = [](BodyFitOptions o, int restart) {
+    o.search.seed += static_cast<uint64_t>(restart) * 1000003;
+    return o;
+  };
   bool tracked = false;
-  std::vector<BodyParams> runners_up;  // a cold start's other polished heading branches
-  if (have_previous_) {
-    BodyFitOptions o = options_.track;
-    BodyParams start = previous_;
-    if (options_.motion_prior_stddev > 0) {
-      o.motion_prior_mean = previous_.body_pose;
-      o.motion_prior_stddev = options_.motion_prior_stddev;
-    }
-    if (shape_settled) {
-      start.betas = shape_;
-      o.fix_betas = true;
-    } else if (shape_.size() > 0) {
-      o.beta_prior_mean = shape_;
-    }
-    SCAPE_ASSIGN_OR_RETURN(fit,
-                           FitBody(*evaluator_, o, &start, Eigen::Vector3d::Zero(), ctl_left()));
-    tracked = true;
-    const double p = MeanOf(fit.per_view, &SilhouetteScore::precision);
-    const double r = MeanOf(fit.per_view, &SilhouetteScore::recall);
-    if (!fit.stopped && std::min(p, r) < options_.lost_threshold) {
-      // Lost: fit again from the silhouettes alone and keep the better.
-      spdlog::info("frame {}: track lost (precision {:.2f}, recall {:.2f}), fitting cold", frame, p,
-                   r);
-      auto centre = SilhouetteCentre(rig_, masks);
-      if (centre.ok()) {
-        BodyFitOptions c = options_.cold;
-        if (c.initial_pose.size() == 0) c.initial_pose = RelaxedPose(model_->skeleton);
-        if (shape_.size() > 0) c.beta_prior_mean = shape_;
-        SCAPE_ASSIGN_OR_RETURN(BodyFit cold, FitBody(*evaluator_, c, nullptr, *centre, ctl_left()));
-        cold.evaluations += fit.evaluations;
-        if (cold.cost < fit.cost) {
-          fit = std::move(cold);
-          tracked = false;
-        } else {
-          fit.evaluations = cold.evaluations;
-        }
-      }
-    }
-  } else {
-    SCAPE_ASSIGN_OR_RETURN(const Eigen::Vector3d centre, SilhouetteCentre(rig_, masks));
-    BodyFitOptions o = options_.cold;
+  // A cold start's search from the silhouettes' centre, then a tracked search from its answer and
+  // from each other surviving heading branch, as if it were the previous frame; the best polished
+  // one wins and the others go to `runners_up`. A polished fit is never worse than its start
+  // (FitBody keeps its start when nothing better turns up), and polishing the runner-up too lets a
+  // front/back flip lose on the evidence of the whole search.
+  const auto cold_fit = [&](const Eigen::Vector3d& centre, int restart,
+                            std::vector<BodyParams>* runners_up) -> absl::StatusOr<BodyFit> {
+    BodyFitOptions o = reseeded(options_.cold, restart);
     if (o.initial_pose.size() == 0) o.initial_pose = RelaxedPose(model_->skeleton);
-    SCAPE_ASSIGN_OR_RETURN(fit, FitBody(*evaluator_, o, nullptr, centre, ctl_left()));
-    if (options_.polish_cold && !fit.stopped) {
-      // A tracked search from the cold answer and from each other surviving heading branch, as
-      // if it were the previous frame; the best polished one wins. A polished fit is never worse
-      // than its start (FitBody keeps its start when nothing better turns up), and polishing the
-      // runner-up too lets a front/back flip lose on the evidence of the whole search.
-      std::vector<BodyParams> starts = {fit.params};
-      starts.insert(starts.end(), fit.alternatives.begin(), fit.alternatives.end());
-      int64_t evaluations = fit.evaluations;
-      std::optional<BodyFit> best;
-      for (const BodyParams& s : starts) {
-        BodyFitOptions t = options_.track;
-        t.refine_sweeps = options_.cold.refine_sweeps;
-        t.beta_prior_mean = s.betas;
-        SCAPE_ASSIGN_OR_RETURN(BodyFit polished,
-                               FitBody(*evaluator_, t, &s, Eigen::Vector3d::Zero(), ctl_left()));
-        evaluations += polished.evaluations;
-        spdlog::debug("frame {}: a cold branch at heading {:.3f} rad polishes to {:.3f}, cost "
-                      "{:.5f}",
-                      frame, s.global_orient[2], polished.params.global_orient[2], polished.cost);
-        const bool stopped = polished.stopped;
-        if (!best || polished.cost < best->cost) {
-          if (best) runners_up.push_back(best->params);
-          best = std::move(polished);
-        } else {
-          runners_up.push_back(polished.params);
-        }
-        if (stopped) break;
+    SCAPE_ASSIGN_OR_RETURN(BodyFit fit, FitBody(*evaluator_, o, nullptr, centre, ctl_left()));
+    if (!options_.polish_cold || fit.stopped) return fit;
+    std::vector<BodyParams> starts = {fit.params};
+    starts.insert(starts.end(), fit.alternatives.begin(), fit.alternatives.end());
+    int64_t evaluations = fit.evaluations;
+    std::optional<BodyFit> best;
+    for (const BodyParams& s : starts) {
+      BodyFitOptions t = reseeded(options_.track, restart);
+      t.refine_sweeps = options_.cold.refine_sweeps;
+      t.beta_prior_mean = s.betas;
+      SCAPE_ASSIGN_OR_RETURN(BodyFit polished,
+                             FitBody(*evaluator_, t, &s, Eigen::Vector3d::Zero(), ctl_left()));
+      evaluations += polished.evaluations;
+      spdlog::debug("frame {}: a cold branch at heading {:.3f} rad polishes to {:.3f}, cost {:.5f}",
+                    frame, s.global_orient[2], polished.params.global_orient[2], polished.cost);
+      const bool stopped = polished.stopped;
+      if (!best || polished.cost < best->cost) {
+        if (best) runners_up->push_back(best->params);
+        best = std::move(polished);
+      } else {
+        runners_up->push_back(polished.params);
       }
-      best->evaluations = evaluations;
-      fit = std::move(*best);
+      if (stopped) break;
     }
-  }
-  if (options_.kinematic_jumps && !fit.stopped) {
-    // The kinematic jumps of the answer and of a cold start's polished runners-up, each searched
-    // like a tracked frame (with the shape held as the frame's own search held it); the lowest
-    // cost wins. On a tracked frame only the refinement: its steps carry a jump into its new
-    // mode, and a short particle search from each jump did no better in the benchmark there, for
-    // more evaluations. A cold answer can be further off than the refinement's steps reach: with
-    // a search from each jump and the heading turns, bench fit --quick (clean, cold) went from
-    // MPJPE 81.5 to 35.1 mm for 30,900 instead of 16,900 evaluations per cold frame.
-    BodyFitOptions t = options_.track;
+    best->evaluations = evaluations;
+    return std::move(*best);
+  };
+  // The kinematic jumps of the answer and of a cold start's polished runners-up, each searched
+  // like a tracked frame (with the shape held as the frame's own search held it); the lowest cost
+  // wins. On a tracked frame only the refinement: its steps carry a jump into its new mode, and a
+  // short particle search from each jump did no better in the benchmark there, for more
+  // evaluations. A cold answer can be further off than the refinement's steps reach: with a search
+  // from each jump and the heading turns, bench fit --quick (clean, cold) went from MPJPE 81.5 to
+  // 35.1 mm for 30,900 instead of 16,900 evaluations per cold frame.
+  const auto jump = [&](BodyFit fit, const std::vector<BodyParams>& runners_up,
+                        int restart) -> absl::StatusOr<BodyFit> {
+    if (!options_.kinematic_jumps || fit.stopped) return fit;
+    BodyFitOptions t = reseeded(options_.track, restart);
     t.refine_only = tracked;
     t.refine_sweeps = std::max(1, (tracked ? options_.track : options_.cold).refine_sweeps);
     if (shape_settled) {
@@ -250,6 +220,66 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
     }
     fit.evaluations = evaluations;
     fit.stopped = fit.stopped || stopped;
+    return fit;
+  };
+
+  BodyFit fit;
+  if (have_previous_) {
+    BodyFitOptions o = options_.track;
+    BodyParams start = previous_;
+    if (options_.motion_prior_stddev > 0) {
+      o.motion_prior_mean = previous_.body_pose;
+      o.motion_prior_stddev = options_.motion_prior_stddev;
+    }
+    if (shape_settled) {
+      start.betas = shape_;
+      o.fix_betas = true;
+    } else if (shape_.size() > 0) {
+      o.beta_prior_mean = shape_;
+    }
+    SCAPE_ASSIGN_OR_RETURN(fit,
+                           FitBody(*evaluator_, o, &start, Eigen::Vector3d::Zero(), ctl_left()));
+    tracked = true;
+    const double p = MeanOf(fit.per_view, &SilhouetteScore::precision);
+    const double r = MeanOf(fit.per_view, &SilhouetteScore::recall);
+    if (!fit.stopped && std::min(p, r) < options_.lost_threshold) {
+      // Lost: fit again from the silhouettes alone and keep the better.
+      spdlog::info("frame {}: track lost (precision {:.2f}, recall {:.2f}), fitting cold", frame, p,
+                   r);
+      auto centre = SilhouetteCentre(rig_, masks);
+      if (centre.ok()) {
+        BodyFitOptions c = options_.cold;
+        if (c.initial_pose.size() == 0) c.initial_pose = RelaxedPose(model_->skeleton);
+        if (shape_.size() > 0) c.beta_prior_mean = shape_;
+        SCAPE_ASSIGN_OR_RETURN(BodyFit cold, FitBody(*evaluator_, c, nullptr, *centre, ctl_left()));
+        cold.evaluations += fit.evaluations;
+        if (cold.cost < fit.cost) {
+          fit = std::move(cold);
+          tracked = false;
+        } else {
+          fit.evaluations = cold.evaluations;
+        }
+      }
+    }
+    SCAPE_ASSIGN_OR_RETURN(fit, jump(std::move(fit), {}, 0));
+  } else {
+    // Each restart is a whole cold fit (search, polish, jumps) with its own seeds; the lowest cost
+    // wins. A restart cut short by the frame's time or a cancellation ends them, and loses unless
+    // it is the first or did better.
+    SCAPE_ASSIGN_OR_RETURN(const Eigen::Vector3d centre, SilhouetteCentre(rig_, masks));
+    int64_t evaluations = 0;
+    for (int restart = 0; restart < options_.cold_restarts; ++restart) {
+      std::vector<BodyParams> runners_up;
+      SCAPE_ASSIGN_OR_RETURN(BodyFit f, cold_fit(centre, restart, &runners_up));
+      SCAPE_ASSIGN_OR_RETURN(f, jump(std::move(f), runners_up, restart));
+      evaluations += f.evaluations;
+      spdlog::debug("frame {}: cold restart {} of {}: cost {:.5f}", frame, restart + 1,
+                    options_.cold_restarts, f.cost);
+      const bool stopped = f.stopped;
+      if (restart == 0 || f.cost < fit.cost) fit = std::move(f);
+      if (stopped) break;
+    }
+    fit.evaluations = evaluations;
   }
 
   // The shared shape, until it settles (then the search holds it): fitted to the kept shape frames

@@ -81,6 +81,9 @@ struct SequenceFitOptions {
   double motion_prior_stddev = 0;
   // After a cold fit, a tracked search from its answer (polishing it at the tracking cost).
   bool polish_cold = true;
+  // A cold frame is fitted this many times (search, polish and jumps), each with its own seeds,
+  // and the lowest cost wins: the search alone lands in a different mode for each seed.
+  int cold_restarts = 1;
   // Kinematic jumps (core/fit/kinematic_jumps.h): after each frame's search, its body (and on a
   // cold frame each polished runner-up heading branch) with the root turned back to its children
   // (cold frames only), with the arms, the legs, or both exchanged left for right, and turned

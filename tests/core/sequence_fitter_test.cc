@@ -247,6 +247,49 @@ TEST_F(SequenceFitterTest, IsDeterministicForASeedWhateverTheThreads) {
   EXPECT_EQ(results[0].global_orient, results[1].global_orient);
 }
 
+TEST_F(SequenceFitterTest, ColdRestartsKeepTheLowestCostOfWholeFitsWithTheirOwnSeeds) {
+  // Restart k is the whole cold fit with every search's seed moved by k * 1000003: fitted alone
+  // with those seeds, each restart gives its own answer, and two restarts keep the cheaper one
+  // and count both's evaluations.
+  std::vector<FrameFit> alone;
+  for (const uint64_t seed : {uint64_t{1}, uint64_t{1} + 1000003}) {
+    SequenceFitOptions o = options_;
+    o.cold.search.seed = o.track.search.seed = seed;
+    auto fitter = SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, o).value();
+    auto fit = fitter->FitFrame(0, 0, scene_.masks);
+    ASSERT_TRUE(fit.ok()) << fit.status();
+    alone.push_back(*fit);
+  }
+  ASSERT_NE(alone[0].cost, alone[1].cost) << "the seeds should land apart";
+  const FrameFit& cheaper = alone[0].cost < alone[1].cost ? alone[0] : alone[1];
+  SequenceFitOptions o = options_;
+  o.cold_restarts = 2;
+  auto fitter = SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, o).value();
+  auto fit = fitter->FitFrame(0, 0, scene_.masks);
+  ASSERT_TRUE(fit.ok()) << fit.status();
+  EXPECT_FALSE(fit->tracked);
+  EXPECT_EQ(fit->cost, cheaper.cost);
+  EXPECT_EQ(fit->params.body_pose, cheaper.params.body_pose);
+  EXPECT_EQ(fit->params.betas, cheaper.params.betas);
+  EXPECT_EQ(fit->evaluations, alone[0].evaluations + alone[1].evaluations);
+  // A tracked frame is not restarted.
+  BodyParams bent = scene_.truth;
+  bent.body_pose[0] += 0.1;
+  auto next = fitter->FitFrame(1, 0.04, MasksOf(bent));
+  ASSERT_TRUE(next.ok()) << next.status();
+  EXPECT_TRUE(next->tracked);
+  EXPECT_LT(next->evaluations, fit->evaluations / 2);
+
+  for (const int bad : {0, 17}) {
+    o.cold_restarts = bad;
+    auto created = SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, o);
+    ASSERT_FALSE(created.ok());
+    EXPECT_NE(created.status().message().find("cold_restarts must be in [1, 16]"),
+              std::string::npos)
+        << created.status();
+  }
+}
+
 TEST_F(SequenceFitterTest, RendersAndSynthesizesBodies) {
   auto fitter = SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, options_).value();
   auto masks = fitter->RenderSilhouettes(scene_.truth);

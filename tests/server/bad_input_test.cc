@@ -258,6 +258,8 @@ TEST_F(BadInputTest, OptionsStartAndLabel) {
        "options.motion_prior_stddev: -0.1 is not in [0, 1]"},
       {[](v1::CreateSessionRequest* r) { r->mutable_options()->set_supersample(3); },
        "options.supersample: 3 is not 1, 2 or 4"},
+      {[](v1::CreateSessionRequest* r) { r->mutable_options()->set_cold_restarts(0); },
+       "options.cold_restarts: 0 is not in 1..16"},
       {[](v1::CreateSessionRequest* r) { r->mutable_options()->set_low_detail_faces(5); },
        "options.low_detail_faces: 5 is not 0 or in 100..1000000"},
       {[](v1::CreateSessionRequest* r) {
