@@ -82,8 +82,16 @@ struct SequenceFitOptions {
   // After a cold fit, a tracked search from its answer (polishing it at the tracking cost).
   bool polish_cold = true;
   // A cold frame is fitted this many times (search, polish and jumps), each with its own seeds,
-  // and the lowest cost wins: the search alone lands in a different mode for each seed.
-  int cold_restarts = 1;
+  // and the lowest cost wins: the search lands in a different mode for each seed, and with the
+  // supersampled cost (`evaluator`) the lower cost is the better body. On bench fit --quick's
+  // captures the cost ranked every pair of one cold MakeHuman frame's answers as their MPJPE did
+  // (0.00162, 0.00136, 0.00124, 0.00107 for 32.6, 28.1, 25.4, 20.4 mm), where at whole pixels it
+  // misranked both pairs (0.00169 for 27.9 mm against 0.00216 for 24.5 mm). With the supersampled
+  // cost, a second restart took tracking (all frames) from MPJPE 24.3 and 24.0 mm to 21.9 and
+  // 23.2 mm on MakeHuman (search seeds 1 and 2) and from 17.2 and 15.7 to 16.5 and 14.6 mm on the
+  // default model, for about 2.5 times the cold frame's time (MakeHuman 146 s against 58 s at
+  // whole pixels and one restart).
+  int cold_restarts = 2;
   // Kinematic jumps (core/fit/kinematic_jumps.h): after each frame's search, its body (and on a
   // cold frame each polished runner-up heading branch) with the root turned back to its children
   // (cold frames only), with the arms, the legs, or both exchanged left for right, and turned
@@ -122,9 +130,22 @@ struct SequenceFitOptions {
   // the body equally (a = 0.5): with the seed's a = 0.75 the search settles on bodies that are too
   // small, inside the silhouettes (recall 0.65 against 0.83, MPJPE 325 against 54 mm on the same
   // frames; see the note on issue 5).
+  // Full resolution renders at twice the camera's size (supersample 2): at whole pixels the cost
+  // near an answer is pixel noise (a translation scan of ±4 mm shows bumps of 2e-5, and from a
+  // tracked MakeHuman fit toward its registered truth the straight line lowers the cost while
+  // every single coordinate raises it), which stalls the refinement and ranks answers at random.
+  // On bench fit --quick's captures (track, all frames, one restart, search seeds 1 and 2) it took
+  // the default model from MPJPE 18.4 and 17.9 mm to 17.2 and 15.7 mm (vertex 14.8 and 15.1 ->
+  // 13.1 and 13.4 mm) and MakeHuman's vertex error from 15.2 and 22.0 to 14.6 and 17.4 mm (MPJPE
+  // 22.5 and 25.8 -> 24.3 and 24.0 mm: its cold frames land apart, which the restarts then sort);
+  // tracked from a MakeHuman subject's registered body, 15.6 -> 13.7 mm. Together with the second
+  // cold restart: the default model 18.2 -> 15.5 mm (vertex 14.9 -> 12.4 mm, 2 seeds), MakeHuman
+  // 23.8 -> 22.0 mm (vertex 17.9 -> 15.2 mm, 3 seeds). A tracked frame takes about 1.6 times as
+  // long (MakeHuman 3.6 s against 2.3 s).
   HypothesisEvaluatorOptions evaluator = [] {
     HypothesisEvaluatorOptions o;
     o.cost.a = 0.5;
+    o.supersample = 2;
     return o;
   }();
   absl::Status Validate() const;

@@ -40,6 +40,7 @@ class SequenceFitterTest : public ::testing::Test {
     options_.track.search.layers = 4;
     options_.shape_frames = 2;
     options_.evaluator.low_detail_faces = 600;
+    options_.cold_restarts = 1;  // one whole fit per cold frame, but in the test of restarts
   }
 
   std::vector<cv::Mat> MasksOf(const BodyParams& p) {

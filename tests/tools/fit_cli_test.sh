@@ -12,7 +12,8 @@ trap 'rm -rf "$dir"' EXIT
   --out "$dir/cap" > /dev/null
 "$scape" --log-level debug fit --model "$dir/m.scape" --capture "$dir/cap" --out "$dir/fit" \
   --particles 40 --layers 6 --track-particles 30 --track-layers 3 --betas 2 --refine-sweeps 1 \
-  --overlays --format obj > "$dir/fit.json"
+  --cold-restarts 1 --overlays --format obj > "$dir/fit.json"
+grep -q 'frame 0: cold restart 1 of 1: cost' "$dir/fit.json"
 # The cold frame's 4 heading hypotheses, each with the legs held and with the stride searched in
 # the first stage, all go through the limb stage before they are ranked.
 test "$(grep -c 'frame 0: a heading branch at .* ends the limb stage' "$dir/fit.json")" -eq 8
