@@ -86,12 +86,15 @@ struct SequenceFitOptions {
   // supersampled cost (`evaluator`) the lower cost is the better body. On bench fit --quick's
   // captures the cost ranked every pair of one cold MakeHuman frame's answers as their MPJPE did
   // (0.00162, 0.00136, 0.00124, 0.00107 for 32.6, 28.1, 25.4, 20.4 mm), where at whole pixels it
-  // misranked both pairs (0.00169 for 27.9 mm against 0.00216 for 24.5 mm). With the supersampled
-  // cost, a second restart took tracking (all frames) from MPJPE 24.3 and 24.0 mm to 21.9 and
-  // 23.2 mm on MakeHuman (search seeds 1 and 2) and from 17.2 and 15.7 to 16.5 and 14.6 mm on the
-  // default model, for about 2.5 times the cold frame's time (MakeHuman 146 s against 58 s at
-  // whole pixels and one restart).
-  int cold_restarts = 2;
+  // misranked both pairs (0.00169 for 27.9 mm against 0.00216 for 24.5 mm), and restarts there
+  // made it worse (seed 1, 2 restarts: 25.0 against 22.5 mm). With the supersampled cost, the
+  // tracking (all frames) of MakeHuman's search seeds 1 and 2 went from MPJPE 24.3 and 24.0 mm
+  // with one restart to 21.9 and 23.2 mm with two and 18.9 and 20.3 mm with three; seed 3 from
+  // 20.8 mm with two to 21.4 with three (vertex 13.6, 18.2, 13.7 -> 11.9, 12.5, 13.4 mm); the
+  // default model's seeds 1 and 2 from 17.2 and 15.7 to 16.5 and 14.6 mm with two. Each restart
+  // costs a whole cold frame (MakeHuman's took 58 s at whole pixels and one restart, 146 s with
+  // two, 220–263 s with three).
+  int cold_restarts = 3;
   // Kinematic jumps (core/fit/kinematic_jumps.h): after each frame's search, its body (and on a
   // cold frame each polished runner-up heading branch) with the root turned back to its children
   // (cold frames only), with the arms, the legs, or both exchanged left for right, and turned
@@ -140,8 +143,9 @@ struct SequenceFitOptions {
   // 22.5 and 25.8 -> 24.3 and 24.0 mm: its cold frames land apart, which the restarts then sort);
   // tracked from a MakeHuman subject's registered body, 15.6 -> 13.7 mm. Together with the second
   // cold restart: the default model 18.2 -> 15.5 mm (vertex 14.9 -> 12.4 mm, 2 seeds), MakeHuman
-  // 23.8 -> 22.0 mm (vertex 17.9 -> 15.2 mm, 3 seeds). A tracked frame takes about 1.6 times as
-  // long (MakeHuman 3.6 s against 2.3 s).
+  // 23.8 -> 22.0 mm (vertex 17.9 -> 15.2 mm, 3 seeds); with three restarts MakeHuman 20.2 mm
+  // (vertex 12.6 mm). A tracked frame takes about 1.6 times as long (MakeHuman 3.6 s against
+  // 2.3 s).
   HypothesisEvaluatorOptions evaluator = [] {
     HypothesisEvaluatorOptions o;
     o.cost.a = 0.5;
