@@ -51,12 +51,12 @@ struct FitFlags {
               *track_layers = nullptr, *threads = nullptr, *betas = nullptr, *seed = nullptr,
               *time_budget = nullptr, *shape_frames = nullptr, *shape_rounds = nullptr,
               *motion_prior = nullptr, *refine = nullptr, *track_refine = nullptr,
-              *supersample = nullptr, *cold_restarts = nullptr;
+              *supersample = nullptr, *cold_restarts = nullptr, *motion_prediction = nullptr;
   uint32_t particles_v = 0, layers_v = 0, track_particles_v = 0, track_layers_v = 0, threads_v = 0,
            betas_v = 0, shape_frames_v = 0, shape_rounds_v = 0, refine_v = 0, track_refine_v = 0,
            supersample_v = 0, cold_restarts_v = 0;
   uint64_t seed_v = 0;
-  double time_budget_v = 0, motion_prior_v = 0;
+  double time_budget_v = 0, motion_prior_v = 0, motion_prediction_v = 0;
   bool plain = false, no_jumps = false;
 
   void Add(CLI::App* c) {
@@ -78,6 +78,10 @@ struct FitFlags {
     motion_prior = c->add_option("--motion-prior", motion_prior_v,
                                  "radians: a tracked frame's joint angles held near the previous "
                                  "frame's (0: no such prior)");
+    motion_prediction = c->add_option("--motion-prediction", motion_prediction_v,
+                                      "a tracked frame starts from the previous body moved on by "
+                                      "this fraction of its last change, [0, 1] (0: the previous "
+                                      "body)");
     supersample = c->add_option("--supersample", supersample_v,
                                 "full resolution renders hypotheses at this multiple of the "
                                 "camera's size: 1, 2 or 4");
@@ -105,6 +109,7 @@ struct FitFlags {
     if (shape_frames->count()) o.set_shape_frames(shape_frames_v);
     if (shape_rounds->count()) o.set_shape_rounds(shape_rounds_v);
     if (motion_prior->count()) o.set_motion_prior_stddev(motion_prior_v);
+    if (motion_prediction->count()) o.set_motion_prediction(motion_prediction_v);
     if (supersample->count()) o.set_supersample(supersample_v);
     if (cold_restarts->count()) o.set_cold_restarts(cold_restarts_v);
     if (refine->count()) o.mutable_cold()->set_refine_sweeps(refine_v);

@@ -226,6 +226,12 @@ absl::StatusOr<SequenceFitOptions> FitOptionsFromProto(const v1::FitOptions& o,
                  absl::StrCat(o.motion_prior_stddev(), " is not in [0, 1]"));
     out.motion_prior_stddev = o.motion_prior_stddev();
   }
+  if (o.has_motion_prediction()) {
+    if (!(o.motion_prediction() >= 0 && o.motion_prediction() <= 1))
+      return Bad(field + ".motion_prediction",
+                 absl::StrCat(o.motion_prediction(), " is not in [0, 1]"));
+    out.motion_prediction = o.motion_prediction();
+  }
   if (o.has_lost_threshold()) {
     if (!(o.lost_threshold() >= 0 && o.lost_threshold() <= 1))
       return Bad(field + ".lost_threshold", absl::StrCat(o.lost_threshold(), " is not in [0, 1]"));
@@ -272,6 +278,7 @@ void FitOptionsToProto(const SequenceFitOptions& o, v1::FitOptions* out) {
   out->set_shape_frames(o.shape_frames);
   out->set_shape_rounds(o.shape_rounds);
   out->set_motion_prior_stddev(o.motion_prior_stddev);
+  out->set_motion_prediction(o.motion_prediction);
   out->set_lost_threshold(o.lost_threshold);
   out->set_hierarchical(o.cold.hierarchical);
   out->set_kinematic_jumps(o.kinematic_jumps);

@@ -89,6 +89,7 @@ struct SearchArgs {
   int shape_frames = SequenceFitOptions().shape_frames;
   int shape_rounds = SequenceFitOptions().shape_rounds;
   double motion_prior = SequenceFitOptions().motion_prior_stddev;
+  double motion_prediction = SequenceFitOptions().motion_prediction;
   int cold_jump_rounds = SequenceFitOptions().cold_jump_rounds;
   int cold_restarts = SequenceFitOptions().cold_restarts;
   int headings = BodyFitOptions().headings;
@@ -140,8 +141,13 @@ struct SearchArgs {
                   "mean of the frames' own shapes)")
         ->capture_default_str();
     c->add_option("--motion-prior", motion_prior,
-                  "standard deviation (radians) of a tracked frame's joint angles about the "
-                  "previous frame's (0: no such prior)")
+                  "standard deviation (radians) of a tracked frame's joint angles about its "
+                  "start's, the previous frame's or their prediction (0: no such prior)")
+        ->capture_default_str();
+    c->add_option("--motion-prediction", motion_prediction,
+                  "a tracked frame after a tracked one starts from the previous body moved on by "
+                  "this fraction of its change from the frame before (position, root rotation, "
+                  "joint angles), in [0, 1] (0: the previous body)")
         ->capture_default_str();
     c->add_option("--headings", headings, "heading hypotheses of a cold start")
         ->capture_default_str();
@@ -186,6 +192,7 @@ struct SearchArgs {
     o.shape_frames = shape_frames;
     o.shape_rounds = shape_rounds;
     o.motion_prior_stddev = motion_prior;
+    o.motion_prediction = motion_prediction;
     o.cold_jump_rounds = cold_jump_rounds;
     o.cold_restarts = cold_restarts;
     o.kinematic_jumps = !no_jumps;

@@ -10,6 +10,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "core/body/human_skeleton.h"
+#include "core/body/rotation.h"
 #include "core/fit/measurements.h"
 #include "core/util/status_macros.h"
 #include "spdlog/spdlog.h"
@@ -29,6 +30,27 @@ Eigen::VectorXd RelaxedPose(const Skeleton& skeleton) {
   return pose;
 }
 
+BodyParams PredictMotion(const Skeleton& skeleton, const BodyParams& before,
+                         const BodyParams& previous, double fraction) {
+  BodyParams out = previous;
+  if (fraction == 0) return out;
+  out.transl += fraction * (previous.transl - before.transl);
+  // The root's turn from `before` to `previous` (world axes), taken on by the fraction.
+  const Eigen::Matrix3d r = AxisAngleToMatrix(previous.global_orient);
+  const Eigen::Vector3d turn =
+      MatrixToAxisAngle(r * AxisAngleToMatrix(before.global_orient).transpose());
+  out.global_orient = MatrixToAxisAngle(AxisAngleToMatrix(fraction * turn) * r);
+  if (before.body_pose.size() == previous.body_pose.size())
+    out.body_pose += fraction * (previous.body_pose - before.body_pose);
+  for (int j = 0; j < skeleton.NumJoints(); ++j)
+    for (size_t k = 0; k < skeleton.joint(j).dofs.size(); ++k) {
+      const JointDof& dof = skeleton.joint(j).dofs[k];
+      double& v = out.body_pose[skeleton.DofOffset(j) + static_cast<int>(k)];
+      v = std::clamp(v, dof.min_angle, dof.max_angle);
+    }
+  return out;
+}
+
 absl::Status SequenceFitOptions::Validate() const {
   SCAPE_RETURN_IF_ERROR(cold.Validate());
   SCAPE_RETURN_IF_ERROR(track.Validate());
@@ -42,6 +64,8 @@ absl::Status SequenceFitOptions::Validate() const {
     return absl::InvalidArgumentError("SequenceFitOptions.lost_threshold must be in [0, 1)");
   if (!(motion_prior_stddev >= 0))
     return absl::InvalidArgumentError("SequenceFitOptions.motion_prior_stddev must be >= 0");
+  if (!(motion_prediction >= 0 && motion_prediction <= 1))
+    return absl::InvalidArgumentError("SequenceFitOptions.motion_prediction must be in [0, 1]");
   if (!(jump_give_up_ratio >= 1))
     return absl::InvalidArgumentError("SequenceFitOptions.jump_give_up_ratio must be >= 1");
   if (cold_restarts < 1 || cold_restarts > 16)
@@ -84,6 +108,7 @@ absl::Status SequenceFitter::SetStart(const BodyParams& start) {
   SCAPE_RETURN_IF_ERROR(model_->skeleton.CheckParams(start, model_->NumBetas()));
   previous_ = start;
   have_previous_ = true;
+  have_before_previous_ = false;
   if (start.betas.size() > 0) {
     shape_ = start.betas;
     shape_weight_ = 1;
@@ -93,11 +118,18 @@ absl::Status SequenceFitter::SetStart(const BodyParams& start) {
 
 void SequenceFitter::Reset() {
   have_previous_ = false;
+  have_before_previous_ = false;
   shape_.resize(0);
   shape_weight_ = 0;
   shape_bodies_.clear();
   shape_next_ = 0;
   frames_fitted_ = 0;
+}
+
+std::optional<BodyParams> SequenceFitter::NextStart() const {
+  if (!have_previous_) return std::nullopt;
+  if (!have_before_previous_) return previous_;
+  return PredictMotion(model_->skeleton, before_previous_, previous_, options_.motion_prediction);
 }
 
 absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
@@ -226,9 +258,9 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
   BodyFit fit;
   if (have_previous_) {
     BodyFitOptions o = options_.track;
-    BodyParams start = previous_;
+    BodyParams start = *NextStart();
     if (options_.motion_prior_stddev > 0) {
-      o.motion_prior_mean = previous_.body_pose;
+      o.motion_prior_mean = start.body_pose;
       o.motion_prior_stddev = options_.motion_prior_stddev;
     }
     if (shape_settled) {
@@ -339,6 +371,8 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
       shape_weight_ += w;
     }
   }
+  have_before_previous_ = tracked;
+  before_previous_ = previous_;
   previous_ = fit.params;
   have_previous_ = true;
   ++frames_fitted_;

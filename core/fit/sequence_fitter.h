@@ -16,6 +16,7 @@
 #include <functional>
 #include <memory>
 #include <numbers>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
@@ -79,6 +80,11 @@ struct SequenceFitOptions {
   // registered body, 3 search seeds each, its tracked frames came to 13.3 mm at 0.1 against 15.5
   // without, 14.0 at 0.05 and 15.1 at 0.2.
   double motion_prior_stddev = 0;
+  // A tracked frame whose previous frame was tracked too starts from PredictMotion(the frame
+  // before it, the previous frame, motion_prediction), which also centres the motion prior: the
+  // previous body moved on by this fraction of its last change (0: the previous body; 1: constant
+  // velocity).
+  double motion_prediction = 0;
   // After a cold fit, a tracked search from its answer (polishing it at the tracking cost).
   bool polish_cold = true;
   // A cold frame is fitted this many times (search, polish and jumps), each with its own seeds,
@@ -192,6 +198,10 @@ class SequenceFitter {
   absl::Status SetStart(const BodyParams& start);
   // Forgets the previous frame and the shape: the next frame is fitted cold.
   void Reset();
+  // The body the next frame's search starts from: the previous frame's (or SetStart's), moved on
+  // by PredictMotion when the frame before it was tracked too; empty when it is fitted cold. Its
+  // betas are the previous body's (a frame after the shape frames holds the sequence's shape).
+  std::optional<BodyParams> NextStart() const;
 
   // The synthesized body (world, metres, the template's faces).
   absl::StatusOr<TriMesh> SynthesizeMesh(const BodyParams& params) const;
@@ -219,6 +229,9 @@ class SequenceFitter {
   std::unique_ptr<WorkerPool> pool_;
   bool have_previous_ = false;
   BodyParams previous_;
+  // The frame before previous_, when both were fitted in one track (for motion_prediction).
+  bool have_before_previous_ = false;
+  BodyParams before_previous_;
   Eigen::VectorXd shape_;
   double shape_weight_ = 0;
   // The frames the shape is fitted to at once: each one's observations and body (its latest).
@@ -236,6 +249,12 @@ class SequenceFitter {
 // HumanJoints or the MakeHuman rig's A-pose), so that the torso stage of a hierarchical search is
 // not misled by raised arms; the rest pose for other skeletons.
 Eigen::VectorXd RelaxedPose(const Skeleton& skeleton);
+
+// A tracked frame's prediction: `previous` with its position, its root's rotation and its joint
+// angles moved on by `fraction` of their change since `before` (the root turned by that fraction
+// of its turn, in world axes), the angles kept inside their limits; the betas are previous's.
+BodyParams PredictMotion(const Skeleton& skeleton, const BodyParams& before,
+                         const BodyParams& previous, double fraction);
 
 // One frame's result as a JSON object (one line, for JSONL): frame, timestamp_s, betas, body_pose,
 // global_orient, transl, joints {name: [x, y, z]}, measurements {name: value}, views [{camera,

@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include "core/body/human_skeleton.h"
+#include "core/body/rotation.h"
 #include "core/fit/fit_accuracy.h"
 #include "tests/core/test_util.h"
 #include "tests/core/tube_scene.h"
@@ -291,6 +292,72 @@ TEST_F(SequenceFitterTest, ColdRestartsKeepTheLowestCostOfWholeFitsWithTheirOwnS
   }
 }
 
+TEST_F(SequenceFitterTest, ATrackedFrameAfterATrackedOneStartsFromTheMotionsPrediction) {
+  // The tube slides 4 cm along x each frame. After two tracked frames the next start is the last
+  // body moved on by the fraction of its last change; moved on all the way, its surface is nearer
+  // the next frame's truth than the last body's is. Without prediction it is the last body.
+  const auto truth = [&](int f) {
+    BodyParams p = scene_.truth;
+    p.transl.x() += 0.04 * f;
+    return p;
+  };
+  for (const double fraction : {0.0, 1.0}) {
+    SequenceFitOptions o = options_;
+    o.motion_prediction = fraction;
+    auto fitter = SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, o).value();
+    // Where a body's surface is: the mean of its vertices.
+    const auto centre = [&](const BodyParams& p) -> Eigen::Vector3d {
+      return fitter->SynthesizeMesh(p).value().vertices.colwise().mean().transpose();
+    };
+    EXPECT_FALSE(fitter->NextStart().has_value());  // cold
+    std::vector<FrameFit> fits;
+    for (int f = 0; f < 3; ++f) {
+      auto fit = fitter->FitFrame(f, 0.04 * f, MasksOf(truth(f)));
+      ASSERT_TRUE(fit.ok()) << fit.status();
+      fits.push_back(*fit);
+      ASSERT_TRUE(fitter->NextStart().has_value());
+      // After the cold frame the start is that frame's body whatever the fraction.
+      if (f == 0) {
+        EXPECT_EQ(fitter->NextStart()->transl, fit->params.transl);
+      }
+    }
+    const BodyParams next = *fitter->NextStart();
+    const BodyParams expected =
+        PredictMotion(scene_.model->skeleton, fits[1].params, fits[2].params, fraction);
+    EXPECT_EQ(next.transl, expected.transl);
+    EXPECT_EQ(next.global_orient, expected.global_orient);
+    EXPECT_EQ(next.body_pose, expected.body_pose);
+    EXPECT_EQ(next.betas, fits[2].params.betas);
+    const Eigen::Vector3d goal = centre(truth(3));
+    if (fraction == 0) {
+      EXPECT_EQ(next.transl, fits[2].params.transl);
+    } else {
+      EXPECT_LT((centre(next) - goal).norm(), 0.5 * (centre(fits[2].params) - goal).norm())
+          << "predicted " << centre(next).transpose() << ", last "
+          << centre(fits[2].params).transpose() << ", truth " << goal.transpose();
+    }
+    // The frame is tracked from there and found.
+    auto fit = fitter->FitFrame(3, 0.12, MasksOf(truth(3)));
+    ASSERT_TRUE(fit.ok()) << fit.status();
+    EXPECT_TRUE(fit->tracked);
+    EXPECT_LT((centre(fit->params) - goal).norm(), 0.01);
+    // SetStart and Reset forget the motion.
+    ASSERT_TRUE(fitter->SetStart(fit->params).ok());
+    EXPECT_EQ(fitter->NextStart()->transl, fit->params.transl);
+    fitter->Reset();
+    EXPECT_FALSE(fitter->NextStart().has_value());
+  }
+  for (const double bad : {-0.1, 1.5, std::nan("")}) {
+    SequenceFitOptions o = options_;
+    o.motion_prediction = bad;
+    auto created = SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, o);
+    ASSERT_FALSE(created.ok());
+    EXPECT_NE(created.status().message().find("motion_prediction must be in [0, 1]"),
+              std::string::npos)
+        << created.status();
+  }
+}
+
 TEST_F(SequenceFitterTest, RendersAndSynthesizesBodies) {
   auto fitter = SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, options_).value();
   auto masks = fitter->RenderSilhouettes(scene_.truth);
@@ -419,6 +486,44 @@ TEST(FitAccuracy, ComparesJointsVerticesAndHeight) {
   EXPECT_NEAR(f.at("vertex_error_mm").get<double>(), 2.0, 1e-9);
   EXPECT_NEAR(f.at("joint_error_mm").at("pelvis").get<double>(), 10.0, 1e-9);
   EXPECT_FALSE(FrameAccuracyToJson(FrameAccuracy{}).contains("joint_error_mm"));
+}
+
+TEST(PredictMotion, MovesTheBodyOnByAFractionOfItsLastChangeInsideTheLimits) {
+  const Skeleton skel = Skeleton::Create(HumanJoints()).value();
+  BodyParams before, previous;
+  before.transl = Eigen::Vector3d(0.1, 0.2, 0.9);
+  previous.transl = Eigen::Vector3d(0.14, 0.17, 0.9);
+  before.global_orient = Eigen::Vector3d(0, 0, 3.0);  // turning through ±π about z
+  previous.global_orient = Eigen::Vector3d(0, 0, 3.1);
+  before.body_pose = previous.body_pose = Eigen::VectorXd::Zero(skel.NumPoseDofs());
+  before.body_pose[0] = 0.1;
+  previous.body_pose[0] = 0.2;
+  // The elbow's flexion runs towards its limit.
+  const int elbow = skel.DofOffset(skel.FindJoint("l_forearm"));
+  const JointDof& dof = skel.joint(skel.FindJoint("l_forearm")).dofs[0];
+  before.body_pose[elbow] = dof.max_angle - 0.15;
+  previous.body_pose[elbow] = dof.max_angle - 0.05;
+  previous.betas = Eigen::Vector3d(0.5, -0.2, 0.1);
+  before.betas = Eigen::Vector3d::Zero(3);
+
+  const BodyParams same = PredictMotion(skel, before, previous, 0);
+  EXPECT_EQ(same.transl, previous.transl);
+  EXPECT_EQ(same.global_orient, previous.global_orient);
+  EXPECT_EQ(same.body_pose, previous.body_pose);
+
+  const BodyParams on = PredictMotion(skel, before, previous, 1);
+  EXPECT_TRUE(on.transl.isApprox(Eigen::Vector3d(0.18, 0.14, 0.9), 1e-12));
+  EXPECT_NEAR(on.body_pose[0], 0.3, 1e-12);
+  EXPECT_EQ(on.body_pose[elbow], dof.max_angle);  // held at the limit, not 0.05 past it
+  EXPECT_EQ(on.betas, previous.betas);
+  // The root turned 0.1 rad about z, and turns 0.1 more: to 3.2 rad, i.e. −(2π − 3.2).
+  const Eigen::Matrix3d expected = AxisAngleToMatrix(Eigen::Vector3d(0, 0, 3.2));
+  EXPECT_TRUE(AxisAngleToMatrix(on.global_orient).isApprox(expected, 1e-9))
+      << on.global_orient.transpose();
+  const BodyParams half = PredictMotion(skel, before, previous, 0.5);
+  EXPECT_TRUE(AxisAngleToMatrix(half.global_orient)
+                  .isApprox(AxisAngleToMatrix(Eigen::Vector3d(0, 0, 3.15)), 1e-9));
+  EXPECT_NEAR(half.body_pose[0], 0.25, 1e-12);
 }
 
 TEST(RelaxedPose, HangsTheArmsOfTheHumanSkeletonWhateverItsRestPose) {

@@ -256,6 +256,8 @@ TEST_F(BadInputTest, OptionsStartAndLabel) {
        "options.shape_rounds: 9 is not in 0..8"},
       {[](v1::CreateSessionRequest* r) { r->mutable_options()->set_motion_prior_stddev(-0.1); },
        "options.motion_prior_stddev: -0.1 is not in [0, 1]"},
+      {[](v1::CreateSessionRequest* r) { r->mutable_options()->set_motion_prediction(1.5); },
+       "options.motion_prediction: 1.5 is not in [0, 1]"},
       {[](v1::CreateSessionRequest* r) { r->mutable_options()->set_supersample(3); },
        "options.supersample: 3 is not 1, 2 or 4"},
       {[](v1::CreateSessionRequest* r) { r->mutable_options()->set_cold_restarts(0); },

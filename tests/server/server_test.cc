@@ -14,6 +14,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "core/fit/sequence_fitter.h"
 #include "tests/server/daemon_fixture.h"
 
 namespace scape::testing {
@@ -90,6 +91,29 @@ TEST_F(DaemonTest, SessionOptionsReportTheKinematicJumps) {
     ASSERT_TRUE(s.ok()) << s.error_message();
     ASSERT_TRUE(session.options().has_kinematic_jumps());  // the default is filled in
     EXPECT_EQ(session.options().kinematic_jumps(), jumps);
+  }
+}
+
+TEST_F(DaemonTest, SessionOptionsReportTheMotionModel) {
+  // Unset: the fitter's defaults are filled in; set: the session keeps them.
+  v1::FitOptions o = FastOptions();
+  o.clear_motion_prior_stddev();
+  o.clear_motion_prediction();
+  for (const bool set : {false, true}) {
+    if (set) {
+      o.set_motion_prior_stddev(0.2);
+      o.set_motion_prediction(0.25);
+    }
+    grpc::ClientContext context;
+    v1::Session session;
+    const grpc::Status s = stub_->CreateSession(&context, SessionRequest(rig_, o), &session);
+    ASSERT_TRUE(s.ok()) << s.error_message();
+    ASSERT_TRUE(session.options().has_motion_prior_stddev());
+    ASSERT_TRUE(session.options().has_motion_prediction());
+    EXPECT_EQ(session.options().motion_prior_stddev(),
+              set ? 0.2 : SequenceFitOptions().motion_prior_stddev);
+    EXPECT_EQ(session.options().motion_prediction(),
+              set ? 0.25 : SequenceFitOptions().motion_prediction);
   }
 }
 
