@@ -18,6 +18,7 @@
 //   scape register --model M.scape --capture DIR --out DIR [--betas K]
 //     writes DIR/frames.jsonl (as `scape fit` does, for `scape evaluate` or --start) and
 //     DIR/summary.json
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -34,6 +35,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
 #include "absl/strings/str_replace.h"
 #include "core/body/synthesizer.h"
 #include "core/fit/bvh.h"
@@ -662,6 +664,9 @@ struct BenchFitArgs {
   std::string motion = "walk";
   uint64_t seed = 7;
   bool quick = false;  // fewer conditions (clean only)
+  // The rows to run (registered, cold, track, cold_plain, cold_no_refine, track_no_jumps); empty:
+  // all that the run has (registered only on clean silhouettes, the ablations not with --quick).
+  std::vector<std::string> modes;
   SearchArgs search;
 };
 
@@ -679,6 +684,15 @@ absl::Status SynthCapture(const std::string& cmdline) {
 }
 
 absl::StatusOr<json> RunBenchFit(const BenchFitArgs& a) {
+  const std::vector<std::string> known = {"registered", "cold",           "track",
+                                          "cold_plain", "cold_no_refine", "track_no_jumps"};
+  for (const std::string& m : a.modes)
+    if (std::find(known.begin(), known.end(), m) == known.end())
+      return absl::InvalidArgumentError(
+          absl::StrCat("bench fit: --modes: '", m, "' is not one of ", absl::StrJoin(known, ", ")));
+  const auto wanted = [&](const std::string& mode) {
+    return a.modes.empty() || std::find(a.modes.begin(), a.modes.end(), mode) != a.modes.end();
+  };
   struct Source {
     std::string name, model, generator;
     SearchArgs search;
@@ -705,16 +719,6 @@ absl::StatusOr<json> RunBenchFit(const BenchFitArgs& a) {
     auto model = std::make_shared<const ScapeModel>(std::move(m));
     for (const bool noisy : {false, true}) {
       if (noisy && a.quick) continue;
-      const std::string dir =
-          (fs::path(a.out) / absl::StrCat(s.name, noisy ? "_noisy" : "_clean")).string();
-      std::string cmd = absl::StrCat("synth --generator ", s.generator, " --makehuman-data ",
-                                     a.makehuman_data, " --subjects ", a.subjects, " --frames ",
-                                     a.frames, " --motion ", a.motion, " --seed ", a.seed,
-                                     " --ring 4 --width 320 --height 240 --overwrite --out ", dir);
-      if (noisy) absl::StrAppend(&cmd, " ", noise);
-      spdlog::info("bench fit: rendering {}", dir);
-      SCAPE_RETURN_IF_ERROR(SynthCapture(cmd));
-      SCAPE_ASSIGN_OR_RETURN(const Capture cap, ReadCapture(dir, true));
       struct Condition {
         std::string name;
         SearchArgs search;
@@ -733,6 +737,19 @@ absl::StatusOr<json> RunBenchFit(const BenchFitArgs& a) {
         conditions.push_back({"cold_no_refine", norefine});
         conditions.push_back({"track_no_jumps", nojumps});
       }
+      std::erase_if(conditions, [&](const Condition& c) { return !wanted(c.name); });
+      const bool floor = !noisy && wanted("registered");
+      if (conditions.empty() && !floor) continue;
+      const std::string dir =
+          (fs::path(a.out) / absl::StrCat(s.name, noisy ? "_noisy" : "_clean")).string();
+      std::string cmd = absl::StrCat("synth --generator ", s.generator, " --makehuman-data ",
+                                     a.makehuman_data, " --subjects ", a.subjects, " --frames ",
+                                     a.frames, " --motion ", a.motion, " --seed ", a.seed,
+                                     " --ring 4 --width 320 --height 240 --overwrite --out ", dir);
+      if (noisy) absl::StrAppend(&cmd, " ", noise);
+      spdlog::info("bench fit: rendering {}", dir);
+      SCAPE_RETURN_IF_ERROR(SynthCapture(cmd));
+      SCAPE_ASSIGN_OR_RETURN(const Capture cap, ReadCapture(dir, true));
       // A row from a summary of `scape fit`'s kind, printed as it comes.
       auto add_row = [&](const std::string& mode, const json& summary) {
         json r = {{"model", s.name},
@@ -762,7 +779,7 @@ absl::StatusOr<json> RunBenchFit(const BenchFitArgs& a) {
                   << std::flush;
         results.push_back(r);
       };
-      if (!noisy) {
+      if (floor) {
         // The floor: the model registered in 3D to the truth meshes with the searched betas (its
         // evaluations are syntheses); the silhouettes score it as they score a fit.
         RegisterArgs ra;
@@ -792,6 +809,10 @@ absl::StatusOr<json> RunBenchFit(const BenchFitArgs& a) {
       }
     }
   }
+  if (results.empty())
+    return absl::InvalidArgumentError(
+        absl::StrCat("bench fit: --modes ", absl::StrJoin(a.modes, ","),
+                     " selects no row of this run (the ablations are clean rows without --quick)"));
   json out = {{"benchmark", "fit"},
               {"views", 4},
               {"width", 320},
@@ -893,6 +914,10 @@ Command AddFitCommands(CLI::App& app, CLI::App& bench) {
       ->capture_default_str();
   bf->add_option("--out", ba->out, "output folder")->capture_default_str();
   bf->add_flag("--quick", ba->quick, "clean silhouettes, cold and track only");
+  bf->add_option("--modes", ba->modes,
+                 "only these rows, comma-separated: registered, cold, track, cold_plain, "
+                 "cold_no_refine, track_no_jumps (the ablations are clean rows without --quick)")
+      ->delimiter(',');
   ba->search.Add(bf);
 
   c.app = fit;

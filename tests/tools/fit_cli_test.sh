@@ -122,6 +122,21 @@ set +e
 "$scape" bench fit --model "" --makehuman-model "" --out "$dir/bench0" 2> "$dir/e0"; rc0=$?
 set -e
 [ $rc0 -eq 2 ] && grep -q 'nothing to run' "$dir/e0" || { echo "no source: rc $rc0"; cat "$dir/e0"; exit 1; }
+# --modes picks rows; an unknown one, or one this run does not have, is refused before any work.
+"$scape" bench fit --model "$dir/m.scape" --makehuman-model "" --quick --modes track,registered \
+  --subjects 1 --frames 2 --particles 24 --layers 3 --track-particles 12 --track-layers 2 \
+  --headings 2 --betas 2 --refine-sweeps 1 --out "$dir/bench_modes" > /dev/null 2>&1
+python3 -c 'import json, sys; rows = json.load(open(sys.argv[1]))["results"]; assert [r["mode"] for r in rows] == ["registered", "track"], rows' "$dir/bench_modes/bench_fit.json"
+set +e
+"$scape" bench fit --model "$dir/m.scape" --makehuman-model "" --modes track,bogus \
+  --out "$dir/bench_bad" 2> "$dir/e1"; rc1=$?
+"$scape" bench fit --model "$dir/m.scape" --makehuman-model "" --quick --modes cold_plain \
+  --out "$dir/bench_none" 2> "$dir/e2"; rc2=$?
+set -e
+[ $rc1 -eq 2 ] && grep -q "'bogus' is not one of registered, cold, track" "$dir/e1" \
+  || { echo "bad mode: rc $rc1"; cat "$dir/e1"; exit 1; }
+[ $rc2 -eq 2 ] && grep -q "selects no row of this run" "$dir/e2" \
+  || { echo "no row: rc $rc2"; cat "$dir/e2"; exit 1; }
 python3 - "$dir/bench/bench_fit.json" <<'PY'
 import json, sys
 rows = json.load(open(sys.argv[1]))["results"]
