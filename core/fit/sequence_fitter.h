@@ -72,18 +72,26 @@ struct SequenceFitOptions {
   // registered body and shape, tracking drifts to 12–17 mm within 3 frames.
   int shape_batch_frames = 3;
   int shape_rounds = 0;
-  // With motion_prior_stddev > 0, a tracked frame's search also holds its joint angles near the
-  // previous frame's (BodyFitOptions.motion_prior_mean) with this standard deviation, radians.
-  // Off by default: at 0.1 alone, MakeHuman's tracking on bench fit --quick went from 22.5 to
-  // 21.9 mm (vertex 15.2 -> 14.7 mm), but the default model's from 18.4 to 19.2 mm (vertex 14.8 ->
-  // 15.2 mm); with the batch shape, 22.3 and 19.1 mm. Tracked from a MakeHuman subject's
-  // registered body, 3 search seeds each, its tracked frames came to 13.3 mm at 0.1 against 15.5
-  // without, 14.0 at 0.05 and 15.1 at 0.2.
-  double motion_prior_stddev = 0;
+  // With motion_prior_stddev > 0, a tracked frame's search also holds its joint angles near its
+  // start's (BodyFitOptions.motion_prior_mean: the previous frame's, or their prediction) with
+  // this standard deviation, radians: silhouettes barely see a forearm's or a thigh's twist, and
+  // without it a track drifts there (from a MakeHuman subject's registered body, one frame moved
+  // l_forearm.x by 0.11 rad away from values the start had right). The held-out walk moves each
+  // DOF 0.04 rad RMS (at most 0.13) between frames. On bench fit --quick's captures with the
+  // supersampled cost and 3 cold restarts, tracked frames 1–3 of both subjects from each search
+  // seed's cold frame, seeds 1–4: MakeHuman MPJPE 20.25 -> 18.52 mm (vertex 13.1 -> 11.2 mm), the
+  // default model 14.71 -> 13.69 mm (vertex 11.8 -> 11.6 mm); on MakeHuman subject 0 (seeds 1–3)
+  // 0.05 gave 19.3 and 0.2 gave 20.0 against 20.8 mm without and 18.1 mm at 0.1. (At whole pixels
+  // it had moved the default model the other way, 18.4 -> 19.2 mm, on one seed.)
+  double motion_prior_stddev = 0.1;
   // A tracked frame whose previous frame was tracked too starts from PredictMotion(the frame
   // before it, the previous frame, motion_prediction), which also centres the motion prior: the
   // previous body moved on by this fraction of its last change (0: the previous body; 1: constant
-  // velocity).
+  // velocity). Off by default: the held-out walk's acceleration is a quarter of its velocity (0.01
+  // against 0.04 rad RMS per DOF), yet with the motion prior, and by the protocol above, 0.5 gave
+  // MakeHuman 18.28 mm against 18.52 and the default model 13.70 against 13.69 mm, and 1 gave
+  // MakeHuman's subject 0 18.6 against 18.1 mm: the fits' own frame-to-frame noise is in the
+  // velocity it extrapolates. It is for motion faster than the prior's standard deviation.
   double motion_prediction = 0;
   // After a cold fit, a tracked search from its answer (polishing it at the tracking cost).
   bool polish_cold = true;
