@@ -108,7 +108,7 @@ absl::Status SequenceFitter::SetStart(const BodyParams& start) {
   SCAPE_RETURN_IF_ERROR(model_->skeleton.CheckParams(start, model_->NumBetas()));
   previous_ = start;
   have_previous_ = true;
-  have_before_previous_ = false;
+  before_previous_.reset();
   if (start.betas.size() > 0) {
     shape_ = start.betas;
     shape_weight_ = 1;
@@ -118,7 +118,7 @@ absl::Status SequenceFitter::SetStart(const BodyParams& start) {
 
 void SequenceFitter::Reset() {
   have_previous_ = false;
-  have_before_previous_ = false;
+  before_previous_.reset();
   shape_.resize(0);
   shape_weight_ = 0;
   shape_bodies_.clear();
@@ -128,8 +128,8 @@ void SequenceFitter::Reset() {
 
 std::optional<BodyParams> SequenceFitter::NextStart() const {
   if (!have_previous_) return std::nullopt;
-  if (!have_before_previous_) return previous_;
-  return PredictMotion(model_->skeleton, before_previous_, previous_, options_.motion_prediction);
+  if (!before_previous_) return previous_;
+  return PredictMotion(model_->skeleton, *before_previous_, previous_, options_.motion_prediction);
 }
 
 absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
@@ -371,8 +371,7 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
       shape_weight_ += w;
     }
   }
-  have_before_previous_ = tracked;
-  before_previous_ = previous_;
+  before_previous_ = tracked ? std::optional<BodyParams>(previous_) : std::nullopt;
   previous_ = fit.params;
   have_previous_ = true;
   ++frames_fitted_;

@@ -238,8 +238,7 @@ class SequenceFitter {
   bool have_previous_ = false;
   BodyParams previous_;
   // The frame before previous_, when both were fitted in one track (for motion_prediction).
-  bool have_before_previous_ = false;
-  BodyParams before_previous_;
+  std::optional<BodyParams> before_previous_;
   Eigen::VectorXd shape_;
   double shape_weight_ = 0;
   // The frames the shape is fitted to at once: each one's observations and body (its latest).
