@@ -2,7 +2,8 @@ cmake_minimum_required(VERSION 3.20)
 project(scape VERSION 0.1.0 LANGUAGES C CXX)
 
 # C++20, Release by default, warnings on. Every module is one library whose link list shows the layer
-# it sits on (DESIGN.md): core <- render, proto <- server, client <- tools.
+# it sits on (DESIGN.md, "Modules"; README's layout table): core/* <- render, proto <- server, client,
+# tools. tests/layering checks the link graph written below against tests/layering/layers.txt.
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
@@ -46,3 +47,19 @@ add_subdirectory(client)
 add_subdirectory(tools)
 add_subdirectory(bench)
 add_subdirectory(tests)
+
+# The link graph of the project's targets, one line each: "target: the scape targets it links
+# directly", for tests/layering.
+get_property(scape_libraries GLOBAL PROPERTY SCAPE_LIBRARIES)
+set(scape_link_graph "")
+foreach(target ${scape_libraries} scape scaped scape-client)
+  get_target_property(links ${target} LINK_LIBRARIES)
+  set(deps "")
+  foreach(link ${links})
+    if(link MATCHES "^scape")
+      string(APPEND deps " ${link}")
+    endif()
+  endforeach()
+  string(APPEND scape_link_graph "${target}:${deps}\n")
+endforeach()
+file(WRITE ${PROJECT_BINARY_DIR}/link_graph.txt "${scape_link_graph}")

@@ -24,9 +24,10 @@
 
 #include "core/body/synthesizer.h"
 #include "core/databases/tube_model.h"
-#include "core/fit/camera_io.h"
-#include "core/fit/capture.h"
-#include "core/fit/cpu_rasterizer.h"
+#include "core/camera/rig_io.h"
+#include "core/capture/capture.h"
+#include "core/synth/motion.h"
+#include "core/raster/cpu_rasterizer.h"
 #include "core/fit/sequence_fitter.h"
 #include "proto/model_io.h"
 #include "proto/service_convert.h"

@@ -17,8 +17,8 @@
 #include <benchmark/benchmark.h>
 #include <Eigen/Geometry>
 
-#include "core/fit/camera.h"
-#include "core/fit/cpu_rasterizer.h"
+#include "core/camera/camera.h"
+#include "core/raster/cpu_rasterizer.h"
 #include "core/geometry/mesh.h"
 #include "core/geometry/primitives.h"
 #include "render/osmesa_renderer.h"

@@ -1,9 +1,12 @@
-# client: `scape-client`, the thin client of scaped (issue 6): the client library (channels, round
-# robin, credentials, retries, result files) and the CLI. Depends on proto and core types.
+# client: `scape-client`, the thin client of scaped: the client library (channels, round
+# robin, credentials, retries, result files) and the CLI. Depends on proto and
+# core/capture (capture folders, result files), never on the learner or the databases.
 add_library(scape_client scape_client.cc client_io.cc)
 target_include_directories(scape_client PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(scape_client
-  PUBLIC scape_core scape_service_proto gRPC::grpc++ nlohmann_json::nlohmann_json)
+  PUBLIC scape_capture scape_service_proto gRPC::grpc++ nlohmann_json::nlohmann_json)
+
+set_property(GLOBAL APPEND PROPERTY SCAPE_LIBRARIES scape_client)
 
 add_executable(scape-client client_main.cc)
 target_link_libraries(scape-client PRIVATE scape_client CLI11::CLI11)

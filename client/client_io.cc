@@ -8,9 +8,9 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "core/fit/bvh.h"
-#include "core/fit/camera_io.h"
-#include "core/fit/silhouette.h"
+#include "core/capture/bvh.h"
+#include "core/camera/rig_io.h"
+#include "core/silhouette/silhouette.h"
 #include "core/geometry/mesh_io.h"
 #include "core/util/file_io.h"
 #include "core/util/status_macros.h"

@@ -1,7 +1,7 @@
 #pragma once
 
 // What scape-client reads from and writes to disk: sequences (a rig and frames/<frame:06d>/
-// <camera>.png, the capture layout of core/fit/capture.h, sent as the files' bytes, not decoded)
+// <camera>.png, the capture layout of core/capture/capture.h, sent as the files' bytes, not decoded)
 // and results, in the layout `scape fit` writes so that both tools' outputs are interchangeable:
 //   OUT/frames.jsonl                   one FrameFitToJson line per frame
 //   (core/fit/sequence_fitter.h) OUT/meshes/<frame:06d>.ply         the fitted mesh (--meshes)
@@ -22,9 +22,9 @@
 
 #include "absl/status/statusor.h"
 #include "core/body/skeleton.h"
-#include "core/fit/camera.h"
-#include "core/fit/capture.h"
-#include "core/fit/fit_accuracy.h"
+#include "core/camera/camera.h"
+#include "core/capture/capture.h"
+#include "core/capture/accuracy.h"
 #include "core/geometry/mesh.h"
 #include "scape/v1/fitting_service.pb.h"
 

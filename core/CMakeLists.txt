@@ -1,48 +1,32 @@
-# core: geometry, body model, synthesis, learning, fitting. Eigen, OpenCV, spdlog and absl only: never gRPC,
-# protobuf or GL (checked by tests/layering).
+# core: one library per folder, each linking only the layers below it (DESIGN.md, "Modules"; the
+# table in tests/layering/layers.txt is what tests/layering checks the link graph and the includes
+# against). Eigen, OpenCV, spdlog, absl and nlohmann-json only: never gRPC, protobuf or GL.
 find_library(METIS_LIBRARY metis REQUIRED)
 
-add_library(scape_core
-  body/human_skeleton.cc
-  body/rotation.cc
-  body/scape_model.cc
-  body/skeleton.cc
-  body/synthesizer.cc
-  databases/database.cc
-  databases/makehuman.cc
-  databases/procedural_body.cc
-  databases/tube_model.cc
-  fit/annealed_search.cc
-  fit/body_fitter.cc
-  fit/kinematic_jumps.cc
-  fit/bvh.cc
-  fit/camera.cc
-  fit/camera_io.cc
-  fit/capture.cc
-  fit/cpu_rasterizer.cc
-  fit/fit_accuracy.cc
-  fit/hypothesis_evaluator.cc
-  fit/measurements.cc
-  fit/mesh_registration.cc
-  fit/sequence_fitter.cc
-  fit/silhouette.cc
-  fit/silhouette_renderer.cc
-  geometry/implicit_mesh.cc
-  geometry/level_of_detail.cc
-  geometry/mesh_io.cc
-  geometry/mesh_ops.cc
-  geometry/mesh_preview.cc
-  geometry/primitives.cc
-  geometry/remesh.cc
-  learn/scape_learner.cc
-  util/file_io.cc
-  util/worker_pool.cc)
-target_include_directories(scape_core PUBLIC ${PROJECT_SOURCE_DIR} ${OpenCV_INCLUDE_DIRS})
-# `#pragma omp simd` lets reductions in the hot loops vectorize without -ffast-math (no OpenMP runtime).
-# No errno from the math functions (nothing here reads it after them): std::lrint and std::sqrt then
-# compile to single instructions instead of calls (the rasterizer snaps every vertex with lrint).
-target_compile_options(scape_core PRIVATE -fopenmp-simd -fno-math-errno)
-target_link_libraries(scape_core
-  PUBLIC Eigen3::Eigen absl::status absl::statusor absl::strings absl::str_format spdlog::spdlog
-         opencv_core opencv_imgproc opencv_imgcodecs opencv_calib3d
-  PRIVATE ${METIS_LIBRARY} nlohmann_json::nlohmann_json)
+# scape_add_library(NAME <target> SRCS <files> [PUBLIC_LINK_LIBS <libs>] [PRIVATE_LINK_LIBS <libs>])
+# A core module: includes rooted at the repository, the hot-loop flags, and its name recorded in the
+# global property SCAPE_LIBRARIES for the link-graph check.
+function(scape_add_library)
+  cmake_parse_arguments(ARG "" "NAME" "SRCS;PUBLIC_LINK_LIBS;PRIVATE_LINK_LIBS" ${ARGN})
+  add_library(${ARG_NAME} ${ARG_SRCS})
+  target_include_directories(${ARG_NAME} PUBLIC ${PROJECT_SOURCE_DIR})
+  # `#pragma omp simd` lets reductions in the hot loops vectorize without -ffast-math (no OpenMP
+  # runtime). No errno from the math functions (nothing here reads it after them): std::lrint and
+  # std::sqrt then compile to single instructions instead of calls.
+  target_compile_options(${ARG_NAME} PRIVATE -fopenmp-simd -fno-math-errno)
+  target_link_libraries(${ARG_NAME} PUBLIC ${ARG_PUBLIC_LINK_LIBS} PRIVATE ${ARG_PRIVATE_LINK_LIBS})
+  set_property(GLOBAL APPEND PROPERTY SCAPE_LIBRARIES ${ARG_NAME})
+endfunction()
+
+add_subdirectory(util)
+add_subdirectory(geometry)
+add_subdirectory(camera)
+add_subdirectory(raster)
+add_subdirectory(silhouette)
+add_subdirectory(body)
+add_subdirectory(measure)
+add_subdirectory(databases)
+add_subdirectory(learn)
+add_subdirectory(fit)
+add_subdirectory(synth)
+add_subdirectory(capture)

@@ -1,4 +1,5 @@
-# proto: the wire and file formats and their conversion to core types. Depends on core and protobuf.
+# proto: the wire and file formats and their conversion to core types. Depends on core (body for the
+# model file; fit and camera for the service) and protobuf.
 set(SCAPE_PROTO_FILES ${CMAKE_CURRENT_SOURCE_DIR}/scape/v1/model.proto)
 set(SCAPE_PROTO_OUT ${CMAKE_CURRENT_BINARY_DIR}/gen)
 file(MAKE_DIRECTORY ${SCAPE_PROTO_OUT})
@@ -20,12 +21,13 @@ add_library(scape_proto
   ${SCAPE_PROTO_SRCS}
   model_io.cc)
 target_include_directories(scape_proto PUBLIC ${SCAPE_PROTO_OUT} ${PROJECT_SOURCE_DIR})
-target_link_libraries(scape_proto PUBLIC scape_core protobuf::libprotobuf)
+target_link_libraries(scape_proto PUBLIC scape_body protobuf::libprotobuf)
+set_property(GLOBAL APPEND PROPERTY SCAPE_LIBRARIES scape_proto)
 # Generated code is not ours to warn about.
 set_source_files_properties(${SCAPE_PROTO_SRCS} PROPERTIES COMPILE_OPTIONS "-w")
 
-# The fitting service (issue 6): messages, gRPC stubs and the proto <-> core conversions the daemon
-# and the client share. Depends on core, protobuf and gRPC (never included by core or render).
+# The fitting service: messages, gRPC stubs and the proto <-> core conversions the daemon
+# and the client share. Depends on core/fit, core/camera, protobuf and gRPC (never included by core or render).
 set(SCAPE_SERVICE_PROTO ${CMAKE_CURRENT_SOURCE_DIR}/scape/v1/fitting_service.proto)
 set(SCAPE_SERVICE_GEN
   ${SCAPE_PROTO_OUT}/scape/v1/fitting_service.pb.cc ${SCAPE_PROTO_OUT}/scape/v1/fitting_service.pb.h
@@ -43,7 +45,8 @@ add_library(scape_service_proto
   ${SCAPE_PROTO_OUT}/scape/v1/fitting_service.grpc.pb.cc
   service_convert.cc)
 target_include_directories(scape_service_proto PUBLIC ${SCAPE_PROTO_OUT} ${PROJECT_SOURCE_DIR})
-target_link_libraries(scape_service_proto PUBLIC scape_core protobuf::libprotobuf gRPC::grpc++)
+target_link_libraries(scape_service_proto PUBLIC scape_fit scape_camera protobuf::libprotobuf gRPC::grpc++)
+set_property(GLOBAL APPEND PROPERTY SCAPE_LIBRARIES scape_service_proto)
 set_source_files_properties(
   ${SCAPE_PROTO_OUT}/scape/v1/fitting_service.pb.cc
   ${SCAPE_PROTO_OUT}/scape/v1/fitting_service.grpc.pb.cc PROPERTIES COMPILE_OPTIONS "-w")

@@ -11,7 +11,7 @@
 #include "absl/status/statusor.h"
 #include "core/body/body_params.h"
 #include "core/body/scape_model.h"
-#include "core/fit/camera.h"
+#include "core/camera/camera.h"
 #include "core/fit/sequence_fitter.h"
 #include "scape/v1/fitting_service.pb.h"
 

@@ -1,4 +1,6 @@
-# render: the OSMesa implementation of core's SilhouetteRenderer. Depends on core and OSMesa only.
+# render: the OSMesa implementation of core/raster's SilhouetteRenderer. Depends on raster and OSMesa.
 find_library(OSMESA_LIBRARY OSMesa REQUIRED)
 add_library(scape_render osmesa_renderer.cc)
-target_link_libraries(scape_render PUBLIC scape_core PRIVATE ${OSMESA_LIBRARY} Threads::Threads)
+target_include_directories(scape_render PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(scape_render PUBLIC scape_raster PRIVATE ${OSMESA_LIBRARY} Threads::Threads)
+set_property(GLOBAL APPEND PROPERTY SCAPE_LIBRARIES scape_render)

@@ -1,7 +1,7 @@
 #pragma once
 
 // Silhouettes rendered with OSMesa (Mesa's off-screen GL, software rasterizers llvmpipe or
-// softpipe), an implementation of core's SilhouetteRenderer (core/fit/silhouette_renderer.h).
+// softpipe), an implementation of core's SilhouetteRenderer (core/raster/silhouette_renderer.h).
 //
 // Vertices are projected on the CPU with the full camera model (ProjectVertices, distortion
 // included: the same float coordinates the CPU rasterizer uses); GL only fills the 2D triangles
@@ -51,7 +51,7 @@
 // Chosen default, by these measurements: llvmpipe, LP_NUM_THREADS=0 (rasterize in the calling
 // thread: no hand-off to rasterizer threads, and the fitter already runs one worker per core),
 // culling on (7x faster than without at 25.6k triangles), one draw per view (single draw gains
-// nothing measurable). The CPU rasterizer (core/fit/cpu_rasterizer.h) is still 3-4x faster than
+// nothing measurable). The CPU rasterizer (core/raster/cpu_rasterizer.h) is still 3-4x faster than
 // the best OSMesa configuration for this load and is the better production choice at 320x240;
 // this backend is the GL reference and the route to GPU backends.
 
@@ -63,7 +63,7 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
-#include "core/fit/silhouette_renderer.h"
+#include "core/raster/silhouette_renderer.h"
 
 namespace scape {
 

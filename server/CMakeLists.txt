@@ -1,4 +1,4 @@
-# server: `scaped`, the fitting daemon (issue 6) — the service, sessions, jobs, pools, metrics — as a
+# server: `scaped`, the fitting daemon — the service, sessions, jobs, pools, metrics — as a
 # library (scape_server, which tests start in-process) and a thin main. Depends on everything below.
 add_library(scape_server
   config.cc
@@ -12,8 +12,10 @@ add_library(scape_server
 target_include_directories(scape_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_definitions(scape_server PRIVATE SCAPE_VERSION="${PROJECT_VERSION}")
 target_link_libraries(scape_server
-  PUBLIC scape_core scape_render scape_proto scape_service_proto gRPC::grpc++ gRPC::grpc++_reflection
+  PUBLIC scape_fit scape_raster scape_render scape_proto scape_service_proto gRPC::grpc++ gRPC::grpc++_reflection
          spdlog::spdlog Threads::Threads)
+
+set_property(GLOBAL APPEND PROPERTY SCAPE_LIBRARIES scape_server)
 
 add_executable(scaped scaped_main.cc)
 target_link_libraries(scaped PRIVATE scape_server CLI11::CLI11)

@@ -7,7 +7,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
-#include "core/fit/silhouette.h"
+#include "core/silhouette/silhouette.h"
 
 namespace scape::server {
 namespace {

@@ -11,7 +11,7 @@
 #include <opencv2/core.hpp>
 
 #include "absl/status/statusor.h"
-#include "core/fit/camera.h"
+#include "core/camera/camera.h"
 #include "scape/v1/fitting_service.pb.h"
 
 namespace scape::server {

@@ -69,9 +69,10 @@ void SetUpLogging(const scape::server::ServerConfig& config) {
   } else {
     logger->set_pattern("[%Y-%m-%d %H:%M:%S.%e] [%n] [%l] %v");
   }
-  logger->set_level(spdlog::level::from_str(config.log_level));
   spdlog::register_logger(logger);
   spdlog::set_default_logger(logger);
+  // Every logger (core's "scape" too, which shares these sinks) at the configured level.
+  spdlog::set_level(spdlog::level::from_str(config.log_level));
 }
 
 }  // namespace

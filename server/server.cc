@@ -7,7 +7,7 @@
 #include <grpcpp/health_check_service_interface.h>
 
 #include "absl/strings/str_cat.h"
-#include "core/fit/cpu_rasterizer.h"
+#include "core/raster/cpu_rasterizer.h"
 #include "core/util/file_io.h"
 #include "proto/model_io.h"
 #include "render/osmesa_renderer.h"

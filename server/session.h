@@ -19,7 +19,7 @@
 #include "absl/status/statusor.h"
 #include "core/body/synthesizer.h"
 #include "core/fit/sequence_fitter.h"
-#include "core/fit/silhouette_renderer.h"
+#include "core/raster/silhouette_renderer.h"
 #include "scape/v1/fitting_service.pb.h"
 #include "server/metrics.h"
 #include "server/request_validation.h"

@@ -1,29 +1,71 @@
-function(scape_test name)
-  add_executable(${name} ${ARGN})
-  target_link_libraries(${name} PRIVATE scape_core scape_proto GTest::gtest_main GTest::gmock)
+# Tests mirror the source folders: tests/<module>/ for core/<module>/, render/, proto/, server/ and
+# tools/. Every test carries one ctest label:
+#   unit         one module on synthetic data, seconds (ctest -L unit runs in well under a minute)
+#   integration  several modules or a real process end to end (fits, the daemon, the CLIs)
+#   data         reads ../shared (MakeHuman, the real capture); skips with a message when it is absent
+#   slow         integration tests of a minute or more on 2 cores
+# The gtest names of the data tests; everything else in an executable gets the executable's label.
+set(SCAPE_DATA_TESTS "MakeHumanTest.*:*ThuWd*:*.MakeHuman*")
+
+# scape_test(NAME <exe> LABEL <label> SRCS <files> [LINK <libs>])
+function(scape_test)
+  cmake_parse_arguments(ARG "" "NAME;LABEL" "SRCS;LINK" ${ARGN})
+  add_executable(${ARG_NAME} ${ARG_SRCS})
+  target_link_libraries(${ARG_NAME} PRIVATE ${ARG_LINK} GTest::gtest_main GTest::gmock)
+  target_include_directories(${ARG_NAME} PRIVATE ${PROJECT_SOURCE_DIR})
   # Tests that read ../shared (MakeHuman, the real capture) find it here unless SCAPE_SHARED_DIR is set.
-  target_compile_definitions(${name} PRIVATE SCAPE_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+  target_compile_definitions(${ARG_NAME} PRIVATE SCAPE_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+  gtest_discover_tests(${ARG_NAME} DISCOVERY_TIMEOUT 60 TEST_FILTER "-${SCAPE_DATA_TESTS}"
+                       PROPERTIES LABELS ${ARG_LABEL})
+  gtest_discover_tests(${ARG_NAME} DISCOVERY_TIMEOUT 60 TEST_FILTER "${SCAPE_DATA_TESTS}"
+                       PROPERTIES LABELS data)
 endfunction()
 
-scape_test(geometry_test core/mesh_io_test.cc core/mesh_ops_test.cc core/implicit_mesh_test.cc
-  core/remesh_test.cc core/level_of_detail_test.cc)
-scape_test(body_test core/skeleton_test.cc core/synthesizer_test.cc core/scape_model_test.cc)
-scape_test(databases_test core/database_test.cc core/makehuman_test.cc core/procedural_body_test.cc)
-scape_test(learn_test core/scape_learner_test.cc)
-scape_test(fit_test core/camera_test.cc core/cpu_rasterizer_test.cc core/silhouette_test.cc
-  core/capture_test.cc core/hypothesis_evaluator_test.cc
-  core/annealed_search_test.cc core/body_fitter_test.cc core/mesh_registration_test.cc)
-scape_test(measure_test core/measurements_test.cc core/bvh_test.cc)
-scape_test(sequence_test core/sequence_fitter_test.cc)
-scape_test(kinematic_jumps_test core/kinematic_jumps_test.cc)
-scape_test(util_test core/worker_pool_test.cc)
-scape_test(render_test render/osmesa_renderer_test.cc)
-target_link_libraries(render_test PRIVATE scape_render)
-scape_test(proto_test proto/model_io_test.cc)
+# scape_script_test(NAME <name> LABEL <label> COMMAND <command...>)
+function(scape_script_test)
+  cmake_parse_arguments(ARG "" "NAME;LABEL" "COMMAND" ${ARGN})
+  add_test(NAME ${ARG_NAME} COMMAND ${ARG_COMMAND})
+  set_tests_properties(${ARG_NAME} PROPERTIES LABELS ${ARG_LABEL})
+endfunction()
 
-add_test(NAME layering COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/layering/check_layering.sh ${PROJECT_SOURCE_DIR})
-add_test(NAME scape_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/scape_cli_test.sh $<TARGET_FILE:scape>)
-add_test(NAME synth_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/synth_cli_test.sh $<TARGET_FILE:scape>)
-add_test(NAME fit_cli COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/fit_cli_test.sh $<TARGET_FILE:scape>)
+scape_test(NAME util_test LABEL unit SRCS util/worker_pool_test.cc LINK scape_util)
+scape_test(NAME geometry_test LABEL unit
+  SRCS geometry/mesh_io_test.cc geometry/mesh_ops_test.cc geometry/implicit_mesh_test.cc
+       geometry/remesh_test.cc geometry/level_of_detail_test.cc
+  LINK scape_geometry scape_databases)
+scape_test(NAME camera_test LABEL unit SRCS camera/camera_test.cc LINK scape_camera scape_body opencv_imgcodecs)
+scape_test(NAME raster_test LABEL unit SRCS raster/cpu_rasterizer_test.cc
+  LINK scape_raster scape_databases)
+scape_test(NAME silhouette_test LABEL unit SRCS silhouette/silhouette_test.cc LINK scape_silhouette scape_body)
+scape_test(NAME body_test LABEL unit
+  SRCS body/skeleton_test.cc body/synthesizer_test.cc body/scape_model_test.cc
+  LINK scape_body scape_databases)
+scape_test(NAME measure_test LABEL unit SRCS measure/measurements_test.cc
+  LINK scape_measure scape_databases)
+scape_test(NAME databases_test LABEL unit
+  SRCS databases/database_test.cc databases/makehuman_test.cc databases/procedural_body_test.cc
+  LINK scape_databases)
+scape_test(NAME learn_test LABEL unit SRCS learn/scape_learner_test.cc LINK scape_learn)
+scape_test(NAME fit_test LABEL unit
+  SRCS fit/hypothesis_evaluator_test.cc fit/annealed_search_test.cc fit/body_fitter_test.cc
+       fit/mesh_registration_test.cc fit/kinematic_jumps_test.cc
+  LINK scape_fit scape_databases)
+scape_test(NAME sequence_test LABEL integration SRCS fit/sequence_fitter_test.cc
+  LINK scape_fit scape_capture scape_databases)
+scape_test(NAME synth_test LABEL unit SRCS synth/noise_test.cc synth/motion_test.cc LINK scape_synth)
+scape_test(NAME capture_test LABEL unit SRCS capture/capture_test.cc capture/bvh_test.cc
+  LINK scape_capture scape_databases)
+scape_test(NAME render_test LABEL unit SRCS render/osmesa_renderer_test.cc
+  LINK scape_render scape_databases)
+scape_test(NAME proto_test LABEL unit SRCS proto/model_io_test.cc LINK scape_proto scape_databases)
+
+scape_script_test(NAME layering LABEL unit
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/layering/check_layering.sh ${PROJECT_SOURCE_DIR}
+          ${PROJECT_BINARY_DIR}/link_graph.txt)
+scape_script_test(NAME scape_cli LABEL integration
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/scape_cli_test.sh $<TARGET_FILE:scape>)
+scape_script_test(NAME synth_cli LABEL integration
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/synth_cli_test.sh $<TARGET_FILE:scape>)
+scape_script_test(NAME fit_cli LABEL slow
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/fit_cli_test.sh $<TARGET_FILE:scape>)
 add_subdirectory(server)

@@ -1,5 +1,5 @@
 // `scape synth`: synthetic silhouette captures (issue 4), in the capture folder format of
-// core/fit/capture.h, and `scape synth overlay`: a body over any capture (seed Fig. 5 colours).
+// core/capture/capture.h, and `scape synth overlay`: a body over any capture (seed Fig. 5 colours).
 //
 //   scape synth --out DIR  <source>  [<rig>]  [<noise>]  [--overlays]
 //     source: --model M.scape (--params P.json | --motion walk|random --frames N --subjects S)
@@ -34,10 +34,12 @@
 #include "core/databases/database.h"
 #include "core/databases/makehuman.h"
 #include "core/databases/procedural_body.h"
-#include "core/fit/camera_io.h"
-#include "core/fit/capture.h"
-#include "core/fit/cpu_rasterizer.h"
-#include "core/fit/silhouette.h"
+#include "core/camera/rig_io.h"
+#include "core/capture/capture.h"
+#include "core/synth/motion.h"
+#include "core/synth/noise.h"
+#include "core/raster/cpu_rasterizer.h"
+#include "core/silhouette/silhouette.h"
 #include "core/geometry/mesh_io.h"
 #include "core/util/status_macros.h"
 #include "proto/model_io.h"

@@ -13,7 +13,6 @@
 #include <numbers>
 #include <utility>
 
-#include <spdlog/spdlog.h>
 #include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 
@@ -26,6 +25,7 @@
 #include "core/body/rotation.h"
 #include "core/geometry/mesh_io.h"
 #include "core/geometry/mesh_ops.h"
+#include "core/util/log.h"
 #include "core/util/status_macros.h"
 
 namespace scape {
@@ -949,7 +949,7 @@ absl::StatusOr<MakeHumanGenerator> MakeHumanGenerator::Load(const std::string& d
       for (auto& p : poses) d->bvh_poses.push_back(std::move(p));
     }
   } else {
-    spdlog::warn("makehuman: {} not found; no BVH poses", poses_dir);
+    CoreLog().warn("makehuman: {} not found; no BVH poses", poses_dir);
   }
 
   // The template: the neutral subject.
@@ -1019,7 +1019,7 @@ absl::StatusOr<MakeHumanGenerator> MakeHumanGenerator::Load(const std::string& d
     sum.maxCoeff(&best);
     db.face_part[f] = static_cast<int>(best);
   }
-  spdlog::info(
+  CoreLog().info(
       "makehuman: loaded {} ({} vertices, {} bones, {} modifiers, {} BVH poses) in {:.2f} s",
       data_dir, nv, data.bone_names.size(), data.modifiers.size(), data.bvh_poses.size(),
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
@@ -1414,7 +1414,7 @@ absl::StatusOr<Database> MakeMakeHumanDatabase(const MakeHumanOptions& options) 
     mesh.measurements = gen.Measure(body);
     db.meshes.push_back(std::move(mesh));
   }
-  spdlog::info("makehuman: database of {} poses and {} subjects in {:.2f} s", options.pose_count,
+  CoreLog().info("makehuman: database of {} poses and {} subjects in {:.2f} s", options.pose_count,
                options.shape_subjects,
                std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
   return db;

@@ -4,7 +4,6 @@
 #include <cmath>
 #include <numbers>
 
-#include <spdlog/spdlog.h>
 #include <Eigen/Geometry>
 
 #include "absl/strings/str_cat.h"
@@ -14,6 +13,7 @@
 #include "core/geometry/implicit_mesh.h"
 #include "core/geometry/mesh_ops.h"
 #include "core/geometry/remesh.h"
+#include "core/util/log.h"
 #include "core/util/status_macros.h"
 
 namespace scape {
@@ -340,7 +340,7 @@ absl::StatusOr<ProceduralBodyGenerator> ProceduralBodyGenerator::Create(
   box.min() -= Vec3::Constant(2 * options.cell_size);
   box.max() += Vec3::Constant(2 * options.cell_size);
   SCAPE_ASSIGN_OR_RETURN(TriMesh mesh, PolygonizeImplicit(field_fn, box, options.cell_size));
-  spdlog::debug("procedural body: polygonized {} vertices, {} faces", mesh.NumVertices(),
+  CoreLog().debug("procedural body: polygonized {} vertices, {} faces", mesh.NumVertices(),
                 mesh.NumFaces());
   // Remesh to the target size; the edge length of an equilateral mesh with #F ≈ 2·#V is
   // sqrt(2·A / (√3·#V)). One correction pass brings the count within a few percent.

@@ -13,7 +13,7 @@
 #include "core/fit/kinematic_jumps.h"
 #include "core/util/status_macros.h"
 #include "core/util/worker_pool.h"
-#include "spdlog/spdlog.h"
+#include "core/util/log.h"
 
 namespace scape {
 
@@ -446,7 +446,7 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
           SCAPE_RETURN_IF_ERROR(run_stage(stage, stage_layers, stride ? stride_dims : dims, offset,
                                           std::numbers::pi / options.headings,
                                           options.search.particles, &b));
-          spdlog::debug(
+          CoreLog().debug(
               "frame {}: heading hypothesis {:.2f} rad{} ends its first stage at "
               "heading {:.3f}, cost {:.5f}",
               control.frame, offset, stride ? " (stride)" : "", b.current[5], b.cost);
@@ -478,7 +478,7 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
       }
       if (branches.size() > keep) {
         for (const Branch& b : branches)
-          spdlog::debug(
+          CoreLog().debug(
               "frame {}: a heading branch at {:.3f} rad{} ends the limb stage at cost "
               "{:.5f}",
               control.frame, b.current[5], b.stride ? " (stride)" : "", b.cost);
@@ -674,7 +674,7 @@ absl::StatusOr<SharedShapeFit> FitSharedShape(
     best = objective(betas);
     out.evaluations += frames;
     if (failed) return absl::InternalError("shared shape: an evaluation failed");
-    spdlog::debug("shared shape over {} frames: round {} takes the objective from {:.6f} to {:.6f}",
+    CoreLog().debug("shared shape over {} frames: round {} takes the objective from {:.6f} to {:.6f}",
                   frames, round + 1, before, best);
     if (!(best < before)) break;
     ++out.rounds;

@@ -16,9 +16,9 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "core/body/synthesizer.h"
-#include "core/fit/camera.h"
-#include "core/fit/silhouette.h"
-#include "core/fit/silhouette_renderer.h"
+#include "core/camera/camera.h"
+#include "core/silhouette/silhouette.h"
+#include "core/raster/silhouette_renderer.h"
 #include "core/geometry/level_of_detail.h"
 
 namespace scape {

@@ -11,9 +11,9 @@
 #include "absl/strings/str_cat.h"
 #include "core/body/human_skeleton.h"
 #include "core/body/rotation.h"
-#include "core/fit/measurements.h"
+#include "core/measure/measurements.h"
 #include "core/util/status_macros.h"
-#include "spdlog/spdlog.h"
+#include "core/util/log.h"
 
 namespace scape {
 
@@ -183,7 +183,7 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
       SCAPE_ASSIGN_OR_RETURN(BodyFit polished,
                              FitBody(*evaluator_, t, &s, Eigen::Vector3d::Zero(), ctl_left()));
       evaluations += polished.evaluations;
-      spdlog::debug("frame {}: a cold branch at heading {:.3f} rad polishes to {:.3f}, cost {:.5f}",
+      CoreLog().debug("frame {}: a cold branch at heading {:.3f} rad polishes to {:.3f}, cost {:.5f}",
                     frame, s.global_orient[2], polished.params.global_orient[2], polished.cost);
       const bool stopped = polished.stopped;
       if (!best || polished.cost < best->cost) {
@@ -233,7 +233,7 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
             jumps.push_back(std::move(j));
       for (BodyParams& j : HeadingTurns(model_->up, fit.params, turns))
         jumps.push_back(std::move(j));
-      spdlog::debug("frame {}: jump round {} tries {} jumps, {} of them heading turns", frame,
+      CoreLog().debug("frame {}: jump round {} tries {} jumps, {} of them heading turns", frame,
                     round + 1, jumps.size(), turns.size());
       for (size_t i = 0; i < jumps.size() && !stopped; ++i) {
         t.refine_give_up_above = options_.jump_give_up_ratio * fit.objective;
@@ -242,7 +242,7 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
         evaluations += refined.evaluations;
         stopped = refined.stopped;
         if (refined.cost < fit.cost) {
-          spdlog::debug("frame {}: kinematic jump {} of {} (round {}) lowers the cost from {:.5f} "
+          CoreLog().debug("frame {}: kinematic jump {} of {} (round {}) lowers the cost from {:.5f} "
                         "to {:.5f}",
                         frame, i + 1, jumps.size(), round + 1, fit.cost, refined.cost);
           fit = std::move(refined);
@@ -276,7 +276,7 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
     const double r = MeanOf(fit.per_view, &SilhouetteScore::recall);
     if (!fit.stopped && std::min(p, r) < options_.lost_threshold) {
       // Lost: fit again from the silhouettes alone and keep the better.
-      spdlog::info("frame {}: track lost (precision {:.2f}, recall {:.2f}), fitting cold", frame, p,
+      CoreLog().info("frame {}: track lost (precision {:.2f}, recall {:.2f}), fitting cold", frame, p,
                    r);
       auto centre = SilhouetteCentre(rig_, masks);
       if (centre.ok()) {
@@ -305,7 +305,7 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
       SCAPE_ASSIGN_OR_RETURN(BodyFit f, cold_fit(centre, restart, &runners_up));
       SCAPE_ASSIGN_OR_RETURN(f, jump(std::move(f), runners_up, restart));
       evaluations += f.evaluations;
-      spdlog::debug("frame {}: cold restart {} of {}: cost {:.5f}", frame, restart + 1,
+      CoreLog().debug("frame {}: cold restart {} of {}: cost {:.5f}", frame, restart + 1,
                     options_.cold_restarts, f.cost);
       const bool stopped = f.stopped;
       if (restart == 0 || f.cost < fit.cost) fit = std::move(f);
@@ -347,7 +347,7 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
       SCAPE_ASSIGN_OR_RETURN(
           const SharedShapeFit shared,
           FitSharedShape(evaluators, o, options_.shape_rounds, &shape_bodies_, ctl_left()));
-      spdlog::debug(
+      CoreLog().debug(
           "frame {}: the shape over {} frames: objective {:.6f} -> {:.6f} in {} rounds, "
           "{} evaluations",
           frame, shape_bodies_.size(), shared.start_objective, shared.objective, shared.rounds,
@@ -403,7 +403,7 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
     if (m.ok()) {
       measurements_ = MeasurementList(*m);
     } else {
-      spdlog::debug("frame {}: no measurements: {}", frame, std::string(m.status().message()));
+      CoreLog().debug("frame {}: no measurements: {}", frame, std::string(m.status().message()));
     }
     measured_shape_ = measured;
     have_measurements_ = true;

@@ -27,10 +27,10 @@
 #include "absl/status/statusor.h"
 #include "core/body/scape_model.h"
 #include "core/fit/body_fitter.h"
-#include "core/fit/camera.h"
+#include "core/camera/camera.h"
 #include "core/fit/hypothesis_evaluator.h"
 #include "core/fit/kinematic_jumps.h"
-#include "core/fit/silhouette_renderer.h"
+#include "core/raster/silhouette_renderer.h"
 #include "core/geometry/mesh.h"
 
 namespace scape {

@@ -5,13 +5,13 @@
 #include <cmath>
 #include <unordered_map>
 
-#include <spdlog/spdlog.h>
 #include <Eigen/Dense>
 #include <Eigen/SparseCholesky>
 
 #include "absl/strings/str_cat.h"
 #include "core/body/rotation.h"
 #include "core/body/synthesizer.h"
+#include "core/util/log.h"
 #include "core/util/status_macros.h"
 
 namespace scape {
@@ -212,7 +212,7 @@ absl::StatusOr<ScapeModel> LearnScapeModel(const Database& db, const LearnOption
   LearnReport report;
   const auto step_done = [&](const std::string& name, Clock::time_point t0) {
     report.step_seconds.emplace_back(name, Seconds(t0));
-    spdlog::info("learn: {} ({:.2f} s)", name, Seconds(t0));
+    CoreLog().info("learn: {} ({:.2f} s)", name, Seconds(t0));
   };
   const auto tick = [&](const std::string& step, double f) {
     if (progress) progress(step, f);

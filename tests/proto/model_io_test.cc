@@ -7,7 +7,7 @@
 
 #include "core/body/synthesizer.h"
 #include "core/databases/tube_model.h"
-#include "tests/core/test_util.h"
+#include "tests/testing/test_util.h"
 
 namespace scape {
 namespace {

@@ -17,8 +17,8 @@
 #include <opencv2/imgproc.hpp>
 
 #include "absl/strings/str_cat.h"
-#include "core/fit/camera.h"
-#include "core/fit/cpu_rasterizer.h"
+#include "core/camera/camera.h"
+#include "core/raster/cpu_rasterizer.h"
 #include "core/geometry/mesh.h"
 #include "core/geometry/primitives.h"
 

@@ -18,8 +18,8 @@
 
 #include "core/body/synthesizer.h"
 #include "core/databases/tube_model.h"
-#include "core/fit/camera_io.h"
-#include "core/fit/cpu_rasterizer.h"
+#include "core/camera/rig_io.h"
+#include "core/raster/cpu_rasterizer.h"
 #include "proto/service_convert.h"
 #include "scape/v1/fitting_service.grpc.pb.h"
 #include "server/daemon.h"
