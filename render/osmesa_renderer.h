@@ -26,34 +26,10 @@
 // watertight: with culling it leaves occasional 1-px pinholes where front faces meet (without
 // culling the back faces cover them).
 //
-// Measurements (bench/render_bench.cc; 2 shared cores of an AMD EPYC 2.1 GHz, Mesa 22.3.6,
-// Release; a UV sphere about 80 px across at 320x240, 4 distorted views per call, time per view:
-// CPU time of the calling thread, wall time in parentheses). The machine was shared with other
-// builds and benchmarks (load 2-4 on 2 cores), so figures vary by up to 3x between runs; the
-// ranking did not change in any run.
-//   build/bench/render_bench --osmesa_driver=llvmpipe --lp_threads=0   (and =1, =2, softpipe)
-//
-//   configuration (ms per view)        25.6k tri      25.6k tri      6.4k tri      6.4k tri
-//                                      320x240        640x480        320x240       640x480
-//   CPU rasterizer, culling            0.30 (0.44)    0.56 (0.84)    0.11 (0.17)   0.20 (0.31)
-//   CPU rasterizer, no culling         0.53           1.23           0.24          0.52
-//   CPU rasterizer since it counts coverage edge by edge (later, on an unloaded machine; culling
-//   or not, the same):                 0.21           0.25           0.064         0.10
-//   llvmpipe 0 threads, culling        1.24 (1.90)    1.88 (2.87)    0.44 (0.67)   0.74 (1.11)
-//     same, single draw                1.27 (1.90)    1.88 (2.81)    0.45 (0.64)   0.76 (1.15)
-//     same, no culling                 9.7  (14.5)    10.7 (16.0)    0.83 (1.26)   1.50 (2.28)
-//   llvmpipe 1 thread, culling         wall 4.8       wall 5.8       wall 0.70     wall 1.11
-//   llvmpipe 2 threads, culling        wall 6.3       wall 8.5       wall 1.05     wall 1.53
-//   softpipe, culling                  7.9  (11.9)    9.7  (14.4)    2.6  (3.9)    4.1  (6.1)
-//   softpipe, no culling               5.7  (7.3)     13.7           2.0           6.5
-// Projection of the 12.8k vertices (shared by all backends, included above): 0.013 ms per view.
-//
-// Chosen default, by these measurements: llvmpipe, LP_NUM_THREADS=0 (rasterize in the calling
-// thread: no hand-off to rasterizer threads, and the fitter already runs one worker per core),
-// culling on (7x faster than without at 25.6k triangles), one draw per view (single draw gains
-// nothing measurable). The CPU rasterizer (core/raster/cpu_rasterizer.h) is still 3-4x faster than
-// the best OSMesa configuration for this load and is the better production choice at 320x240;
-// this backend is the GL reference and the route to GPU backends.
+// Defaults (GALLIUM_DRIVER=llvmpipe, LP_NUM_THREADS=0: rasterize in the calling thread, since the
+// fitter already runs one worker per core; back-face culling on; one draw per view) were chosen by
+// bench/render_bench (docs/tuning.md). The CPU rasterizer is the faster production choice; this
+// backend is the GL reference and the route to GPU backends.
 
 #include <memory>
 #include <string>

@@ -1,9 +1,8 @@
 #pragma once
 
 // The CPU reference rasterizer of silhouettes: exact pixel-centre inclusion in fixed point, one
-// thread per call, no GL. It is the renderer of core tests (the "CPU fake" of DESIGN.md) and, being
-// faster than OSMesa on this kind of load (see render/osmesa_renderer.h for the measurements), a
-// production backend too: about 0.2 ms per view for 25.6k triangles at 320x240 on one core.
+// thread per call, no GL. It is the renderer of core tests (the "CPU fake" of DESIGN.md) and the
+// default production backend, being faster than OSMesa on this load (render_bench; docs/tuning.md).
 //
 // Rule (in addition to the conventions of core/raster/silhouette_renderer.h): projected vertices are
 // snapped to 1/2^kSubpixelBits pixel (round to nearest, as GL rasterizers such as llvmpipe do);
@@ -25,9 +24,8 @@
 // outline of the front-facing surface, a few percent of a body's edges), and a pixel is foreground
 // when its count is positive. The faces' edges and who uses them are built once per thread and
 // face set. Exactly the per-triangle result (tests/raster/cpu_rasterizer_test.cc checks it against
-// the faces drawn one by one and against a brute-force reference of the rule); 1.6 times faster
-// at 320x240 than filling each triangle (render_bench, 25.6k triangles, 4 views: 1.31 → 0.81 ms)
-// and 2.4 times at 640x480.
+// the faces drawn one by one and against a brute-force reference of the rule); faster than filling
+// each triangle (render_bench; docs/tuning.md).
 
 #include <memory>
 
