@@ -1,7 +1,6 @@
 #include "core/camera/camera.h"
 
 #include <cmath>
-#include <cstdio>
 #include <filesystem>
 #include <functional>
 #include <limits>
@@ -572,8 +571,6 @@ TEST(CameraProjectionRigTest, ThuWdCalibration) {
                                             static_cast<int>(std::lround(uv.x()))) > 127;
   }
   EXPECT_EQ(in_silhouette, masks);
-  std::printf("thu-wd: max |z - mean| = %.3f m, radius %.3f..%.3f m, subject %.2f m below\n",
-              max_off_plane, min_radius, max_radius, centroid.z() - subject.z());
 }
 
 // ---------------------------------------------------------------------------------------------
