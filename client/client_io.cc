@@ -8,7 +8,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "core/capture/bvh.h"
+#include "core/body/bvh.h"
 #include "core/camera/rig_io.h"
 #include "core/silhouette/silhouette.h"
 #include "core/geometry/mesh_io.h"

@@ -38,7 +38,7 @@ scape_test(NAME raster_test LABEL unit SRCS raster/cpu_rasterizer_test.cc
   LINK scape_raster scape_databases)
 scape_test(NAME silhouette_test LABEL unit SRCS silhouette/silhouette_test.cc LINK scape_silhouette scape_body)
 scape_test(NAME body_test LABEL unit
-  SRCS body/skeleton_test.cc body/synthesizer_test.cc body/scape_model_test.cc
+  SRCS body/bvh_test.cc body/skeleton_test.cc body/synthesizer_test.cc body/scape_model_test.cc
   LINK scape_body scape_databases)
 scape_test(NAME measure_test LABEL unit SRCS measure/measurements_test.cc
   LINK scape_measure scape_databases)
@@ -53,7 +53,7 @@ scape_test(NAME fit_test LABEL unit
 scape_test(NAME sequence_test LABEL integration SRCS fit/sequence_fitter_test.cc
   LINK scape_fit scape_capture scape_databases)
 scape_test(NAME synth_test LABEL unit SRCS synth/noise_test.cc synth/motion_test.cc LINK scape_synth)
-scape_test(NAME capture_test LABEL unit SRCS capture/capture_test.cc capture/bvh_test.cc
+scape_test(NAME capture_test LABEL unit SRCS capture/capture_test.cc
   LINK scape_capture scape_databases)
 scape_test(NAME render_test LABEL unit SRCS render/osmesa_renderer_test.cc
   LINK scape_render scape_databases)

@@ -38,7 +38,7 @@
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_replace.h"
 #include "core/body/synthesizer.h"
-#include "core/capture/bvh.h"
+#include "core/body/bvh.h"
 #include "core/camera/rig_io.h"
 #include "core/capture/capture.h"
 #include "core/raster/cpu_rasterizer.h"

@@ -1,5 +1,5 @@
-# capture: capture folders and their ground truth, accuracy against it, BVH.
+# capture: capture folders and their ground truth, accuracy against it.
 scape_add_library(NAME scape_capture
-  SRCS accuracy.cc bvh.cc capture.cc
+  SRCS accuracy.cc capture.cc
   PUBLIC_LINK_LIBS scape_fit scape_measure scape_synth scape_camera nlohmann_json::nlohmann_json
   PRIVATE_LINK_LIBS scape_silhouette opencv_imgcodecs opencv_imgproc)

@@ -1,9 +1,8 @@
-#include "core/capture/bvh.h"
+#include "core/body/bvh.h"
 
 #include <cmath>
 #include <numbers>
 #include <random>
-#include <sstream>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -20,111 +19,21 @@ using ::testing::HasSubstr;
 using Positions = Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>;
 constexpr double kPi = std::numbers::pi;
 
-// A minimal BVH reader: the hierarchy's joints (file order) and the motion's values.
-struct ParsedJoint {
-  std::string name;
-  int parent = -1;
-  Eigen::Vector3d offset = Eigen::Vector3d::Zero();
-  std::vector<std::string> channels;
-  bool has_end_site = false;
-};
-struct ParsedBvh {
-  std::vector<ParsedJoint> joints;
-  int frames = 0;
-  double frame_time = 0;
-  std::vector<std::vector<double>> values;  // per frame, all channels in joint order
-};
-
-class BvhParser {
- public:
-  explicit BvhParser(const std::string& text) : in_(text) {}
-
-  bool Parse(ParsedBvh* out) {
-    if (Next() != "HIERARCHY" || Next() != "ROOT") return false;
-    if (!Node(-1, out)) return false;
-    if (Next() != "MOTION" || Next() != "Frames:") return false;
-    out->frames = std::stoi(Next());
-    if (Next() != "Frame" || Next() != "Time:") return false;
-    out->frame_time = std::stod(Next());
-    size_t channels = 0;
-    for (const ParsedJoint& j : out->joints) channels += j.channels.size();
-    for (int f = 0; f < out->frames; ++f) {
-      std::vector<double> v(channels);
-      for (double& x : v) {
-        const std::string t = Next();
-        if (t.empty()) return false;
-        x = std::stod(t);
-      }
-      out->values.push_back(std::move(v));
-    }
-    return Next().empty();  // nothing after the last frame
-  }
-
- private:
-  std::string Next() {
-    std::string t;
-    in_ >> t;
-    return t;
-  }
-  bool Vector(Eigen::Vector3d* v) {
-    for (int c = 0; c < 3; ++c) (*v)[c] = std::stod(Next());
-    return true;
-  }
-  bool Node(int parent, ParsedBvh* out) {
-    ParsedJoint j;
-    j.name = Next();
-    j.parent = parent;
-    if (Next() != "{" || Next() != "OFFSET" || !Vector(&j.offset)) return false;
-    if (Next() != "CHANNELS") return false;
-    const int n = std::stoi(Next());
-    for (int c = 0; c < n; ++c) j.channels.push_back(Next());
-    const int index = static_cast<int>(out->joints.size());
-    out->joints.push_back(j);
-    for (;;) {
-      const std::string t = Next();
-      if (t == "}") return true;
-      if (t == "JOINT") {
-        if (!Node(index, out)) return false;
-      } else if (t == "End") {
-        Eigen::Vector3d end;
-        if (Next() != "Site" || Next() != "{" || Next() != "OFFSET" || !Vector(&end) ||
-            Next() != "}")
-          return false;
-        out->joints[index].has_end_site = true;
-      } else {
-        return false;
-      }
-    }
-  }
-
-  std::istringstream in_;
-};
-
 // Forward kinematics of a parsed file's frame: world positions of its joints (file order).
-Positions ForwardKinematics(const ParsedBvh& bvh, int frame) {
+Positions ForwardKinematics(const BvhMotion& bvh, int frame) {
   const int n = static_cast<int>(bvh.joints.size());
   Positions pos(n, 3);
   std::vector<Eigen::Matrix3d> world(n);
-  size_t k = 0;
   for (int j = 0; j < n; ++j) {
-    const ParsedJoint& jt = bvh.joints[j];
-    Eigen::Vector3d translation = jt.offset;
-    Eigen::Matrix3d local = Eigen::Matrix3d::Identity();
-    for (const std::string& c : jt.channels) {
-      const double v = bvh.values[frame][k++];
-      const int axis = c[0] - 'X';
-      if (c.substr(1) == "position") {
-        translation[axis] += v;
-      } else {
-        local = local * AxisRotation(axis, v * kPi / 180);
-      }
-    }
-    if (jt.parent < 0) {
+    const int parent = bvh.joints[j].parent;
+    const Eigen::Matrix3d local = bvh.LocalRotation(frame, j);
+    const Eigen::Vector3d translation = bvh.LocalTranslation(frame, j);
+    if (parent < 0) {
       world[j] = local;
       pos.row(j) = translation.transpose();
     } else {
-      world[j] = world[jt.parent] * local;
-      pos.row(j) = pos.row(jt.parent) + (world[jt.parent] * translation).transpose();
+      world[j] = world[parent] * local;
+      pos.row(j) = pos.row(parent) + (world[parent] * translation).transpose();
     }
   }
   return pos;
@@ -190,11 +99,12 @@ void ExpectMotionReproducesPose(BvhAxes axes, double units_per_metre) {
   options.units_per_metre = units_per_metre;
   const auto text = BvhString(skeleton, rest, frames, 1.0 / 30, options);
   ASSERT_TRUE(text.ok()) << text.status();
-  ParsedBvh bvh;
-  ASSERT_TRUE(BvhParser(*text).Parse(&bvh)) << *text;
+  const absl::StatusOr<BvhMotion> parsed = ParseBvh(*text, "motion.bvh");
+  ASSERT_TRUE(parsed.ok()) << parsed.status() << "\n" << *text;
+  const BvhMotion& bvh = *parsed;
   ASSERT_EQ(bvh.joints.size(), static_cast<size_t>(kNumHumanParts));
-  EXPECT_EQ(bvh.frames, static_cast<int>(frames.size()));
-  EXPECT_NEAR(bvh.frame_time, 1.0 / 30, 1e-9);
+  EXPECT_EQ(bvh.num_frames, static_cast<int>(frames.size()));
+  EXPECT_NEAR(bvh.frame_time_s, 1.0 / 30, 1e-9);
   // The file's joints, by name, in the skeleton's indices; parents agree.
   std::vector<int> index(bvh.joints.size());
   int end_sites = 0;
@@ -204,8 +114,8 @@ void ExpectMotionReproducesPose(BvhAxes axes, double units_per_metre) {
     const int parent = bvh.joints[i].parent;
     EXPECT_EQ(parent < 0 ? -1 : index[parent], skeleton.joint(index[i]).parent);
     EXPECT_EQ(bvh.joints[i].channels.size(), parent < 0 ? 6u : 3u);
-    EXPECT_EQ(bvh.joints[i].has_end_site, skeleton.Children(index[i]).empty());
-    end_sites += bvh.joints[i].has_end_site;
+    EXPECT_EQ(bvh.joints[i].end_site.has_value(), skeleton.Children(index[i]).empty());
+    end_sites += bvh.joints[i].end_site.has_value();
   }
   EXPECT_EQ(end_sites, 5);  // head, hands, feet
   Eigen::Matrix3d m = Eigen::Matrix3d::Identity();
@@ -244,8 +154,8 @@ TEST(Bvh, HeaderNamesTheChannelsAndTheRestBones) {
                                "Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"));
   EXPECT_THAT(*text, HasSubstr("\tJOINT chest\n\t{\n"));
   EXPECT_THAT(*text, HasSubstr("MOTION\nFrames: 0\nFrame Time: 0.04\n"));
-  ParsedBvh bvh;
-  ASSERT_TRUE(BvhParser(*text).Parse(&bvh));
+  const BvhMotion bvh = ParseBvh(*text, "motion.bvh").value();
+  EXPECT_EQ(bvh.num_frames, 0);
   for (size_t i = 1; i < bvh.joints.size(); ++i) {
     const int j = skeleton.FindJoint(bvh.joints[i].name);
     const Eigen::Vector3d bone = (rest.row(j) - rest.row(skeleton.joint(j).parent)).transpose();
@@ -301,13 +211,13 @@ TEST(Bvh, TwoTurnsOfTheRootUnwrapToSevenHundredTwentyDegrees) {
   options.axes = BvhAxes::kZUp;
   const auto text = BvhString(skeleton, rest, frames, 0.01, options);
   ASSERT_TRUE(text.ok()) << text.status();
-  ParsedBvh bvh;
-  ASSERT_TRUE(BvhParser(*text).Parse(&bvh));
-  ASSERT_EQ(bvh.values.size(), frames.size());
-  for (size_t f = 0; f < frames.size(); ++f) {
-    EXPECT_NEAR(bvh.values[f][3], 5.0 * f, 1e-6) << "frame " << f;  // Zrotation of the root
-    EXPECT_NEAR(bvh.values[f][4], 0.0, 1e-6);
-    EXPECT_NEAR(bvh.values[f][5], 0.0, 1e-6);
+  const BvhMotion bvh = ParseBvh(*text, "motion.bvh").value();
+  ASSERT_EQ(bvh.num_frames, static_cast<int>(frames.size()));
+  ASSERT_EQ(bvh.joints[0].channels[3], BvhChannel::kZrotation);
+  for (int f = 0; f < bvh.num_frames; ++f) {
+    EXPECT_NEAR(bvh.Value(f, 3), 5.0 * f, 1e-6) << "frame " << f;  // Zrotation of the root
+    EXPECT_NEAR(bvh.Value(f, 4), 0.0, 1e-6);
+    EXPECT_NEAR(bvh.Value(f, 5), 0.0, 1e-6);
   }
 }
 
@@ -357,6 +267,83 @@ TEST(Bvh, WritesTheFileAndNamesWhatIsWrong) {
   bad[1].body_pose.conservativeResize(2);
   EXPECT_THAT(WriteBvh(path, skeleton, rest, bad, 0.02).message(),
               HasSubstr(path + ": BVH: frames[1]"));
+}
+
+TEST(Bvh, ReaderTakesAnyChannelOrderAndPositionsOnAnyJoint) {
+  const std::string text =
+      "HIERARCHY\nROOT hips\n{\n  OFFSET 1 2 3\n  CHANNELS 3 Zposition Xrotation Yposition\n"
+      "  JOINT knee\n  {\n    OFFSET 0 -4 0\n    CHANNELS 4 Yrotation Xposition Zrotation "
+      "Xrotation\n    End Site\n    {\n      OFFSET 0 -2 0\n    }\n  }\n}\n"
+      "MOTION\nFrames: 2\nFrame Time: 0.5\n"
+      "0.5 90 -1  10 0.25 20 30\n"
+      "0 0 0  0 0 0 0\n";
+  const absl::StatusOr<BvhMotion> bvh = ParseBvh(text, "two.bvh");
+  ASSERT_TRUE(bvh.ok()) << bvh.status();
+  ASSERT_EQ(bvh->joints.size(), 2u);
+  EXPECT_EQ(bvh->num_channels, 7);
+  EXPECT_EQ(bvh->joints[1].first_channel, 3);
+  EXPECT_EQ(bvh->joints[1].parent, 0);
+  EXPECT_EQ(bvh->frame_time_s, 0.5);
+  EXPECT_FALSE(bvh->joints[0].end_site.has_value());
+  ASSERT_TRUE(bvh->joints[1].end_site.has_value());
+  EXPECT_EQ(*bvh->joints[1].end_site, Eigen::Vector3d(0, -2, 0));
+  EXPECT_EQ(bvh->LocalTranslation(0, 0), Eigen::Vector3d(1, 1, 3.5));
+  EXPECT_EQ(bvh->LocalTranslation(1, 0), Eigen::Vector3d(1, 2, 3));
+  EXPECT_EQ(bvh->LocalTranslation(0, 1), Eigen::Vector3d(0.25, -4, 0));
+  EXPECT_TRUE(bvh->LocalRotation(0, 0).isApprox(AxisRotation(0, kPi / 2), 1e-15));
+  const Eigen::Matrix3d knee = AxisRotation(1, 10 * kPi / 180) * AxisRotation(2, 20 * kPi / 180) *
+                               AxisRotation(0, 30 * kPi / 180);
+  EXPECT_TRUE(bvh->LocalRotation(0, 1).isApprox(knee, 1e-15));
+  EXPECT_TRUE(bvh->LocalRotation(1, 1).isIdentity());
+  EXPECT_STREQ(BvhChannelName(bvh->joints[1].channels[1]), "Xposition");
+}
+
+TEST(Bvh, ReaderNamesTheFileAndTheLineOfWhatIsWrong) {
+  const auto error = [](const std::string& text) {
+    const absl::Status s = ParseBvh(text, "bad.bvh").status();
+    EXPECT_EQ(s.code(), absl::StatusCode::kInvalidArgument) << s;
+    return std::string(s.message());
+  };
+  const std::string head = "HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 1 Xrotation\n}\n";
+  EXPECT_THAT(error("ROOT a"), HasSubstr("bad.bvh: line 1: expected 'HIERARCHY'"));
+  EXPECT_THAT(error("HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 1 Wrotation\n}"),
+              HasSubstr("bad.bvh: line 5: unknown channel 'Wrotation'"));
+  EXPECT_THAT(error(head + "MOTION\nFrames: 1\nFrame Time: 0.1\n"),
+              HasSubstr("unexpected end of file, expected a number"));
+  EXPECT_THAT(error(head + "MOTION\nFrames: 1\nFrame Time: 0.1\n5 6\n"),
+              HasSubstr("line 10: unexpected values after the last frame"));
+  EXPECT_THAT(error(head + "MOTION\nFrames: -2\nFrame Time: 0.1\n"),
+              HasSubstr("the frame count must be a non-negative integer"));
+  EXPECT_THAT(error(head + "MOTION\nFrames: 1\nFrame Time: 0.1\nnan\n"),
+              HasSubstr("expected a number, found 'nan'"));
+  const absl::Status missing = ReadBvh("/no/such/motion.bvh").status();
+  EXPECT_FALSE(missing.ok());
+  EXPECT_THAT(missing.message(), HasSubstr("/no/such/motion.bvh"));
+}
+
+TEST(Bvh, ReadingAWrittenFileGivesBackItsRotations) {
+  testing::TempDir dir;
+  const Skeleton skeleton = *Skeleton::Create(HumanJoints());
+  std::mt19937_64 rng(9);
+  const Positions rest = SubjectJoints(rng);
+  const std::vector<BodyParams> frames = TestFrames(skeleton, rng);
+  const std::string path = dir.File("motion.bvh");
+  BvhOptions options;
+  options.axes = BvhAxes::kZUp;
+  ASSERT_TRUE(WriteBvh(path, skeleton, rest, frames, 0.02, options).ok());
+  const absl::StatusOr<BvhMotion> bvh = ReadBvh(path);
+  ASSERT_TRUE(bvh.ok()) << bvh.status();
+  for (size_t f = 0; f < frames.size(); ++f) {
+    const SkeletonPose pose = SubjectSkeleton(rest).Pose(frames[f]);
+    for (size_t i = 0; i < bvh->joints.size(); ++i) {
+      const int j = skeleton.FindJoint(bvh->joints[i].name);
+      EXPECT_LT(
+          (bvh->LocalRotation(static_cast<int>(f), static_cast<int>(i)) - pose.local_rotations[j])
+              .norm(),
+          1e-7)
+          << "frame " << f << " joint " << bvh->joints[i].name;
+    }
+  }
 }
 
 }  // namespace

@@ -1,12 +1,15 @@
-#include "core/capture/bvh.h"
+#include "core/body/bvh.h"
 
 #include <algorithm>
 #include <cctype>
+#include <charconv>
 #include <cmath>
 #include <numbers>
+#include <utility>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "core/body/rotation.h"
 #include "core/util/file_io.h"
 #include "core/util/status_macros.h"
 
@@ -15,6 +18,163 @@ namespace {
 
 constexpr double kPi = std::numbers::pi;
 constexpr double kDegrees = 180.0 / kPi;
+constexpr double kRadiansPerDegree = std::numbers::pi / 180.0;
+
+constexpr const char* kChannelNames[6] = {"Xposition", "Yposition", "Zposition",
+                                          "Xrotation", "Yrotation", "Zrotation"};
+// The writer's channels: the root's position, then R = Rz(a)·Rx(b)·Ry(c) (RotationToEulerZxy).
+constexpr BvhChannel kRootChannels[] = {BvhChannel::kXposition, BvhChannel::kYposition,
+                                        BvhChannel::kZposition, BvhChannel::kZrotation,
+                                        BvhChannel::kXrotation, BvhChannel::kYrotation};
+constexpr BvhChannel kJointChannels[] = {BvhChannel::kZrotation, BvhChannel::kXrotation,
+                                         BvhChannel::kYrotation};
+
+// "CHANNELS n name…" for a list of channels.
+template <size_t N>
+std::string ChannelsLine(const BvhChannel (&channels)[N]) {
+  std::string line = absl::StrCat("CHANNELS ", N);
+  for (BvhChannel c : channels) absl::StrAppend(&line, " ", BvhChannelName(c));
+  return line;
+}
+
+struct Token {
+  absl::string_view text;
+  int line;
+};
+
+// A recursive-descent parser over whitespace-separated tokens.
+class Parser {
+ public:
+  Parser(absl::string_view text, absl::string_view source) : source_(source) {
+    int line = 1;
+    size_t i = 0;
+    while (i < text.size()) {
+      const char c = text[i];
+      if (c == '\n') {
+        ++line;
+        ++i;
+      } else if (c == ' ' || c == '\t' || c == '\r') {
+        ++i;
+      } else {
+        const size_t start = i;
+        while (i < text.size() && text[i] != ' ' && text[i] != '\t' && text[i] != '\r' &&
+               text[i] != '\n') {
+          ++i;
+        }
+        tokens_.push_back({text.substr(start, i - start), line});
+      }
+    }
+  }
+
+  absl::StatusOr<BvhMotion> Parse() {
+    SCAPE_RETURN_IF_ERROR(Expect("HIERARCHY"));
+    SCAPE_RETURN_IF_ERROR(Expect("ROOT"));
+    SCAPE_RETURN_IF_ERROR(ParseJoint(-1));
+    SCAPE_RETURN_IF_ERROR(Expect("MOTION"));
+    SCAPE_RETURN_IF_ERROR(Expect("Frames:"));
+    double frames = 0;
+    SCAPE_RETURN_IF_ERROR(Number(&frames));
+    if (frames < 0 || frames != std::floor(frames) || frames > 1e6) {
+      return Error("the frame count must be a non-negative integer");
+    }
+    motion_.num_frames = static_cast<int>(frames);
+    SCAPE_RETURN_IF_ERROR(Expect("Frame"));
+    SCAPE_RETURN_IF_ERROR(Expect("Time:"));
+    SCAPE_RETURN_IF_ERROR(Number(&motion_.frame_time_s));
+    motion_.values.resize(static_cast<size_t>(motion_.num_frames) * motion_.num_channels);
+    for (double& v : motion_.values) SCAPE_RETURN_IF_ERROR(Number(&v));
+    if (pos_ != tokens_.size()) return Error("unexpected values after the last frame");
+    return std::move(motion_);
+  }
+
+ private:
+  absl::Status Error(const std::string& problem) const {
+    const int line =
+        pos_ < tokens_.size() ? tokens_[pos_].line : (tokens_.empty() ? 1 : tokens_.back().line);
+    return absl::InvalidArgumentError(absl::StrCat(source_, ": line ", line, ": ", problem));
+  }
+  absl::Status Expect(absl::string_view word) {
+    if (pos_ >= tokens_.size() || tokens_[pos_].text != word) {
+      return Error(absl::StrCat("expected '", word, "'"));
+    }
+    ++pos_;
+    return absl::OkStatus();
+  }
+  absl::StatusOr<std::string> Word() {
+    if (pos_ >= tokens_.size()) return Error("unexpected end of file");
+    return std::string(tokens_[pos_++].text);
+  }
+  absl::Status Number(double* out) {
+    if (pos_ >= tokens_.size()) return Error("unexpected end of file, expected a number");
+    const absl::string_view t = tokens_[pos_].text;
+    const auto r = std::from_chars(t.data(), t.data() + t.size(), *out);
+    if (r.ec != std::errc() || r.ptr != t.data() + t.size() || !std::isfinite(*out)) {
+      return Error(absl::StrCat("expected a number, found '", t, "'"));
+    }
+    ++pos_;
+    return absl::OkStatus();
+  }
+  absl::Status Offset(Eigen::Vector3d* offset) {
+    SCAPE_RETURN_IF_ERROR(Expect("OFFSET"));
+    for (int k = 0; k < 3; ++k) SCAPE_RETURN_IF_ERROR(Number(&(*offset)[k]));
+    return absl::OkStatus();
+  }
+  // After ROOT/JOINT: name { OFFSET … CHANNELS … children }.
+  absl::Status ParseJoint(int parent) {
+    BvhJoint joint;
+    SCAPE_ASSIGN_OR_RETURN(joint.name, Word());
+    joint.parent = parent;
+    SCAPE_RETURN_IF_ERROR(Expect("{"));
+    SCAPE_RETURN_IF_ERROR(Offset(&joint.offset));
+    SCAPE_RETURN_IF_ERROR(Expect("CHANNELS"));
+    double count = 0;
+    SCAPE_RETURN_IF_ERROR(Number(&count));
+    if (count < 0 || count > 6 || count != std::floor(count)) {
+      return Error("a joint has 0 to 6 channels");
+    }
+    for (int c = 0; c < static_cast<int>(count); ++c) {
+      SCAPE_ASSIGN_OR_RETURN(const std::string name, Word());
+      const int type =
+          static_cast<int>(std::find(kChannelNames, kChannelNames + 6, name) - kChannelNames);
+      if (type == 6) {
+        --pos_;
+        return Error(absl::StrCat("unknown channel '", name, "'"));
+      }
+      joint.channels.push_back(static_cast<BvhChannel>(type));
+    }
+    joint.first_channel = motion_.num_channels;
+    motion_.num_channels += static_cast<int>(joint.channels.size());
+    const int self = static_cast<int>(motion_.joints.size());
+    motion_.joints.push_back(std::move(joint));
+    while (true) {
+      if (pos_ >= tokens_.size()) return Error("unexpected end of file inside a joint");
+      const absl::string_view t = tokens_[pos_].text;
+      if (t == "}") {
+        ++pos_;
+        return absl::OkStatus();
+      }
+      if (t == "JOINT") {
+        ++pos_;
+        SCAPE_RETURN_IF_ERROR(ParseJoint(self));
+      } else if (t == "End") {
+        ++pos_;
+        SCAPE_RETURN_IF_ERROR(Expect("Site"));
+        SCAPE_RETURN_IF_ERROR(Expect("{"));
+        Eigen::Vector3d end;
+        SCAPE_RETURN_IF_ERROR(Offset(&end));
+        SCAPE_RETURN_IF_ERROR(Expect("}"));
+        motion_.joints[self].end_site = end;
+      } else {
+        return Error(absl::StrCat("expected JOINT, End Site or '}', found '", t, "'"));
+      }
+    }
+  }
+
+  std::string source_;
+  std::vector<Token> tokens_;
+  size_t pos_ = 0;
+  BvhMotion motion_;
+};
 
 // `angle` plus the multiple of 2π that brings it nearest `reference`.
 double Unwrap(double angle, double reference) {
@@ -82,10 +242,8 @@ class BvhWriter {
                    : Eigen::Vector3d((rest.row(j) - rest.row(parent)).transpose());
     absl::StrAppend(out, pad, parent < 0 ? "ROOT " : "JOINT ", BvhName(skeleton_.joint(j).name),
                     "\n", pad, "{\n", pad, "\tOFFSET ",
-                    Triple(scale_ * (m_ * offset), length_decimals_), "\n", pad,
-                    parent < 0 ? "\tCHANNELS 6 Xposition Yposition Zposition "
-                                 "Zrotation Xrotation Yrotation\n"
-                               : "\tCHANNELS 3 Zrotation Xrotation Yrotation\n");
+                    Triple(scale_ * (m_ * offset), length_decimals_), "\n", pad, "\t",
+                    parent < 0 ? ChannelsLine(kRootChannels) : ChannelsLine(kJointChannels), "\n");
     const std::vector<int>& children = skeleton_.Children(j);
     for (int c : children) Node(c, rest, depth + 1, out);
     if (children.empty()) {
@@ -104,6 +262,42 @@ class BvhWriter {
 };
 
 }  // namespace
+
+const char* BvhChannelName(BvhChannel channel) { return kChannelNames[static_cast<int>(channel)]; }
+
+bool IsBvhRotation(BvhChannel channel) { return static_cast<int>(channel) >= 3; }
+
+int BvhChannelAxis(BvhChannel channel) { return static_cast<int>(channel) % 3; }
+
+Eigen::Matrix3d BvhMotion::LocalRotation(int frame, int j) const {
+  Eigen::Matrix3d r = Eigen::Matrix3d::Identity();
+  const BvhJoint& joint = joints[j];
+  for (size_t c = 0; c < joint.channels.size(); ++c) {
+    if (!IsBvhRotation(joint.channels[c])) continue;
+    const double degrees = Value(frame, joint.first_channel + static_cast<int>(c));
+    r = r * AxisRotation(BvhChannelAxis(joint.channels[c]), degrees * kRadiansPerDegree);
+  }
+  return r;
+}
+
+Eigen::Vector3d BvhMotion::LocalTranslation(int frame, int j) const {
+  const BvhJoint& joint = joints[j];
+  Eigen::Vector3d t = joint.offset;
+  for (size_t c = 0; c < joint.channels.size(); ++c) {
+    if (IsBvhRotation(joint.channels[c])) continue;
+    t[BvhChannelAxis(joint.channels[c])] += Value(frame, joint.first_channel + static_cast<int>(c));
+  }
+  return t;
+}
+
+absl::StatusOr<BvhMotion> ParseBvh(absl::string_view text, absl::string_view source) {
+  return Parser(text, source).Parse();
+}
+
+absl::StatusOr<BvhMotion> ReadBvh(const std::string& path) {
+  SCAPE_ASSIGN_OR_RETURN(const std::string text, ReadFileBytes(path));
+  return ParseBvh(text, path);
+}
 
 absl::Status BvhOptions::Validate() const {
   if (!(std::isfinite(units_per_metre) && units_per_metre > 0))
