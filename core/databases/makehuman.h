@@ -3,7 +3,10 @@
 // The MakeHuman database importer: realistic subjects and poses from a MakeHuman data folder (the
 // CC0 hm08 base mesh, its shape targets, the default skeleton, its skin weights and the shipped BVH
 // poses; see ../shared/makehuman/SOURCE.md). Nothing of MakeHuman is stored in the repository:
-// every file is read from the folder at run time.
+// every file is read from the folder at run time. The importer's parts, each internal to it:
+// makehuman_files (reading MakeHuman's files), makehuman_subjects (modifiers and targets),
+// makehuman_rig (the rig on our parts, skinning), makehuman_poses (BVH and sampled poses); the
+// generator below composes them, and MakeMakeHumanDatabase builds the database.
 //
 // Frames and units. MakeHuman works in decimetres with +Y up; its character faces +Z and its left
 // is +X. The project's body frame is metres, +Z up, facing +Y, left at −X, so
@@ -71,7 +74,7 @@
 namespace scape {
 
 namespace makehuman_internal {
-struct Data;  // the loaded files (makehuman.cc)
+struct Data;  // what MakeHumanGenerator::Load read and built (makehuman.cc)
 }  // namespace makehuman_internal
 
 // Options of the MakeHuman database generator.
@@ -120,8 +123,7 @@ struct MakeHumanBody {
 
 // The share of a shoulder's rotation that its clavicle takes in poses made from our DOFs. The
 // scapulohumeral rhythm (Inman, Saunders & Abbott 1944) gives the shoulder girdle about a third of
-// an arm's elevation; 0.3 also measured best among 0.2 and 0.3 on held-out BVH poses (scape bench
-// learn).
+// an arm's elevation; the value was chosen on held-out BVH poses with scape bench learn.
 inline constexpr double kShoulderRhythm = 0.3;
 
 // A pose of MakeHuman's skeleton.
