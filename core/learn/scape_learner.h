@@ -1,27 +1,31 @@
 #pragma once
 
 // Learning a SCAPE model from a body database (seed: scape-shape-and-pose-from-images §3, after
-// Anguelov et al. 2005):
-//   1. rigid part rotations R_p of every mesh, from its ground-truth pose when the database has
-//   one,
-//      else by closed-form (Kabsch) alignment of each part's vertices to the template's;
-//   2. per pose-set mesh, the pose deformations Q_k of every triangle:
+// Anguelov et al. 2005; the model is y_{k,j} = R_{p[k]} D_k Q_k x_{k,j}, Eq. 1). LearnScapeModel
+// runs these stages:
+//   1. rigid part rotations R_p of every pose-set mesh (§3, "Rigid deformations"), from its
+//      ground-truth pose when the database has one, else by closed-form (Kabsch) alignment of each
+//      part's vertices to the template's;
+//   2. per pose-set mesh, the pose deformations Q_k of every triangle (§3, "Non-rigid
+//      pose-dependent deformations", Eq. 2):
 //        min Σ_k Σ_j ‖R_{p[k]} Q_k x_{k,j} − y_{k,j}‖² + ρ_Q Σ_{k~k', same part} ‖Q_k − Q_k'‖²
 //      (plus a small pull towards I for the direction no edge constrains): one sparse system
 //      per row of Q, the same matrix for every pose and row, factored once;
-//   3. per triangle, ridge regression of vec(Q_k) on [1, vec(R_j − I) of its nearest adjacent
-//      joints j] (R_j the joint's parent_from_part rotation). The seed (§3, after Anguelov et al.)
-//      regresses on the joints' twists (axis-angle); we use the rotation matrices as SMPL's pose
-//      blend shapes do (Loper et al. 2015), because skinning, which the databases' poses largely
-//      are, is linear in them: on MakeHuman the held-out pose error fell from 9.3 to 7.9 mm;
-//   4. per shape-set mesh (standard pose), the shape deformations D_k with the smoothness term
-//      ρ_D Σ_{k~k'} ‖D_k − D_k'‖² between all adjacent triangles;
-//   5. PCA of the stacked D over subjects (Gram-matrix eigendecomposition), components chosen by
-//      explained variance or given; the joint regressor from the template. The PCA's norm is that
-//      of the edges D makes, Σ_k ‖D_k Q_k x_k‖² over each triangle's standard-pose edges, not the
-//      plain ‖D‖²: each triangle then counts by its size, and D's action on the normal, which
-//      moves no vertex, not at all (scape bench learn on MakeHuman: 12 components reconstruct
-//      held-out subjects to 8.7 mm instead of 14.9 mm).
+//   3. per triangle, the linear map from pose to Q (§3, same paragraph): ridge regression of
+//      vec(Q_k) on [1, vec(R_j − I) of its nearest adjacent joints j] (R_j the joint's
+//      parent_from_part rotation). The seed regresses on the joints' twists (axis-angle); the
+//      rotation matrices are used instead, as SMPL's pose blend shapes do (Loper et al. 2015),
+//      because skinning, which the databases' poses largely are, is linear in them (chosen with
+//      scape bench learn);
+//   4. per shape-set mesh (standard pose), the shape deformations D_k (§3, "Non-rigid body
+//      shape-dependent deformations", Eq. 3) with the smoothness term ρ_D Σ_{k~k'} ‖D_k − D_k'‖²
+//      between all adjacent triangles;
+//   5. PCA of the stacked D over subjects (§3, "Learning the SCAPE model"; Gram-matrix
+//      eigendecomposition), components chosen by explained variance or given; the joint regressor
+//      from the template. The PCA's norm is that of the edges D makes, Σ_k ‖D_k Q_k x_k‖² over
+//      each triangle's standard-pose edges, not the plain ‖D‖²: each triangle then counts by its
+//      size, and D's action on the normal, which moves no vertex, not at all (chosen with scape
+//      bench learn).
 // Held-out meshes of both sets measure the model (vertex errors in mm) against a rigid-parts
 // baseline (Q = I) and, when the database has skin weights, linear blend skinning.
 
@@ -35,6 +39,7 @@
 
 namespace scape {
 
+// Options of LearnScapeModel; Validate() names the first bad field.
 struct LearnOptions {
   // Shape components: 0 chooses the fewest that explain `explained_variance` of the training
   // subjects' shape variance, at most max_components.
@@ -90,6 +95,9 @@ struct LearnReport {
 // Called with a step's name and its fraction done in [0, 1], for progress displays.
 using LearnProgress = std::function<void(const std::string& step, double fraction)>;
 
+// Learns a model from `db` (stages 1–5 above), holding out meshes for `report` when given;
+// `progress` (optional) hears of the long stages. InvalidArgument names a bad option or a database
+// with too few meshes to learn from.
 absl::StatusOr<ScapeModel> LearnScapeModel(const Database& db, const LearnOptions& options,
                                            LearnReport* report = nullptr,
                                            const LearnProgress& progress = nullptr);
