@@ -28,7 +28,7 @@ function(scape_script_test)
   set_tests_properties(${ARG_NAME} PROPERTIES LABELS ${ARG_LABEL})
 endfunction()
 
-scape_test(NAME util_test LABEL unit SRCS util/worker_pool_test.cc LINK scape_util)
+scape_test(NAME util_test LABEL unit SRCS util/fork_join_team_test.cc LINK scape_util)
 scape_test(NAME geometry_test LABEL unit
   SRCS geometry/mesh_io_test.cc geometry/mesh_ops_test.cc geometry/implicit_mesh_test.cc
        geometry/remesh_test.cc geometry/level_of_detail_test.cc

@@ -50,7 +50,7 @@
 #include "core/silhouette/silhouette.h"
 #include "core/geometry/mesh_io.h"
 #include "core/util/status_macros.h"
-#include "core/util/worker_pool.h"
+#include "core/util/fork_join_team.h"
 #include "proto/model_io.h"
 #include "render/osmesa_renderer.h"
 #include "tools/command.h"
@@ -492,7 +492,7 @@ absl::StatusOr<Registered> RegisterCapture(std::shared_ptr<const ScapeModel> mod
   ro.betas = a.betas;
   ro.threads = a.threads;
   ro.iterations = a.iterations;
-  WorkerPool pool(a.threads);
+  ForkJoinTeam pool(a.threads);
 
   std::error_code ec;
   fs::create_directories(out, ec);

@@ -10,8 +10,8 @@
 #include <Eigen/Cholesky>
 
 #include "absl/strings/str_cat.h"
+#include "core/util/fork_join_team.h"
 #include "core/util/status_macros.h"
-#include "core/util/worker_pool.h"
 
 namespace scape {
 namespace {
@@ -78,11 +78,11 @@ absl::Status SearchSpace::Validate() const {
 
 absl::StatusOr<SearchResult> AnnealedSearch(const SearchCost& cost, const SearchSpace& space,
                                             const AnnealedSearchOptions& o,
-                                            const std::atomic<bool>* cancel, WorkerPool* pool) {
+                                            const std::atomic<bool>* cancel, ForkJoinTeam* team) {
   SCAPE_RETURN_IF_ERROR(o.Validate());
   SCAPE_RETURN_IF_ERROR(space.Validate());
-  std::optional<WorkerPool> own;
-  SCAPE_ASSIGN_OR_RETURN(pool, PoolFor(pool, o.threads, &own, "search"));
+  std::optional<ForkJoinTeam> own;
+  SCAPE_ASSIGN_OR_RETURN(team, TeamFor(team, o.threads, &own, "search"));
   const auto start = Clock::now();
   const auto out_of_time = [&] {
     if (cancel != nullptr && cancel->load(std::memory_order_relaxed)) return true;
@@ -110,11 +110,11 @@ absl::StatusOr<SearchResult> AnnealedSearch(const SearchCost& cost, const Search
     }
     // Elitism: the initial mean, then the best so far, is always one of the particles.
     particles.col(0) = result.best;
-    // Evaluate on the pool; a worker stops at the first cancellation or timeout.
+    // Evaluate on the team; a worker stops at the first cancellation or timeout.
     std::atomic<int> next{0};
     std::atomic<bool> stop{false}, bad{false};
     std::vector<char> done(n, 0);
-    pool->Run(o.threads, [&](int) {
+    team->Run(o.threads, [&](int) {
       for (int i = next++; i < n; i = next++) {
         if (stop.load(std::memory_order_relaxed) || out_of_time()) {
           stop = true;

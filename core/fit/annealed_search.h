@@ -25,7 +25,7 @@
 
 namespace scape {
 
-class WorkerPool;
+class ForkJoinTeam;
 
 struct SearchLayer {
   double beta = 0;       // the layer's annealing exponent
@@ -71,12 +71,12 @@ struct SearchResult {
 // The cost of one particle (lower is better); called concurrently from `threads` threads.
 using SearchCost = std::function<double(const Eigen::VectorXd&)>;
 
-// Runs the search. `cancel` (may be null) stops it when set. The evaluations run on `pool`, which
+// Runs the search. `cancel` (may be null) stops it when set. The evaluations run on `team`, which
 // must have at least `options.threads` threads; null: threads started for this call. Errors:
-// invalid options or space, a pool too small, a non-finite cost.
+// invalid options or space, a team too small, a non-finite cost.
 absl::StatusOr<SearchResult> AnnealedSearch(const SearchCost& cost, const SearchSpace& space,
                                             const AnnealedSearchOptions& options,
                                             const std::atomic<bool>* cancel = nullptr,
-                                            WorkerPool* pool = nullptr);
+                                            ForkJoinTeam* team = nullptr);
 
 }  // namespace scape

@@ -11,9 +11,9 @@
 
 #include "absl/strings/str_cat.h"
 #include "core/fit/kinematic_jumps.h"
-#include "core/util/status_macros.h"
-#include "core/util/worker_pool.h"
+#include "core/util/fork_join_team.h"
 #include "core/util/log.h"
+#include "core/util/status_macros.h"
 
 namespace scape {
 
@@ -135,7 +135,7 @@ RefineResult PatternSearch(const SearchCost& cost, Eigen::VectorXd x, double fx,
                            const std::vector<int>& free, const Eigen::VectorXd& steps,
                            const Eigen::VectorXd& lower, const Eigen::VectorXd& upper, int sweeps,
                            int levels, int threads, double give_up,
-                           const std::function<bool()>& out_of_time, WorkerPool* pool) {
+                           const std::function<bool()>& out_of_time, ForkJoinTeam* team) {
   RefineResult r;
   for (int level = 0; level < levels && !r.stopped; ++level) {
     if (level > 0 && fx > give_up) break;
@@ -154,7 +154,7 @@ RefineResult PatternSearch(const SearchCost& cost, Eigen::VectorXd x, double fx,
         xm[i] = std::max(lower[i], x[i] - h);
         double cp = std::numeric_limits<double>::infinity(), cm = cp;
         if (threads > 1) {
-          pool->Run(2, [&](int w) { (w == 0 ? cp : cm) = cost(w == 0 ? xp : xm); });
+          team->Run(2, [&](int w) { (w == 0 ? cp : cm) = cost(w == 0 ? xp : xm); });
         } else {
           cp = cost(xp);
           cm = cost(xm);
@@ -209,9 +209,9 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
                                 const BodyParams* start, const Eigen::Vector3d& centre,
                                 const FitControl& control) {
   SCAPE_RETURN_IF_ERROR(options.Validate());
-  std::optional<WorkerPool> own_pool;
-  SCAPE_ASSIGN_OR_RETURN(WorkerPool* const pool,
-                         PoolFor(control.pool, options.search.threads, &own_pool, "fit"));
+  std::optional<ForkJoinTeam> own_team;
+  SCAPE_ASSIGN_OR_RETURN(ForkJoinTeam* const team,
+                         TeamFor(control.team, options.search.threads, &own_team, "fit"));
   if (options.fix_betas && start == nullptr)
     return absl::InvalidArgumentError("BodyFitOptions.fix_betas needs a starting body");
   if (options.refine_only && start == nullptr)
@@ -398,7 +398,7 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
       };
     }
     SCAPE_ASSIGN_OR_RETURN(SearchResult r, AnnealedSearch(make_cost(stage.level, dims), space, so,
-                                                          control.cancel, pool));
+                                                          control.cancel, team));
     if (failed) return absl::InternalError("fit: an evaluation failed");
     fit.evaluations += r.evaluations;
     for (int k = 0; k < n; ++k) {
@@ -536,7 +536,7 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
     const auto full_cost = make_cost({0, false}, all_dims);
     RefineResult rr = PatternSearch(full_cost, base, fit.search_cost, dims, steps, lower, upper,
                                     options.refine_sweeps, 4, options.search.threads,
-                                    options.refine_give_up_above, out_of_time, pool);
+                                    options.refine_give_up_above, out_of_time, team);
     if (failed) return absl::InternalError("fit: an evaluation failed");
     current = rr.x;
     fit.objective = rr.cost;
@@ -583,9 +583,9 @@ absl::StatusOr<SharedShapeFit> FitSharedShape(
     return absl::InvalidArgumentError(absl::StrCat("BodyFitOptions.beta_prior_mean has ",
                                                    options.beta_prior_mean.size(),
                                                    " entries, the fit searches ", nb, " betas"));
-  std::optional<WorkerPool> own_pool;
-  SCAPE_ASSIGN_OR_RETURN(WorkerPool* const pool,
-                         PoolFor(control.pool, options.search.threads, &own_pool, "shared shape"));
+  std::optional<ForkJoinTeam> own_team;
+  SCAPE_ASSIGN_OR_RETURN(ForkJoinTeam* const team,
+                         TeamFor(control.team, options.search.threads, &own_team, "shared shape"));
   const Eigen::VectorXd beta_mean = options.beta_prior_mean.size() == 0
                                         ? Eigen::VectorXd::Zero(nb)
                                         : Eigen::VectorXd(options.beta_prior_mean.head(nb));
@@ -649,7 +649,7 @@ absl::StatusOr<SharedShapeFit> FitSharedShape(
     // (1) The shape, every body held.
     RefineResult rr = PatternSearch(objective, betas, best, free, steps, lower, upper, shape_sweeps,
                                     5, options.search.threads,
-                                    std::numeric_limits<double>::infinity(), out_of_time, pool);
+                                    std::numeric_limits<double>::infinity(), out_of_time, team);
     if (failed) return absl::InternalError("shared shape: an evaluation failed");
     out.evaluations += rr.evaluations * frames;
     out.stopped = rr.stopped;
@@ -662,7 +662,7 @@ absl::StatusOr<SharedShapeFit> FitSharedShape(
       o.fix_betas = true;
       o.refine_sweeps = sweeps;
       FitControl c = control;
-      c.pool = pool;
+      c.team = team;
       c.time_budget_s = TimeLeft(budget, t0);
       SCAPE_ASSIGN_OR_RETURN(BodyFit fit,
                              FitBody(*evaluators[f], o, &(*bodies)[f], Eigen::Vector3d::Zero(), c));

@@ -28,7 +28,7 @@
 #include "core/body/skeleton.h"
 #include "core/fit/annealed_search.h"
 #include "core/fit/hypothesis_evaluator.h"
-#include "core/util/worker_pool.h"
+#include "core/util/fork_join_team.h"
 
 namespace scape {
 
@@ -112,8 +112,8 @@ struct FitControl {
   std::function<void(const FitProgress&)> progress;  // may be empty
   int frame = 0;                                     // passed through to FitProgress
   // Runs the evaluations; needs at least options.search.threads threads (null: FitBody starts its
-  // own for the call). A pool kept from fit to fit keeps each thread's scratch warm.
-  WorkerPool* pool = nullptr;
+  // own for the call). A team kept from fit to fit keeps each thread's scratch warm.
+  ForkJoinTeam* team = nullptr;
 };
 
 struct BodyFit {

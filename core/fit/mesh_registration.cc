@@ -27,7 +27,7 @@ absl::Status MeshRegistrationOptions::Validate() const {
 absl::StatusOr<MeshRegistration> RegisterToMesh(const Synthesizer& synthesizer,
                                                 const Vertices& target, const BodyParams& start,
                                                 const MeshRegistrationOptions& options,
-                                                WorkerPool* pool) {
+                                                ForkJoinTeam* pool) {
   SCAPE_RETURN_IF_ERROR(options.Validate());
   const ScapeModel& model = synthesizer.model();
   const Skeleton& skel = model.skeleton;
@@ -49,9 +49,9 @@ absl::StatusOr<MeshRegistration> RegisterToMesh(const Synthesizer& synthesizer,
   Eigen::VectorXd lower, upper;
   layout.Bounds(skel, &lower, &upper);
 
-  std::optional<WorkerPool> own;
-  SCAPE_ASSIGN_OR_RETURN(WorkerPool * workers,
-                         PoolFor(pool, options.threads, &own, "RegisterToMesh"));
+  std::optional<ForkJoinTeam> own;
+  SCAPE_ASSIGN_OR_RETURN(ForkJoinTeam * workers,
+                         TeamFor(pool, options.threads, &own, "RegisterToMesh"));
   const int threads = std::min(options.threads, d);
 
   MeshRegistration out;

@@ -12,7 +12,7 @@
 
 #include "absl/status/statusor.h"
 #include "core/body/synthesizer.h"
-#include "core/util/worker_pool.h"
+#include "core/util/fork_join_team.h"
 
 namespace scape {
 
@@ -41,6 +41,6 @@ struct MeshRegistration {
 absl::StatusOr<MeshRegistration> RegisterToMesh(const Synthesizer& synthesizer,
                                                 const Vertices& target, const BodyParams& start,
                                                 const MeshRegistrationOptions& options,
-                                                WorkerPool* pool = nullptr);
+                                                ForkJoinTeam* pool = nullptr);
 
 }  // namespace scape

@@ -99,7 +99,7 @@ absl::StatusOr<std::unique_ptr<SequenceFitter>> SequenceFitter::Create(
   SynthesizerOptions so;
   SCAPE_ASSIGN_OR_RETURN(f->synthesizer_, Synthesizer::Create(model, so));
   f->limbs_ = FindLimbSymmetry(model->skeleton, model->up);
-  f->pool_ = std::make_unique<WorkerPool>(
+  f->team_ = std::make_unique<ForkJoinTeam>(
       std::max(options.cold.search.threads, options.track.search.threads));
   return f;
 }
@@ -143,7 +143,7 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
   SCAPE_RETURN_IF_ERROR(evaluator_->SetObservations(masks));
   FitControl base = control;
   base.frame = frame;
-  if (base.pool == nullptr) base.pool = pool_.get();
+  if (base.team == nullptr) base.team = team_.get();
   // One time budget for the whole frame (the caller's or the frame's search's, the tighter): each
   // search, polish, jump and shape fit gets what is left of it, not a budget of its own.
   const double frame_budget = TimeBudget(have_previous_ ? options_.track : options_.cold, control);

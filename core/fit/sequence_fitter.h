@@ -233,8 +233,8 @@ class SequenceFitter {
   std::unique_ptr<HypothesisEvaluator> evaluator_;
   std::unique_ptr<Synthesizer> synthesizer_;  // for meshes and measurements
   LimbSymmetry limbs_;                         // for the kinematic jumps
-  // Every frame's fits run on these threads unless the caller's FitControl brings a pool.
-  std::unique_ptr<WorkerPool> pool_;
+  // Every frame's fits run on these threads unless the caller's FitControl brings a team.
+  std::unique_ptr<ForkJoinTeam> team_;
   bool have_previous_ = false;
   BodyParams previous_;
   // The frame before previous_, when both were fitted in one track (for motion_prediction).

@@ -8,7 +8,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "core/util/worker_pool.h"
+#include "core/util/fork_join_team.h"
 
 namespace scape {
 namespace {
@@ -94,10 +94,10 @@ TEST(AnnealedSearch, IsDeterministicForASeedWhateverTheThreads) {
   ASSERT_TRUE(a.ok() && b.ok());
   EXPECT_EQ(a->best, b->best);
   EXPECT_EQ(a->best_cost, b->best_cost);
-  // On a pool that outlives the call, twice in a row: the same answer.
-  WorkerPool pool(3);
+  // On a team that outlives the call, twice in a row: the same answer.
+  ForkJoinTeam team(3);
   for (int rep = 0; rep < 2; ++rep) {
-    auto p = AnnealedSearch(Bowl, Box(4, 2.0, 0.3, 0.4), o, nullptr, &pool);
+    auto p = AnnealedSearch(Bowl, Box(4, 2.0, 0.3, 0.4), o, nullptr, &team);
     ASSERT_TRUE(p.ok());
     EXPECT_EQ(a->best, p->best);
   }
@@ -105,11 +105,12 @@ TEST(AnnealedSearch, IsDeterministicForASeedWhateverTheThreads) {
   auto c = AnnealedSearch(Bowl, Box(4, 2.0, 0.3, 0.4), o);
   ASSERT_TRUE(c.ok());
   EXPECT_NE(a->best, c->best);
-  // A pool with fewer threads than asked for is refused.
-  WorkerPool small(1);
-  EXPECT_THAT(std::string(
-                  AnnealedSearch(Bowl, Box(4, 2.0, 0.3, 0.4), o, nullptr, &small).status().message()),
-              HasSubstr("a pool of 1 threads for 2"));
+  // A team with fewer threads than asked for is refused.
+  ForkJoinTeam small(1);
+  EXPECT_THAT(
+      std::string(
+          AnnealedSearch(Bowl, Box(4, 2.0, 0.3, 0.4), o, nullptr, &small).status().message()),
+      HasSubstr("a team of 1 threads for 2"));
 }
 
 TEST(AnnealedSearch, CancellationAndTimeBudgetStopBetweenEvaluations) {

@@ -103,7 +103,7 @@ TEST_F(MeshRegistrationTest, GivesTheSameAnswerOnAnyNumberOfThreads) {
   one.betas = 3;
   MeshRegistrationOptions two = one;
   two.threads = 2;
-  WorkerPool pool(3);
+  ForkJoinTeam pool(3);
   const Vertices target = Body(truth_);
   const MeshRegistration a = RegisterToMesh(*synth_, target, rest_, one).value();
   const MeshRegistration b = RegisterToMesh(*synth_, target, rest_, two, &pool).value();
@@ -132,7 +132,7 @@ TEST_F(MeshRegistrationTest, RejectsBadInputNamingIt) {
   EXPECT_THAT(s.status().message(), HasSubstr("iterations"));
   o.iterations = 5;
   o.threads = 4;
-  WorkerPool small(2);
+  ForkJoinTeam small(2);
   s = RegisterToMesh(*synth_, target, rest_, o, &small);
   EXPECT_FALSE(s.ok());
   EXPECT_THAT(s.status().message(), HasSubstr("RegisterToMesh"));

@@ -1,4 +1,4 @@
-#include "core/util/worker_pool.h"
+#include "core/util/fork_join_team.h"
 
 #include <algorithm>
 
@@ -6,11 +6,11 @@
 
 namespace scape {
 
-WorkerPool::WorkerPool(int threads) {
+ForkJoinTeam::ForkJoinTeam(int threads) {
   for (int w = 1; w < threads; ++w) workers_.emplace_back([this, w] { Loop(w); });
 }
 
-WorkerPool::~WorkerPool() {
+ForkJoinTeam::~ForkJoinTeam() {
   {
     std::lock_guard<std::mutex> lock(mu_);
     quit_ = true;
@@ -19,7 +19,7 @@ WorkerPool::~WorkerPool() {
   for (std::thread& t : workers_) t.join();
 }
 
-void WorkerPool::Run(int n, const std::function<void(int)>& fn) {
+void ForkJoinTeam::Run(int n, const std::function<void(int)>& fn) {
   n = std::clamp(n, 1, size());
   if (n == 1) {
     fn(0);
@@ -39,7 +39,7 @@ void WorkerPool::Run(int n, const std::function<void(int)>& fn) {
   fn_ = nullptr;
 }
 
-void WorkerPool::Loop(int worker) {
+void ForkJoinTeam::Loop(int worker) {
   uint64_t seen = 0;
   for (;;) {
     const std::function<void(int)>* fn = nullptr;
@@ -57,12 +57,12 @@ void WorkerPool::Loop(int worker) {
   }
 }
 
-absl::StatusOr<WorkerPool*> PoolFor(WorkerPool* given, int threads, std::optional<WorkerPool>* own,
-                                    const char* who) {
+absl::StatusOr<ForkJoinTeam*> TeamFor(ForkJoinTeam* given, int threads,
+                                      std::optional<ForkJoinTeam>* own, const char* who) {
   if (given == nullptr) return &own->emplace(threads);
   if (given->size() < threads)
     return absl::InvalidArgumentError(
-        absl::StrCat(who, ": a pool of ", given->size(), " threads for ", threads, " threads"));
+        absl::StrCat(who, ": a team of ", given->size(), " threads for ", threads, " threads"));
   return given;
 }
 

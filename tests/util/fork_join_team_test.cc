@@ -1,4 +1,4 @@
-#include "core/util/worker_pool.h"
+#include "core/util/fork_join_team.h"
 
 #include <atomic>
 #include <set>
@@ -11,12 +11,12 @@
 namespace scape {
 namespace {
 
-TEST(WorkerPool, RunsEachWorkerOnceWithTheCallerAsWorkerZero) {
-  WorkerPool pool(3);
-  EXPECT_EQ(pool.size(), 3);
+TEST(ForkJoinTeam, RunsEachWorkerOnceWithTheCallerAsWorkerZero) {
+  ForkJoinTeam team(3);
+  EXPECT_EQ(team.size(), 3);
   std::vector<std::atomic<int>> calls(3);
   std::vector<std::thread::id> ids(3);
-  pool.Run(3, [&](int w) {
+  team.Run(3, [&](int w) {
     ++calls[w];
     ids[w] = std::this_thread::get_id();
   });
@@ -25,17 +25,17 @@ TEST(WorkerPool, RunsEachWorkerOnceWithTheCallerAsWorkerZero) {
   EXPECT_EQ(std::set<std::thread::id>(ids.begin(), ids.end()).size(), 3u);
 }
 
-TEST(WorkerPool, KeepsItsThreadsFromBatchToBatch) {
-  WorkerPool pool(2);
+TEST(ForkJoinTeam, KeepsItsThreadsFromBatchToBatch) {
+  ForkJoinTeam team(2);
   std::thread::id first;
-  pool.Run(2, [&](int w) {
+  team.Run(2, [&](int w) {
     if (w == 1) first = std::this_thread::get_id();
   });
   int64_t sum = 0;
   std::atomic<int> other_thread{0};
   for (int batch = 0; batch < 2000; ++batch) {
     std::atomic<int> seen{0};
-    pool.Run(2, [&](int w) {
+    team.Run(2, [&](int w) {
       seen += w + 1;
       if (w == 1 && std::this_thread::get_id() != first) ++other_thread;
     });
@@ -45,22 +45,22 @@ TEST(WorkerPool, KeepsItsThreadsFromBatchToBatch) {
   EXPECT_EQ(other_thread.load(), 0);
 }
 
-TEST(WorkerPool, ClampsTheWorkersToThePool) {
-  WorkerPool pool(2);
+TEST(ForkJoinTeam, ClampsTheWorkersToTheTeam) {
+  ForkJoinTeam team(2);
   std::atomic<int> calls{0};
-  pool.Run(5, [&](int w) {
+  team.Run(5, [&](int w) {
     EXPECT_LT(w, 2);
     ++calls;
   });
   EXPECT_EQ(calls.load(), 2);
-  pool.Run(1, [&](int w) {
+  team.Run(1, [&](int w) {
     EXPECT_EQ(w, 0);
     ++calls;
   });
-  pool.Run(0, [&](int) { ++calls; });
+  team.Run(0, [&](int) { ++calls; });
   EXPECT_EQ(calls.load(), 4);
 
-  WorkerPool alone(1);
+  ForkJoinTeam alone(1);
   EXPECT_EQ(alone.size(), 1);
   std::thread::id id;
   alone.Run(4, [&](int) { id = std::this_thread::get_id(); });
