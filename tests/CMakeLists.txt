@@ -38,7 +38,8 @@ scape_test(NAME raster_test LABEL unit SRCS raster/cpu_rasterizer_test.cc
   LINK scape_raster scape_databases)
 scape_test(NAME silhouette_test LABEL unit SRCS silhouette/silhouette_test.cc LINK scape_silhouette scape_body)
 scape_test(NAME body_test LABEL unit
-  SRCS body/skeleton_test.cc body/synthesizer_test.cc body/scape_model_test.cc
+  SRCS body/skeleton_test.cc body/human_skeleton_test.cc body/synthesizer_test.cc
+       body/scape_model_test.cc
   LINK scape_body scape_databases)
 scape_test(NAME measure_test LABEL unit SRCS measure/measurements_test.cc
   LINK scape_measure scape_databases)

@@ -1,7 +1,9 @@
 #include "core/body/human_skeleton.h"
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <string>
 
 #include "core/body/rotation.h"
 
@@ -9,6 +11,13 @@ namespace scape {
 namespace {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
+
+// The side a joint of the human naming lies on.
+BodySide SideOfName(const std::string& name) {
+  if (name.rfind("l_", 0) == 0) return BodySide::kLeft;
+  if (name.rfind("r_", 0) == 0) return BodySide::kRight;
+  return BodySide::kMidline;
+}
 
 JointDof Dof(int axis, double min_deg, double max_deg) {
   return JointDof{axis, min_deg * kDeg, max_deg * kDeg};
@@ -91,6 +100,39 @@ Eigen::VectorXd HangingArmAngles(const Skeleton& skeleton, int upper_arm, double
   const double target = std::atan2(side * std::cos(below), -std::sin(below));
   const double lower = std::remainder(target - rest, 2 * std::numbers::pi);
   return skeleton.AnglesFor(upper_arm, AxisRotation(0, swing) * AxisRotation(1, lower));
+}
+
+Eigen::VectorXd RelaxedPose(const Skeleton& skeleton) {
+  Eigen::VectorXd pose = Eigen::VectorXd::Zero(skeleton.NumPoseDofs());
+  for (const char* name : {"l_upper_arm", "r_upper_arm"}) {
+    const int j = skeleton.FindJoint(name);
+    if (j < 0) continue;
+    const Eigen::VectorXd angles = HangingArmAngles(skeleton, j, 70.0 * std::numbers::pi / 180, 0);
+    const auto& dofs = skeleton.joint(j).dofs;
+    for (int k = 0; k < angles.size(); ++k)
+      pose[skeleton.DofOffset(j) + k] = std::clamp(angles[k], dofs[k].min_angle, dofs[k].max_angle);
+  }
+  return pose;
+}
+
+SkeletonAnatomy HumanAnatomy(const Skeleton& skeleton) {
+  SkeletonAnatomy out;
+  const int nj = skeleton.NumJoints();
+  out.sides.resize(nj);
+  out.mirrors.assign(nj, -1);
+  for (int j = 0; j < nj; ++j) {
+    const std::string& name = skeleton.joint(j).name;
+    out.sides[j] = SideOfName(name);
+    if (out.sides[j] == BodySide::kMidline) continue;
+    const std::string other = out.sides[j] == BodySide::kLeft ? "r_" : "l_";
+    out.mirrors[j] = skeleton.FindJoint(other + name.substr(2));
+    if (name == "l_thigh" || name == "r_thigh")
+      for (size_t k = 0; k < skeleton.joint(j).dofs.size(); ++k)
+        if (skeleton.joint(j).dofs[k].axis == 0)
+          out.stride_dofs.push_back(skeleton.DofOffset(j) + static_cast<int>(k));
+  }
+  out.relaxed_pose = RelaxedPose(skeleton);
+  return out;
 }
 
 }  // namespace scape

@@ -2,6 +2,8 @@
 
 #include <vector>
 
+#include <Eigen/Core>
+
 #include "core/body/skeleton.h"
 
 namespace scape {
@@ -47,5 +49,33 @@ enum HumanPart {
 // for a joint without a child.
 Eigen::VectorXd HangingArmAngles(const Skeleton& skeleton, int upper_arm, double below,
                                  double swing);
+
+// The side of the body a joint lies on.
+enum class BodySide { kMidline, kLeft, kRight };
+
+// What the generic fitter needs to know of a skeleton beyond its tree and limits, as data (core/fit
+// reads no joint names): the side each joint lies on and its mirror image, the DOFs a stride
+// moves, and the pose a cold search starts from. Empty vectors say nothing: every joint on the
+// midline, none mirrored, no stride, the rest pose.
+struct SkeletonAnatomy {
+  std::vector<BodySide> sides;   // one per joint
+  std::vector<int> mirrors;      // one per joint: the joint on the other side it mirrors, or −1
+  std::vector<int> stride_dofs;  // body_pose entries a stride moves, ascending
+  Eigen::VectorXd relaxed_pose;  // #DOF radians: a cold search's mean pose
+};
+
+// The anatomy of a skeleton whose joints are named as HumanJoints names them (the MakeHuman rig's
+// are too): "l_…" joints lie on the left and "r_…" ones on the right, the rest on the midline;
+// l_X and r_X mirror each other; a stride moves each thigh's DOF about its x axis (the hip's
+// flexion); the relaxed pose is RelaxedPose. Any other skeleton gets an anatomy with every joint
+// on the midline.
+SkeletonAnatomy HumanAnatomy(const Skeleton& skeleton);
+
+// The cold start's pose for a human skeleton (#DOF radians): the rest pose with the upper arms
+// hanging 70° below the horizontal in the frontal plane (HangingArmAngles, whatever the rest pose:
+// the T-pose of HumanJoints or the MakeHuman rig's A-pose), clamped into their limits, so that the
+// torso stage of a hierarchical search is not misled by raised arms; the rest pose (zeros) for a
+// skeleton without l_upper_arm and r_upper_arm.
+Eigen::VectorXd RelaxedPose(const Skeleton& skeleton);
 
 }  // namespace scape

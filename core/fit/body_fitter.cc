@@ -192,6 +192,28 @@ RefineResult PatternSearch(const SearchCost& cost, Eigen::VectorXd x, double fx,
   return r;
 }
 
+// InvalidArgument unless `anatomy` fits `skeleton`: sides and mirrors one per joint or none,
+// indices of its joints and DOFs, the relaxed pose #DOF or empty.
+absl::Status CheckAnatomy(const SkeletonAnatomy& anatomy, const Skeleton& skeleton) {
+  const size_t joints = skeleton.NumJoints();
+  if ((!anatomy.sides.empty() && anatomy.sides.size() != joints) ||
+      (!anatomy.mirrors.empty() && anatomy.mirrors.size() != joints))
+    return absl::InvalidArgumentError(
+        absl::StrCat("anatomy: sides and mirrors need one entry per joint (", joints, ") or none"));
+  for (const int m : anatomy.mirrors)
+    if (m < -1 || m >= static_cast<int>(joints))
+      return absl::InvalidArgumentError(absl::StrCat("anatomy: no joint ", m, " to mirror"));
+  for (const int dof : anatomy.stride_dofs)
+    if (dof < 0 || dof >= skeleton.NumPoseDofs())
+      return absl::InvalidArgumentError(
+          absl::StrCat("anatomy: stride DOF ", dof, " outside [0, ", skeleton.NumPoseDofs(), ")"));
+  if (anatomy.relaxed_pose.size() != 0 && anatomy.relaxed_pose.size() != skeleton.NumPoseDofs())
+    return absl::InvalidArgumentError(
+        absl::StrCat("anatomy: the relaxed pose has ", anatomy.relaxed_pose.size(),
+                     " entries, the skeleton ", skeleton.NumPoseDofs(), " DOFs"));
+  return absl::OkStatus();
+}
+
 }  // namespace
 
 double TimeBudget(const BodyFitOptions& options, const FitControl& control) {
@@ -205,7 +227,8 @@ double TimeLeft(double budget, std::chrono::steady_clock::time_point since) {
   return budget > 0 ? std::max(1e-3, budget - Seconds(since)) : 0;
 }
 
-absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const BodyFitOptions& options,
+absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator,
+                                const SkeletonAnatomy& anatomy, const BodyFitOptions& options,
                                 const BodyParams* start, const Eigen::Vector3d& centre,
                                 const FitControl& control) {
   SCAPE_RETURN_IF_ERROR(options.Validate());
@@ -237,6 +260,7 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
     return absl::InvalidArgumentError(absl::StrCat("BodyFitOptions.motion_prior_mean has ",
                                                    options.motion_prior_mean.size(),
                                                    " entries, the skeleton has ", nd, " DOFs"));
+  SCAPE_RETURN_IF_ERROR(CheckAnatomy(anatomy, skel));
 
   // The space: joint limits, ±3σ betas, a metre around the start, any heading.
   Eigen::VectorXd lower, upper;
@@ -263,23 +287,23 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
   upper.segment<3>(0) = mean.segment<3>(0).array() + 1.0;
   mean = mean.cwiseMax(lower).cwiseMin(upper);
 
-  // Which dimensions each stage may move: the root, the spine and the head (joints not named
-  // l_… / r_…) and the shape, with the stride (each hip's flexion, the thigh's DOF about x) when
-  // asked; the limbs; the shape is never free when fixed.
+  // Which dimensions each stage may move: the root, the spine and the head (the joints of no limb
+  // chain) and the shape, with the stride (anatomy.stride_dofs) when asked; the limbs; the shape is
+  // never free when fixed.
+  const std::vector<std::vector<int>> limb_joints = LimbChains(skel, anatomy);
+  std::vector<char> in_limb(skel.NumJoints(), 0);
+  for (const std::vector<int>& joints : limb_joints)
+    for (const int j : joints) in_limb[j] = 1;
   std::vector<char> is_torso(d, 0), is_beta(d, 0), is_stride(d, 0);
   for (int i = 0; i < 6; ++i) is_torso[i] = 1;
-  for (int j = 1; j < skel.NumJoints(); ++j) {
-    const bool limb = IsSideJointName(skel.joint(j).name);
-    const bool thigh = skel.joint(j).name == "l_thigh" || skel.joint(j).name == "r_thigh";
-    for (size_t k = 0; k < skel.joint(j).dofs.size(); ++k) {
-      is_torso[6 + skel.DofOffset(j) + k] = limb ? 0 : 1;
-      is_stride[6 + skel.DofOffset(j) + k] = thigh && skel.joint(j).dofs[k].axis == 0;
-    }
-  }
+  for (int j = 1; j < skel.NumJoints(); ++j)
+    for (size_t k = 0; k < skel.joint(j).dofs.size(); ++k)
+      is_torso[6 + skel.DofOffset(j) + k] = in_limb[j] ? 0 : 1;
+  for (const int dof : anatomy.stride_dofs) is_stride[6 + dof] = 1;
   for (int b = 0; b < nb; ++b) is_beta[6 + nd + b] = 1;
   // The limb chains (partitioned sampling searches each on its own with the rest held).
   std::vector<std::vector<int>> chains;
-  for (const std::vector<int>& joints : LimbChains(skel)) {
+  for (const std::vector<int>& joints : limb_joints) {
     chains.emplace_back();
     for (const int j : joints)
       for (size_t k = 0; k < skel.joint(j).dofs.size(); ++k)
@@ -664,8 +688,9 @@ absl::StatusOr<SharedShapeFit> FitSharedShape(
       FitControl c = control;
       c.team = team;
       c.time_budget_s = TimeLeft(budget, t0);
-      SCAPE_ASSIGN_OR_RETURN(BodyFit fit,
-                             FitBody(*evaluators[f], o, &(*bodies)[f], Eigen::Vector3d::Zero(), c));
+      // A refinement moves every dimension alike: it needs no anatomy.
+      SCAPE_ASSIGN_OR_RETURN(BodyFit fit, FitBody(*evaluators[f], SkeletonAnatomy(), o,
+                                                  &(*bodies)[f], Eigen::Vector3d::Zero(), c));
       out.evaluations += fit.evaluations;
       out.stopped = fit.stopped;
       (*bodies)[f] = fit.params;

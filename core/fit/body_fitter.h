@@ -25,6 +25,7 @@
 #include <Eigen/Core>
 
 #include "absl/status/statusor.h"
+#include "core/body/human_skeleton.h"
 #include "core/body/skeleton.h"
 #include "core/fit/annealed_search.h"
 #include "core/fit/hypothesis_evaluator.h"
@@ -78,8 +79,8 @@ struct BodyFitOptions {
   double refine_step_scale = 1.0;
   // Skip the particle search: only refine the starting body (needs a start).
   bool refine_only = false;
-  // The refinement gives up after a step size whose objective (BodyFit.objective) is still above
-  // this: a kinematic jump that is not going to beat the answer it competes with need not be
+  // The refinement gives up after a step size whose objective (BodyFit.objective) is still
+  // above this: a kinematic jump that is not going to beat the answer it competes with need not be
   // refined to the end.
   double refine_give_up_above = std::numeric_limits<double>::infinity();
   // The cold start's mean joint angles (#DOF; empty: the rest pose).
@@ -142,11 +143,15 @@ double TimeBudget(const BodyFitOptions& options, const FitControl& control);
 // What is left of `budget` seconds counted from `since`, at least a millisecond (0: no budget).
 double TimeLeft(double budget, std::chrono::steady_clock::time_point since);
 
-// Fits one frame whose observations are already set on the evaluator. `start` (may be null) is
-// the starting body (previous frame or a given body); otherwise the body starts at the silhouette
-// centre `centre` with a searched heading.
-// `control.time_budget_s` and options.search.time_budget_s both bound the time when set.
-absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const BodyFitOptions& options,
+// Fits one frame whose observations are already set on the evaluator. `anatomy` says which joints
+// make up the limbs the hierarchical search partitions (LimbChains) and which DOFs a stride
+// moves (InvalidArgument when its sizes or indices do not fit the model's skeleton); an empty one
+// has no limbs. `start` (may be null) is the starting body (previous frame or
+// a given body); otherwise the body starts at the silhouette centre `centre` (world, metres) with a
+// searched heading. `control.time_budget_s` and options.search.time_budget_s both bound the time
+// when set.
+absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator,
+                                const SkeletonAnatomy& anatomy, const BodyFitOptions& options,
                                 const BodyParams* start, const Eigen::Vector3d& centre,
                                 const FitControl& control = {});
 

@@ -8,15 +8,23 @@
 
 namespace scape {
 
-bool IsSideJointName(const std::string& name) {
-  return name.rfind("l_", 0) == 0 || name.rfind("r_", 0) == 0;
+namespace {
+
+BodySide SideOf(const SkeletonAnatomy& anatomy, int joint) {
+  return joint < static_cast<int>(anatomy.sides.size()) ? anatomy.sides[joint] : BodySide::kMidline;
 }
 
-std::vector<std::vector<int>> LimbChains(const Skeleton& skeleton) {
+int MirrorOf(const SkeletonAnatomy& anatomy, int joint) {
+  return joint < static_cast<int>(anatomy.mirrors.size()) ? anatomy.mirrors[joint] : -1;
+}
+
+}  // namespace
+
+std::vector<std::vector<int>> LimbChains(const Skeleton& skeleton, const SkeletonAnatomy& anatomy) {
   std::vector<std::vector<int>> chains;
   std::vector<int> chain_of(skeleton.NumJoints(), -1);
   for (int j = 1; j < skeleton.NumJoints(); ++j) {
-    if (!IsSideJointName(skeleton.joint(j).name)) continue;
+    if (SideOf(anatomy, j) == BodySide::kMidline) continue;
     const int parent = skeleton.joint(j).parent;
     if (parent >= 0 && chain_of[parent] >= 0) {
       chain_of[j] = chain_of[parent];
@@ -29,10 +37,11 @@ std::vector<std::vector<int>> LimbChains(const Skeleton& skeleton) {
   return chains;
 }
 
-LimbSymmetry FindLimbSymmetry(const Skeleton& skeleton, const Eigen::Vector3d& up) {
+LimbSymmetry FindLimbSymmetry(const Skeleton& skeleton, const SkeletonAnatomy& anatomy,
+                              const Eigen::Vector3d& up) {
   LimbSymmetry out;
   const int nj = skeleton.NumJoints();
-  out.chains = LimbChains(skeleton);
+  out.chains = LimbChains(skeleton, anatomy);
   std::vector<int> chain_of(nj, -1);
   for (size_t c = 0; c < out.chains.size(); ++c)
     for (const int j : out.chains[c]) chain_of[j] = static_cast<int>(c);
@@ -45,9 +54,8 @@ LimbSymmetry FindLimbSymmetry(const Skeleton& skeleton, const Eigen::Vector3d& u
   Eigen::Vector3d centre = Eigen::Vector3d::Zero();
   int paired = 0;
   for (int j = 1; j < nj; ++j) {
-    const std::string& name = skeleton.joint(j).name;
-    if (name.rfind("l_", 0) != 0) continue;
-    const int r = skeleton.FindJoint("r_" + name.substr(2));
+    if (SideOf(anatomy, j) != BodySide::kLeft) continue;
+    const int r = MirrorOf(anatomy, j);
     if (r < 0) continue;
     lateral += skeleton.joint(j).rest_position - skeleton.joint(r).rest_position;
     centre += skeleton.joint(j).rest_position + skeleton.joint(r).rest_position;
@@ -61,19 +69,18 @@ LimbSymmetry FindLimbSymmetry(const Skeleton& skeleton, const Eigen::Vector3d& u
 
   for (size_t a = 0; a < out.chains.size(); ++a) {
     const std::vector<int>& left = out.chains[a];
-    const std::string& root = skeleton.joint(left[0]).name;
-    if (root.rfind("l_", 0) != 0) continue;
-    const int right_root = skeleton.FindJoint("r_" + root.substr(2));
+    if (SideOf(anatomy, left[0]) != BodySide::kLeft) continue;
+    const int right_root = MirrorOf(anatomy, left[0]);
     if (right_root < 0 || chain_of[right_root] < 0) continue;
     const int b = chain_of[right_root];
     const std::vector<int>& right = out.chains[b];
     if (right.size() != left.size() || right[0] != right_root) continue;
-    // Joint by joint (same names after the side), DOF by DOF.
+    // Joint by joint (each the mirror of the other), DOF by DOF.
     std::vector<std::pair<int, double>> map;  // for each left DOF: right DOF, sign
     bool mirrors = true;
     for (size_t i = 0; i < left.size() && mirrors; ++i) {
       const Joint& jl = skeleton.joint(left[i]);
-      const int ri = skeleton.FindJoint("r_" + jl.name.substr(2));
+      const int ri = MirrorOf(anatomy, left[i]);
       if (ri != right[i]) {
         mirrors = false;
         break;

@@ -2,9 +2,9 @@
 
 // Kinematic jumps, and the limbs of a skeleton with their left–right mirror symmetry.
 //
-// A limb chain is a side-named joint ("l_…" / "r_…") whose parent is not side-named, with its
-// side-named descendants: the arms and the legs of a human skeleton. Partitioned sampling searches
-// each chain on its own (core/fit/body_fitter.h).
+// A limb chain is a joint off the body's midline whose parent lies on it, with its descendants off
+// the midline (the sides of SkeletonAnatomy): the arms and the legs of a human skeleton.
+// Partitioned sampling searches each chain on its own (core/fit/body_fitter.h).
 //
 // Kinematic jumps (after Sminchisescu & Triggs, "Kinematic jump processes for monocular 3D human
 // tracking", CVPR 2003): some discrete changes of pose leave the silhouettes nearly unchanged, so a
@@ -24,22 +24,20 @@
 // up this way are not treated as mirror images.
 
 #include <optional>
-#include <string>
 #include <utility>
 #include <vector>
 
 #include <Eigen/Core>
 
 #include "core/body/body_params.h"
+#include "core/body/human_skeleton.h"
 #include "core/body/skeleton.h"
 
 namespace scape {
 
-// True for "l_…" and "r_…" joint names.
-bool IsSideJointName(const std::string& name);
-
-// Joints of each limb chain of the skeleton, root first, in skeleton order.
-std::vector<std::vector<int>> LimbChains(const Skeleton& skeleton);
+// Joints of each limb chain of the skeleton (the sides of `anatomy`), root first, in skeleton
+// order.
+std::vector<std::vector<int>> LimbChains(const Skeleton& skeleton, const SkeletonAnatomy& anatomy);
 
 struct LimbSymmetry {
   std::vector<std::vector<int>> chains;  // LimbChains
@@ -52,9 +50,11 @@ struct LimbSymmetry {
 };
 
 // The skeleton's limb chains, and which of them mirror each other across the plane through the
-// body's up axis `up` that separates the left joints from the right ones (l_X pairs with r_X when
-// their rest positions mirror within 2 cm and their DOFs mirror as above).
-LimbSymmetry FindLimbSymmetry(const Skeleton& skeleton, const Eigen::Vector3d& up);
+// body's up axis `up` that separates the left joints from the right ones (a left joint pairs with
+// its mirror in `anatomy` when their rest positions mirror within 2 cm and their DOFs mirror as
+// above).
+LimbSymmetry FindLimbSymmetry(const Skeleton& skeleton, const SkeletonAnatomy& anatomy,
+                              const Eigen::Vector3d& up);
 
 // body_pose with the chains of the mirror pairs `pairs` (indices into mirror_pairs) exchanged:
 // each chain takes the mirror image of the other's angles, clamped into its own limits.

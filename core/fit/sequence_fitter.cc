@@ -17,19 +17,6 @@
 
 namespace scape {
 
-Eigen::VectorXd RelaxedPose(const Skeleton& skeleton) {
-  Eigen::VectorXd pose = Eigen::VectorXd::Zero(skeleton.NumPoseDofs());
-  for (const char* name : {"l_upper_arm", "r_upper_arm"}) {
-    const int j = skeleton.FindJoint(name);
-    if (j < 0) continue;
-    const Eigen::VectorXd angles = HangingArmAngles(skeleton, j, 70.0 * std::numbers::pi / 180, 0);
-    const auto& dofs = skeleton.joint(j).dofs;
-    for (int k = 0; k < angles.size(); ++k)
-      pose[skeleton.DofOffset(j) + k] = std::clamp(angles[k], dofs[k].min_angle, dofs[k].max_angle);
-  }
-  return pose;
-}
-
 BodyParams PredictMotion(const Skeleton& skeleton, const BodyParams& before,
                          const BodyParams& previous, double fraction) {
   BodyParams out = previous;
@@ -98,7 +85,8 @@ absl::StatusOr<std::unique_ptr<SequenceFitter>> SequenceFitter::Create(
                          HypothesisEvaluator::Create(model, rig, renderer, options.evaluator));
   SynthesizerOptions so;
   SCAPE_ASSIGN_OR_RETURN(f->synthesizer_, Synthesizer::Create(model, so));
-  f->limbs_ = FindLimbSymmetry(model->skeleton, model->up);
+  f->anatomy_ = HumanAnatomy(model->skeleton);
+  f->limbs_ = FindLimbSymmetry(model->skeleton, f->anatomy_, model->up);
   f->team_ = std::make_unique<ForkJoinTeam>(
       std::max(options.cold.search.threads, options.track.search.threads));
   return f;
@@ -169,8 +157,9 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
   const auto cold_fit = [&](const Eigen::Vector3d& centre, int restart,
                             std::vector<BodyParams>* runners_up) -> absl::StatusOr<BodyFit> {
     BodyFitOptions o = reseeded(options_.cold, restart);
-    if (o.initial_pose.size() == 0) o.initial_pose = RelaxedPose(model_->skeleton);
-    SCAPE_ASSIGN_OR_RETURN(BodyFit fit, FitBody(*evaluator_, o, nullptr, centre, ctl_left()));
+    if (o.initial_pose.size() == 0) o.initial_pose = anatomy_.relaxed_pose;
+    SCAPE_ASSIGN_OR_RETURN(BodyFit fit,
+                           FitBody(*evaluator_, anatomy_, o, nullptr, centre, ctl_left()));
     if (!options_.polish_cold || fit.stopped) return fit;
     std::vector<BodyParams> starts = {fit.params};
     starts.insert(starts.end(), fit.alternatives.begin(), fit.alternatives.end());
@@ -180,8 +169,8 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
       BodyFitOptions t = reseeded(options_.track, restart);
       t.refine_sweeps = options_.cold.refine_sweeps;
       t.beta_prior_mean = s.betas;
-      SCAPE_ASSIGN_OR_RETURN(BodyFit polished,
-                             FitBody(*evaluator_, t, &s, Eigen::Vector3d::Zero(), ctl_left()));
+      SCAPE_ASSIGN_OR_RETURN(BodyFit polished, FitBody(*evaluator_, anatomy_, t, &s,
+                                                       Eigen::Vector3d::Zero(), ctl_left()));
       evaluations += polished.evaluations;
       CoreLog().debug("frame {}: a cold branch at heading {:.3f} rad polishes to {:.3f}, cost {:.5f}",
                     frame, s.global_orient[2], polished.params.global_orient[2], polished.cost);
@@ -237,7 +226,7 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
                     round + 1, jumps.size(), turns.size());
       for (size_t i = 0; i < jumps.size() && !stopped; ++i) {
         t.refine_give_up_above = options_.jump_give_up_ratio * fit.objective;
-        SCAPE_ASSIGN_OR_RETURN(BodyFit refined, FitBody(*evaluator_, t, &jumps[i],
+        SCAPE_ASSIGN_OR_RETURN(BodyFit refined, FitBody(*evaluator_, anatomy_, t, &jumps[i],
                                                         Eigen::Vector3d::Zero(), ctl_left()));
         evaluations += refined.evaluations;
         stopped = refined.stopped;
@@ -269,8 +258,8 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
     } else if (shape_.size() > 0) {
       o.beta_prior_mean = shape_;
     }
-    SCAPE_ASSIGN_OR_RETURN(fit,
-                           FitBody(*evaluator_, o, &start, Eigen::Vector3d::Zero(), ctl_left()));
+    SCAPE_ASSIGN_OR_RETURN(
+        fit, FitBody(*evaluator_, anatomy_, o, &start, Eigen::Vector3d::Zero(), ctl_left()));
     tracked = true;
     const double p = MeanOf(fit.per_view, &SilhouetteScore::precision);
     const double r = MeanOf(fit.per_view, &SilhouetteScore::recall);
@@ -281,9 +270,10 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
       auto centre = SilhouetteCentre(rig_, masks);
       if (centre.ok()) {
         BodyFitOptions c = options_.cold;
-        if (c.initial_pose.size() == 0) c.initial_pose = RelaxedPose(model_->skeleton);
+        if (c.initial_pose.size() == 0) c.initial_pose = anatomy_.relaxed_pose;
         if (shape_.size() > 0) c.beta_prior_mean = shape_;
-        SCAPE_ASSIGN_OR_RETURN(BodyFit cold, FitBody(*evaluator_, c, nullptr, *centre, ctl_left()));
+        SCAPE_ASSIGN_OR_RETURN(BodyFit cold,
+                               FitBody(*evaluator_, anatomy_, c, nullptr, *centre, ctl_left()));
         cold.evaluations += fit.evaluations;
         if (cold.cost < fit.cost) {
           fit = std::move(cold);

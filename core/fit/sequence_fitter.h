@@ -232,6 +232,7 @@ class SequenceFitter {
   SequenceFitOptions options_;
   std::unique_ptr<HypothesisEvaluator> evaluator_;
   std::unique_ptr<Synthesizer> synthesizer_;  // for meshes and measurements
+  SkeletonAnatomy anatomy_;                   // the model's, by the human naming
   LimbSymmetry limbs_;                         // for the kinematic jumps
   // Every frame's fits run on these threads unless the caller's FitControl brings a team.
   std::unique_ptr<ForkJoinTeam> team_;
@@ -250,12 +251,6 @@ class SequenceFitter {
   Eigen::VectorXd measured_shape_;
   std::vector<std::pair<std::string, double>> measurements_;
 };
-
-// The cold start's pose for a human skeleton: the rest pose with the upper arms hanging 70° below
-// the horizontal in the frontal plane (HangingArmAngles, whatever the rest pose: the T-pose of
-// HumanJoints or the MakeHuman rig's A-pose), so that the torso stage of a hierarchical search is
-// not misled by raised arms; the rest pose for other skeletons.
-Eigen::VectorXd RelaxedPose(const Skeleton& skeleton);
 
 // A tracked frame's prediction: `previous` with its position, its root's rotation and its joint
 // angles moved on by `fraction` of their change since `before` (the root turned by that fraction

@@ -82,6 +82,7 @@ class BodyFitterTest : public ::testing::Test {
   std::unique_ptr<HypothesisEvaluator> evaluator_;
   BodyParams truth_;
   std::vector<cv::Mat> masks_;
+  SkeletonAnatomy anatomy_;  // the tube has no limbs
 };
 
 TEST_F(BodyFitterTest, SilhouetteCentreFindsTheBody) {
@@ -101,7 +102,7 @@ TEST_F(BodyFitterTest, RecoversASyntheticFrameFromTheSilhouettesAlone) {
   o.search.layers = 16;
   o.search.threads = 2;
   o.betas = 3;
-  auto fit = FitBody(*evaluator_, o, nullptr, c);
+  auto fit = FitBody(*evaluator_, anatomy_, o, nullptr, c);
   ASSERT_TRUE(fit.ok()) << fit.status();
   EXPECT_FALSE(fit->stopped);
   // The tube has no limbs: 6 coarse layers per heading hypothesis (4), then the best 2 branches
@@ -135,7 +136,7 @@ TEST_F(BodyFitterTest, RecoversASyntheticFrameFromTheSilhouettesAlone) {
   // Tracking: started from the answer, the fit stays there.
   BodyFitOptions track = o;
   track.search.layers = 4;
-  auto again = FitBody(*evaluator_, track, &fit->params, c);
+  auto again = FitBody(*evaluator_, anatomy_, track, &fit->params, c);
   ASSERT_TRUE(again.ok());
   EXPECT_TRUE(again->alternatives.empty());  // a started fit searches one heading
   EXPECT_LE(again->cost, 1.5 * fit->cost + 1e-3);
@@ -149,7 +150,7 @@ TEST_F(BodyFitterTest, ARefinementGivesUpAfterAStepSizeThatLeavesItAboveItsThres
   o.refine_only = true;
   o.search.threads = 2;
   o.prior_weight = 0;
-  auto full = FitBody(*evaluator_, o, &start, Eigen::Vector3d::Zero());
+  auto full = FitBody(*evaluator_, anatomy_, o, &start, Eigen::Vector3d::Zero());
   ASSERT_TRUE(full.ok()) << full.status();
   // Without a prior the objective is the image cost, evaluated the same way.
   EXPECT_EQ(full->objective, full->cost);
@@ -159,7 +160,7 @@ TEST_F(BodyFitterTest, ARefinementGivesUpAfterAStepSizeThatLeavesItAboveItsThres
   // two evaluations for each searched dimension, and the sweep moved, so 1 to 4 pattern moves
   // along its net step (stretched 1, 2, 4, 8 times while each pays).
   o.refine_give_up_above = 0;
-  auto given_up = FitBody(*evaluator_, o, &start, Eigen::Vector3d::Zero());
+  auto given_up = FitBody(*evaluator_, anatomy_, o, &start, Eigen::Vector3d::Zero());
   ASSERT_TRUE(given_up.ok());
   const int dims = 6 + model_->skeleton.NumPoseDofs() + model_->NumBetas();
   EXPECT_GT(given_up->refine_evaluations, 2 * dims);
@@ -171,7 +172,7 @@ TEST_F(BodyFitterTest, ARefinementGivesUpAfterAStepSizeThatLeavesItAboveItsThres
 
   // A threshold above the start's objective never bites.
   o.refine_give_up_above = 2 * full->search_cost;
-  auto kept = FitBody(*evaluator_, o, &start, Eigen::Vector3d::Zero());
+  auto kept = FitBody(*evaluator_, anatomy_, o, &start, Eigen::Vector3d::Zero());
   ASSERT_TRUE(kept.ok());
   EXPECT_EQ(kept->refine_evaluations, full->refine_evaluations);
   EXPECT_EQ(kept->params.body_pose, full->params.body_pose);
@@ -179,7 +180,7 @@ TEST_F(BodyFitterTest, ARefinementGivesUpAfterAStepSizeThatLeavesItAboveItsThres
   // The prior adds to the objective.
   o.refine_give_up_above = std::numeric_limits<double>::infinity();
   o.prior_weight = 1e-3;
-  auto with_prior = FitBody(*evaluator_, o, &start, Eigen::Vector3d::Zero());
+  auto with_prior = FitBody(*evaluator_, anatomy_, o, &start, Eigen::Vector3d::Zero());
   ASSERT_TRUE(with_prior.ok());
   EXPECT_GT(with_prior->objective, with_prior->cost);
 
@@ -188,18 +189,18 @@ TEST_F(BodyFitterTest, ARefinementGivesUpAfterAStepSizeThatLeavesItAboveItsThres
   EXPECT_GT(moved, 0.03);
   o.motion_prior_mean = start.body_pose;
   o.motion_prior_stddev = 1e-3;
-  auto held = FitBody(*evaluator_, o, &start, Eigen::Vector3d::Zero());
+  auto held = FitBody(*evaluator_, anatomy_, o, &start, Eigen::Vector3d::Zero());
   ASSERT_TRUE(held.ok()) << held.status();
   EXPECT_LT((held->params.body_pose - start.body_pose).cwiseAbs().maxCoeff(), 0.25 * moved);
   EXPECT_GT(held->objective, with_prior->objective);
   o.motion_prior_mean = Eigen::VectorXd::Zero(1);
-  auto wrong = FitBody(*evaluator_, o, &start, Eigen::Vector3d::Zero());
+  auto wrong = FitBody(*evaluator_, anatomy_, o, &start, Eigen::Vector3d::Zero());
   ASSERT_FALSE(wrong.ok());
   EXPECT_NE(wrong.status().message().find("motion_prior_mean"), std::string::npos);
   o.motion_prior_mean.resize(0);
 
   o.refine_give_up_above = std::numeric_limits<double>::quiet_NaN();
-  EXPECT_FALSE(FitBody(*evaluator_, o, &start, Eigen::Vector3d::Zero()).ok());
+  EXPECT_FALSE(FitBody(*evaluator_, anatomy_, o, &start, Eigen::Vector3d::Zero()).ok());
 }
 
 TEST_F(BodyFitterTest, StopsWhenCancelled) {
@@ -208,7 +209,7 @@ TEST_F(BodyFitterTest, StopsWhenCancelled) {
   o.search.particles = 40;
   FitControl control;
   control.cancel = &cancel;
-  auto fit = FitBody(*evaluator_, o, &truth_, Eigen::Vector3d(0, 0, 0.5), control);
+  auto fit = FitBody(*evaluator_, anatomy_, o, &truth_, Eigen::Vector3d(0, 0, 0.5), control);
   ASSERT_TRUE(fit.ok());
   EXPECT_TRUE(fit->stopped);
   EXPECT_EQ(fit->evaluations, 0);

@@ -14,7 +14,8 @@ class KinematicJumpsTest : public ::testing::Test {
  protected:
   void SetUp() override {
     skel_ = Skeleton::Create(HumanJoints()).value();
-    symmetry_ = FindLimbSymmetry(skel_, Eigen::Vector3d::UnitZ());
+    anatomy_ = HumanAnatomy(skel_);
+    symmetry_ = FindLimbSymmetry(skel_, anatomy_, Eigen::Vector3d::UnitZ());
   }
 
   int Dof(const std::string& joint, int k) const {
@@ -30,7 +31,7 @@ class KinematicJumpsTest : public ::testing::Test {
       const Joint& joint = skel_.joint(j);
       for (size_t k = 0; k < joint.dofs.size(); ++k) {
         std::uniform_real_distribution<double> u(joint.dofs[k].min_angle, joint.dofs[k].max_angle);
-        pose[skel_.DofOffset(j) + k] = IsSideJointName(joint.name) ? u(rng) : 0.0;
+        pose[skel_.DofOffset(j) + k] = anatomy_.sides[j] != BodySide::kMidline ? u(rng) : 0.0;
       }
     }
     return pose;
@@ -41,6 +42,7 @@ class KinematicJumpsTest : public ::testing::Test {
   }
 
   Skeleton skel_;
+  SkeletonAnatomy anatomy_;
   LimbSymmetry symmetry_;
 };
 
@@ -190,20 +192,22 @@ TEST_F(KinematicJumpsTest, AHeadingTurnTurnsTheWholeBodyAboutItsRoot) {
   }
 }
 
-TEST(KinematicJumps, NoMirrorPairsWithoutSideNamesOrMatchingDofs) {
+TEST(KinematicJumps, NoMirrorPairsWithoutSidesOrMatchingDofs) {
   std::vector<Joint> joints = HumanJoints();
   // The right leg's knee bends about another axis: the legs are no longer mirror images.
   joints[kRightShin].dofs[0].axis = 1;
   const Skeleton skel = Skeleton::Create(joints).value();
-  const LimbSymmetry sym = FindLimbSymmetry(skel, Eigen::Vector3d::UnitZ());
+  const LimbSymmetry sym = FindLimbSymmetry(skel, HumanAnatomy(skel), Eigen::Vector3d::UnitZ());
   EXPECT_EQ(sym.chains.size(), 4u);
   ASSERT_EQ(sym.mirror_pairs.size(), 1u);
   EXPECT_EQ(skel.joint(sym.chains[sym.mirror_pairs[0].first][0]).name, "l_upper_arm");
   for (Joint& j : joints)
-    if (IsSideJointName(j.name)) j.name = "side_" + j.name;
+    if (j.name.rfind("l_", 0) == 0 || j.name.rfind("r_", 0) == 0) j.name = "side_" + j.name;
   const Skeleton plain = Skeleton::Create(joints).value();
-  const LimbSymmetry none = FindLimbSymmetry(plain, Eigen::Vector3d::UnitZ());
+  const LimbSymmetry none = FindLimbSymmetry(plain, HumanAnatomy(plain), Eigen::Vector3d::UnitZ());
   EXPECT_TRUE(none.chains.empty());
+  // An anatomy that says nothing has no limbs either.
+  EXPECT_TRUE(FindLimbSymmetry(skel, SkeletonAnatomy(), Eigen::Vector3d::UnitZ()).chains.empty());
   BodyParams body;
   body.body_pose = Eigen::VectorXd::Zero(plain.NumPoseDofs());
   EXPECT_TRUE(LimbSwapJumps(plain, none, body).empty());

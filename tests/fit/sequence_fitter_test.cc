@@ -3,7 +3,6 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
-#include <numbers>
 #include <thread>
 
 #include <gtest/gtest.h>
@@ -12,7 +11,6 @@
 #include "core/body/human_skeleton.h"
 #include "core/body/rotation.h"
 #include "core/capture/accuracy.h"
-#include "tests/testing/test_util.h"
 #include "tests/testing/tube_scene.h"
 
 namespace scape {
@@ -524,26 +522,6 @@ TEST(PredictMotion, MovesTheBodyOnByAFractionOfItsLastChangeInsideTheLimits) {
   EXPECT_TRUE(AxisAngleToMatrix(half.global_orient)
                   .isApprox(AxisAngleToMatrix(Eigen::Vector3d(0, 0, 3.15)), 1e-9));
   EXPECT_NEAR(half.body_pose[0], 0.25, 1e-12);
-}
-
-TEST(RelaxedPose, HangsTheArmsOfTheHumanSkeletonWhateverItsRestPose) {
-  // The T-pose of HumanJoints and an A-pose like the MakeHuman rig's (arms 48° down at rest).
-  for (const std::vector<Joint>& joints : {HumanJoints(), testing::APoseHumanJoints()}) {
-    const Skeleton skel = Skeleton::Create(joints).value();
-    BodyParams p;
-    p.body_pose = RelaxedPose(skel);
-    const SkeletonPose posed = skel.Pose(p);
-    for (const char* hand : {"l_hand", "r_hand"}) {
-      const int h = skel.FindJoint(hand), s = skel.joint(h).parent;
-      const int shoulder = skel.joint(s).parent;
-      const Eigen::Vector3d arm =
-          (posed.joint_positions.row(h) - posed.joint_positions.row(shoulder))
-              .transpose()
-              .normalized();
-      EXPECT_NEAR(arm.z(), -std::sin(70 * std::numbers::pi / 180), 1e-9) << hand;  // 70° down
-      EXPECT_GT(arm.x() * (hand[0] == 'l' ? -1 : 1), 0.3) << hand;  // outside the body
-    }
-  }
 }
 
 }  // namespace
