@@ -227,10 +227,10 @@ double TimeLeft(double budget, std::chrono::steady_clock::time_point since) {
   return budget > 0 ? std::max(1e-3, budget - Seconds(since)) : 0;
 }
 
-absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator,
-                                const SkeletonAnatomy& anatomy, const BodyFitOptions& options,
-                                const BodyParams* start, const Eigen::Vector3d& centre,
-                                const FitControl& control) {
+absl::StatusOr<BodyFitResult> FitBody(const HypothesisEvaluator& evaluator,
+                                      const SkeletonAnatomy& anatomy, const BodyFitOptions& options,
+                                      const BodyParams* start, const Eigen::Vector3d& centre,
+                                      const FitControl& control) {
   SCAPE_RETURN_IF_ERROR(options.Validate());
   std::optional<ForkJoinTeam> own_team;
   SCAPE_ASSIGN_OR_RETURN(ForkJoinTeam* const team,
@@ -353,7 +353,7 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator,
       {"coarse", coarse, {std::min(2, top), have_lod}, h ? Free::kTorso : Free::kAll},
       {"medium", medium, {std::min(1, top), have_lod}, h ? Free::kLimbs : Free::kAll},
       {"fine", fine, {0, false}, Free::kAll}};
-  BodyFit fit;
+  BodyFitResult fit;
   Eigen::VectorXd current = mean;
   uint64_t seed = options.search.seed;
   int layers_done = 0;
@@ -584,7 +584,7 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator,
   return fit;
 }
 
-absl::StatusOr<SharedShapeFit> FitSharedShape(
+absl::StatusOr<SharedShapeResult> FitSharedShape(
     const std::vector<const HypothesisEvaluator*>& evaluators, const BodyFitOptions& options,
     int rounds, std::vector<BodyParams>* bodies, const FitControl& control) {
   SCAPE_RETURN_IF_ERROR(options.Validate());
@@ -636,7 +636,7 @@ absl::StatusOr<SharedShapeFit> FitSharedShape(
     }
     return (total + options.prior_weight * 0.5 * (betas - beta_mean).squaredNorm() / b2) / frames;
   };
-  SharedShapeFit out;
+  SharedShapeResult out;
   // The start: the frames' mean betas or one frame's own, whichever the batch objective prefers.
   std::vector<Eigen::VectorXd> candidates(1, Eigen::VectorXd::Zero(nb));
   for (const BodyParams& b : *bodies) candidates[0] += b.betas.head(nb) / frames;
@@ -689,8 +689,8 @@ absl::StatusOr<SharedShapeFit> FitSharedShape(
       c.team = team;
       c.time_budget_s = TimeLeft(budget, t0);
       // A refinement moves every dimension alike: it needs no anatomy.
-      SCAPE_ASSIGN_OR_RETURN(BodyFit fit, FitBody(*evaluators[f], SkeletonAnatomy(), o,
-                                                  &(*bodies)[f], Eigen::Vector3d::Zero(), c));
+      SCAPE_ASSIGN_OR_RETURN(BodyFitResult fit, FitBody(*evaluators[f], SkeletonAnatomy(), o,
+                                                        &(*bodies)[f], Eigen::Vector3d::Zero(), c));
       out.evaluations += fit.evaluations;
       out.stopped = fit.stopped;
       (*bodies)[f] = fit.params;

@@ -79,7 +79,7 @@ struct BodyFitOptions {
   double refine_step_scale = 1.0;
   // Skip the particle search: only refine the starting body (needs a start).
   bool refine_only = false;
-  // The refinement gives up after a step size whose objective (BodyFit.objective) is still
+  // The refinement gives up after a step size whose objective (BodyFitResult.objective) is still
   // above this: a kinematic jump that is not going to beat the answer it competes with need not be
   // refined to the end.
   double refine_give_up_above = std::numeric_limits<double>::infinity();
@@ -117,7 +117,7 @@ struct FitControl {
   ForkJoinTeam* team = nullptr;
 };
 
-struct BodyFit {
+struct BodyFitResult {
   BodyParams params;
   double cost = 0;                        // image cost at full detail and resolution
   std::vector<SilhouetteScore> per_view;  // observed views, full detail
@@ -150,10 +150,10 @@ double TimeLeft(double budget, std::chrono::steady_clock::time_point since);
 // a given body); otherwise the body starts at the silhouette centre `centre` (world, metres) with a
 // searched heading. `control.time_budget_s` and options.search.time_budget_s both bound the time
 // when set.
-absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator,
-                                const SkeletonAnatomy& anatomy, const BodyFitOptions& options,
-                                const BodyParams* start, const Eigen::Vector3d& centre,
-                                const FitControl& control = {});
+absl::StatusOr<BodyFitResult> FitBody(const HypothesisEvaluator& evaluator,
+                                      const SkeletonAnatomy& anatomy, const BodyFitOptions& options,
+                                      const BodyParams* start, const Eigen::Vector3d& centre,
+                                      const FitControl& control = {});
 
 // The shape several frames of one person share (the seed's §4 remark on processing "several
 // frames in a batch fashion where the shape parameters are shared across frames"): alternating
@@ -166,7 +166,7 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator,
 // `bodies`; the bodies are updated in place and share the resulting betas. The start is the
 // frames' mean betas or one frame's own, whichever the batch objective prefers; no step raises
 // the objective, and the rounds stop after one that does not lower it.
-struct SharedShapeFit {
+struct SharedShapeResult {
   Eigen::VectorXd betas;
   std::vector<double> costs;  // each frame's image cost at full detail
   std::vector<std::vector<SilhouetteScore>> per_view;
@@ -176,7 +176,7 @@ struct SharedShapeFit {
   int64_t evaluations = 0;
   bool stopped = false;
 };
-absl::StatusOr<SharedShapeFit> FitSharedShape(
+absl::StatusOr<SharedShapeResult> FitSharedShape(
     const std::vector<const HypothesisEvaluator*>& evaluators, const BodyFitOptions& options,
     int rounds, std::vector<BodyParams>* bodies, const FitControl& control = {});
 

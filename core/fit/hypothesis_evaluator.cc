@@ -116,9 +116,9 @@ absl::Status HypothesisEvaluator::Render(const BodyParams& params, const Evaluat
                                          EvaluationTiming* timing) const {
   if (observed_.empty())
     return absl::FailedPreconditionError("HypothesisEvaluator: no observations");
-  if (level.level < 0 || level.level >= options_.levels)
+  if (level.halvings < 0 || level.halvings >= options_.levels)
     return absl::InvalidArgumentError(
-        absl::StrCat("evaluation level ", level.level, " outside [0, ", options_.levels, ")"));
+        absl::StrCat("evaluation level ", level.halvings, " outside [0, ", options_.levels, ")"));
   if (level.low_detail && !low_detail_)
     return absl::FailedPreconditionError("HypothesisEvaluator: no low-detail mesh was built");
   thread_local Scratch scratch;
@@ -137,7 +137,7 @@ absl::Status HypothesisEvaluator::Render(const BodyParams& params, const Evaluat
     faces = &low_detail_->faces;
     if (timing) timing->low_detail += Since(t);
   }
-  SCAPE_RETURN_IF_ERROR(renderer_->Render(*vertices, *faces, cameras_[level.level], masks));
+  SCAPE_RETURN_IF_ERROR(renderer_->Render(*vertices, *faces, cameras_[level.halvings], masks));
   if (timing) timing->render += Since(t);
   return absl::OkStatus();
 }
@@ -146,7 +146,7 @@ absl::Status HypothesisEvaluator::RenderHypothesis(const BodyParams& params,
                                                    const EvaluationLevel& level,
                                                    std::vector<cv::Mat>* masks) const {
   SCAPE_RETURN_IF_ERROR(Render(params, level, masks, nullptr));
-  if (level.level == 0 && options_.supersample > 1) {
+  if (level.halvings == 0 && options_.supersample > 1) {
     const int down = std::countr_zero(static_cast<unsigned>(options_.supersample));
     for (cv::Mat& m : *masks) m = DownsampleSilhouette(m, down);
   }
@@ -160,7 +160,7 @@ absl::StatusOr<double> HypothesisEvaluator::Evaluate(const BodyParams& params,
   thread_local std::vector<cv::Mat> masks, distance;
   thread_local std::vector<cv::Rect> regions;
   SCAPE_RETURN_IF_ERROR(Render(params, level, &masks, timing));
-  const auto& observed = observed_[level.level];
+  const auto& observed = observed_[level.halvings];
   distance.resize(masks.size());
   regions.resize(masks.size());
   Clock::time_point t = Clock::now();
@@ -172,7 +172,7 @@ absl::StatusOr<double> HypothesisEvaluator::Evaluate(const BodyParams& params,
   if (per_view) per_view->resize(masks.size());
   // Distances are in pixels of the level's cameras: at a supersampled level 0, 1/supersample of
   // the camera's pixel.
-  const double unit = level.level == 0 ? options_.supersample : 1.0;
+  const double unit = level.halvings == 0 ? options_.supersample : 1.0;
   double total = 0;
   for (size_t v = 0; v < masks.size(); ++v) {
     SilhouetteScore s =

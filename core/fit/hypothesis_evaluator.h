@@ -51,7 +51,9 @@ struct EvaluationTiming {
 
 // How to evaluate: the resolution level and the mesh detail.
 struct EvaluationLevel {
-  int level = 0;            // 0 = full resolution, 1 = ½, 2 = ¼
+  // The resolution level: how many times the camera's size is halved, in [0, options.levels):
+  // 0 full resolution (rendered at `supersample` times the camera's size), 1 ½, 2 ¼.
+  int halvings = 0;
   bool low_detail = false;  // render the low-detail mesh
 };
 

@@ -155,22 +155,22 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
   // (FitBody keeps its start when nothing better turns up), and polishing the runner-up too lets a
   // front/back flip lose on the evidence of the whole search.
   const auto cold_fit = [&](const Eigen::Vector3d& centre, int restart,
-                            std::vector<BodyParams>* runners_up) -> absl::StatusOr<BodyFit> {
+                            std::vector<BodyParams>* runners_up) -> absl::StatusOr<BodyFitResult> {
     BodyFitOptions o = reseeded(options_.cold, restart);
     if (o.initial_pose.size() == 0) o.initial_pose = anatomy_.relaxed_pose;
-    SCAPE_ASSIGN_OR_RETURN(BodyFit fit,
+    SCAPE_ASSIGN_OR_RETURN(BodyFitResult fit,
                            FitBody(*evaluator_, anatomy_, o, nullptr, centre, ctl_left()));
     if (!options_.polish_cold || fit.stopped) return fit;
     std::vector<BodyParams> starts = {fit.params};
     starts.insert(starts.end(), fit.alternatives.begin(), fit.alternatives.end());
     int64_t evaluations = fit.evaluations;
-    std::optional<BodyFit> best;
+    std::optional<BodyFitResult> best;
     for (const BodyParams& s : starts) {
       BodyFitOptions t = reseeded(options_.track, restart);
       t.refine_sweeps = options_.cold.refine_sweeps;
       t.beta_prior_mean = s.betas;
-      SCAPE_ASSIGN_OR_RETURN(BodyFit polished, FitBody(*evaluator_, anatomy_, t, &s,
-                                                       Eigen::Vector3d::Zero(), ctl_left()));
+      SCAPE_ASSIGN_OR_RETURN(BodyFitResult polished, FitBody(*evaluator_, anatomy_, t, &s,
+                                                             Eigen::Vector3d::Zero(), ctl_left()));
       evaluations += polished.evaluations;
       CoreLog().debug("frame {}: a cold branch at heading {:.3f} rad polishes to {:.3f}, cost {:.5f}",
                     frame, s.global_orient[2], polished.params.global_orient[2], polished.cost);
@@ -193,8 +193,8 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
   // evaluations. A cold answer can be further off than the refinement's steps reach: with a search
   // from each jump and the heading turns, bench fit --quick (clean, cold) went from MPJPE 81.5 to
   // 35.1 mm for 30,900 instead of 16,900 evaluations per cold frame.
-  const auto jump = [&](BodyFit fit, const std::vector<BodyParams>& runners_up,
-                        int restart) -> absl::StatusOr<BodyFit> {
+  const auto jump = [&](BodyFitResult fit, const std::vector<BodyParams>& runners_up,
+                        int restart) -> absl::StatusOr<BodyFitResult> {
     if (!options_.kinematic_jumps || fit.stopped) return fit;
     BodyFitOptions t = reseeded(options_.track, restart);
     t.refine_only = tracked;
@@ -226,8 +226,8 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
                     round + 1, jumps.size(), turns.size());
       for (size_t i = 0; i < jumps.size() && !stopped; ++i) {
         t.refine_give_up_above = options_.jump_give_up_ratio * fit.objective;
-        SCAPE_ASSIGN_OR_RETURN(BodyFit refined, FitBody(*evaluator_, anatomy_, t, &jumps[i],
-                                                        Eigen::Vector3d::Zero(), ctl_left()));
+        SCAPE_ASSIGN_OR_RETURN(BodyFitResult refined, FitBody(*evaluator_, anatomy_, t, &jumps[i],
+                                                              Eigen::Vector3d::Zero(), ctl_left()));
         evaluations += refined.evaluations;
         stopped = refined.stopped;
         if (refined.cost < fit.cost) {
@@ -244,7 +244,7 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
     return fit;
   };
 
-  BodyFit fit;
+  BodyFitResult fit;
   if (have_previous_) {
     BodyFitOptions o = options_.track;
     BodyParams start = *NextStart();
@@ -272,7 +272,7 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
         BodyFitOptions c = options_.cold;
         if (c.initial_pose.size() == 0) c.initial_pose = anatomy_.relaxed_pose;
         if (shape_.size() > 0) c.beta_prior_mean = shape_;
-        SCAPE_ASSIGN_OR_RETURN(BodyFit cold,
+        SCAPE_ASSIGN_OR_RETURN(BodyFitResult cold,
                                FitBody(*evaluator_, anatomy_, c, nullptr, *centre, ctl_left()));
         cold.evaluations += fit.evaluations;
         if (cold.cost < fit.cost) {
@@ -292,7 +292,7 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
     int64_t evaluations = 0;
     for (int restart = 0; restart < options_.cold_restarts; ++restart) {
       std::vector<BodyParams> runners_up;
-      SCAPE_ASSIGN_OR_RETURN(BodyFit f, cold_fit(centre, restart, &runners_up));
+      SCAPE_ASSIGN_OR_RETURN(BodyFitResult f, cold_fit(centre, restart, &runners_up));
       SCAPE_ASSIGN_OR_RETURN(f, jump(std::move(f), runners_up, restart));
       evaluations += f.evaluations;
       CoreLog().debug("frame {}: cold restart {} of {}: cost {:.5f}", frame, restart + 1,
@@ -335,7 +335,7 @@ absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
       o.betas = nb;
       o.beta_prior_mean.resize(0);
       SCAPE_ASSIGN_OR_RETURN(
-          const SharedShapeFit shared,
+          const SharedShapeResult shared,
           FitSharedShape(evaluators, o, options_.shape_rounds, &shape_bodies_, ctl_left()));
       CoreLog().debug(
           "frame {}: the shape over {} frames: objective {:.6f} -> {:.6f} in {} rounds, "
