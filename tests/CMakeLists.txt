@@ -28,7 +28,7 @@ function(scape_script_test)
   set_tests_properties(${ARG_NAME} PROPERTIES LABELS ${ARG_LABEL})
 endfunction()
 
-scape_test(NAME util_test LABEL unit SRCS util/worker_pool_test.cc LINK scape_util)
+scape_test(NAME util_test LABEL unit SRCS util/fork_join_team_test.cc LINK scape_util)
 scape_test(NAME geometry_test LABEL unit
   SRCS geometry/mesh_io_test.cc geometry/mesh_ops_test.cc geometry/implicit_mesh_test.cc
        geometry/remesh_test.cc geometry/level_of_detail_test.cc
@@ -38,7 +38,8 @@ scape_test(NAME raster_test LABEL unit SRCS raster/cpu_rasterizer_test.cc
   LINK scape_raster scape_databases)
 scape_test(NAME silhouette_test LABEL unit SRCS silhouette/silhouette_test.cc LINK scape_silhouette scape_body)
 scape_test(NAME body_test LABEL unit
-  SRCS body/bvh_test.cc body/skeleton_test.cc body/synthesizer_test.cc body/scape_model_test.cc
+  SRCS body/bvh_test.cc body/skeleton_test.cc body/human_skeleton_test.cc body/synthesizer_test.cc
+       body/scape_model_test.cc
   LINK scape_body scape_databases)
 scape_test(NAME measure_test LABEL unit SRCS measure/measurements_test.cc
   LINK scape_measure scape_databases)

@@ -11,9 +11,9 @@
 
 #include "absl/strings/str_cat.h"
 #include "core/fit/kinematic_jumps.h"
-#include "core/util/status_macros.h"
-#include "core/util/worker_pool.h"
+#include "core/util/fork_join_team.h"
 #include "core/util/log.h"
+#include "core/util/status_macros.h"
 
 namespace scape {
 
@@ -135,7 +135,7 @@ RefineResult PatternSearch(const SearchCost& cost, Eigen::VectorXd x, double fx,
                            const std::vector<int>& free, const Eigen::VectorXd& steps,
                            const Eigen::VectorXd& lower, const Eigen::VectorXd& upper, int sweeps,
                            int levels, int threads, double give_up,
-                           const std::function<bool()>& out_of_time, WorkerPool* pool) {
+                           const std::function<bool()>& out_of_time, ForkJoinTeam* team) {
   RefineResult r;
   for (int level = 0; level < levels && !r.stopped; ++level) {
     if (level > 0 && fx > give_up) break;
@@ -154,7 +154,7 @@ RefineResult PatternSearch(const SearchCost& cost, Eigen::VectorXd x, double fx,
         xm[i] = std::max(lower[i], x[i] - h);
         double cp = std::numeric_limits<double>::infinity(), cm = cp;
         if (threads > 1) {
-          pool->Run(2, [&](int w) { (w == 0 ? cp : cm) = cost(w == 0 ? xp : xm); });
+          team->Run(2, [&](int w) { (w == 0 ? cp : cm) = cost(w == 0 ? xp : xm); });
         } else {
           cp = cost(xp);
           cm = cost(xm);
@@ -192,6 +192,28 @@ RefineResult PatternSearch(const SearchCost& cost, Eigen::VectorXd x, double fx,
   return r;
 }
 
+// InvalidArgument unless `anatomy` fits `skeleton`: sides and mirrors one per joint or none,
+// indices of its joints and DOFs, the relaxed pose #DOF or empty.
+absl::Status CheckAnatomy(const SkeletonAnatomy& anatomy, const Skeleton& skeleton) {
+  const size_t joints = skeleton.NumJoints();
+  if ((!anatomy.sides.empty() && anatomy.sides.size() != joints) ||
+      (!anatomy.mirrors.empty() && anatomy.mirrors.size() != joints))
+    return absl::InvalidArgumentError(
+        absl::StrCat("anatomy: sides and mirrors need one entry per joint (", joints, ") or none"));
+  for (const int m : anatomy.mirrors)
+    if (m < -1 || m >= static_cast<int>(joints))
+      return absl::InvalidArgumentError(absl::StrCat("anatomy: no joint ", m, " to mirror"));
+  for (const int dof : anatomy.stride_dofs)
+    if (dof < 0 || dof >= skeleton.NumPoseDofs())
+      return absl::InvalidArgumentError(
+          absl::StrCat("anatomy: stride DOF ", dof, " outside [0, ", skeleton.NumPoseDofs(), ")"));
+  if (anatomy.relaxed_pose.size() != 0 && anatomy.relaxed_pose.size() != skeleton.NumPoseDofs())
+    return absl::InvalidArgumentError(
+        absl::StrCat("anatomy: the relaxed pose has ", anatomy.relaxed_pose.size(),
+                     " entries, the skeleton ", skeleton.NumPoseDofs(), " DOFs"));
+  return absl::OkStatus();
+}
+
 }  // namespace
 
 double TimeBudget(const BodyFitOptions& options, const FitControl& control) {
@@ -205,13 +227,14 @@ double TimeLeft(double budget, std::chrono::steady_clock::time_point since) {
   return budget > 0 ? std::max(1e-3, budget - Seconds(since)) : 0;
 }
 
-absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const BodyFitOptions& options,
-                                const BodyParams* start, const Eigen::Vector3d& centre,
-                                const FitControl& control) {
+absl::StatusOr<BodyFitResult> FitBody(const HypothesisEvaluator& evaluator,
+                                      const SkeletonAnatomy& anatomy, const BodyFitOptions& options,
+                                      const BodyParams* start, const Eigen::Vector3d& centre,
+                                      const FitControl& control) {
   SCAPE_RETURN_IF_ERROR(options.Validate());
-  std::optional<WorkerPool> own_pool;
-  SCAPE_ASSIGN_OR_RETURN(WorkerPool* const pool,
-                         PoolFor(control.pool, options.search.threads, &own_pool, "fit"));
+  std::optional<ForkJoinTeam> own_team;
+  SCAPE_ASSIGN_OR_RETURN(ForkJoinTeam* const team,
+                         TeamFor(control.team, options.search.threads, &own_team, "fit"));
   if (options.fix_betas && start == nullptr)
     return absl::InvalidArgumentError("BodyFitOptions.fix_betas needs a starting body");
   if (options.refine_only && start == nullptr)
@@ -237,6 +260,7 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
     return absl::InvalidArgumentError(absl::StrCat("BodyFitOptions.motion_prior_mean has ",
                                                    options.motion_prior_mean.size(),
                                                    " entries, the skeleton has ", nd, " DOFs"));
+  SCAPE_RETURN_IF_ERROR(CheckAnatomy(anatomy, skel));
 
   // The space: joint limits, ±3σ betas, a metre around the start, any heading.
   Eigen::VectorXd lower, upper;
@@ -263,23 +287,23 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
   upper.segment<3>(0) = mean.segment<3>(0).array() + 1.0;
   mean = mean.cwiseMax(lower).cwiseMin(upper);
 
-  // Which dimensions each stage may move: the root, the spine and the head (joints not named
-  // l_… / r_…) and the shape, with the stride (each hip's flexion, the thigh's DOF about x) when
-  // asked; the limbs; the shape is never free when fixed.
+  // Which dimensions each stage may move: the root, the spine and the head (the joints of no limb
+  // chain) and the shape, with the stride (anatomy.stride_dofs) when asked; the limbs; the shape is
+  // never free when fixed.
+  const std::vector<std::vector<int>> limb_joints = LimbChains(skel, anatomy);
+  std::vector<char> in_limb(skel.NumJoints(), 0);
+  for (const std::vector<int>& joints : limb_joints)
+    for (const int j : joints) in_limb[j] = 1;
   std::vector<char> is_torso(d, 0), is_beta(d, 0), is_stride(d, 0);
   for (int i = 0; i < 6; ++i) is_torso[i] = 1;
-  for (int j = 1; j < skel.NumJoints(); ++j) {
-    const bool limb = IsSideJointName(skel.joint(j).name);
-    const bool thigh = skel.joint(j).name == "l_thigh" || skel.joint(j).name == "r_thigh";
-    for (size_t k = 0; k < skel.joint(j).dofs.size(); ++k) {
-      is_torso[6 + skel.DofOffset(j) + k] = limb ? 0 : 1;
-      is_stride[6 + skel.DofOffset(j) + k] = thigh && skel.joint(j).dofs[k].axis == 0;
-    }
-  }
+  for (int j = 1; j < skel.NumJoints(); ++j)
+    for (size_t k = 0; k < skel.joint(j).dofs.size(); ++k)
+      is_torso[6 + skel.DofOffset(j) + k] = in_limb[j] ? 0 : 1;
+  for (const int dof : anatomy.stride_dofs) is_stride[6 + dof] = 1;
   for (int b = 0; b < nb; ++b) is_beta[6 + nd + b] = 1;
   // The limb chains (partitioned sampling searches each on its own with the rest held).
   std::vector<std::vector<int>> chains;
-  for (const std::vector<int>& joints : LimbChains(skel)) {
+  for (const std::vector<int>& joints : limb_joints) {
     chains.emplace_back();
     for (const int j : joints)
       for (size_t k = 0; k < skel.joint(j).dofs.size(); ++k)
@@ -329,7 +353,7 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
       {"coarse", coarse, {std::min(2, top), have_lod}, h ? Free::kTorso : Free::kAll},
       {"medium", medium, {std::min(1, top), have_lod}, h ? Free::kLimbs : Free::kAll},
       {"fine", fine, {0, false}, Free::kAll}};
-  BodyFit fit;
+  BodyFitResult fit;
   Eigen::VectorXd current = mean;
   uint64_t seed = options.search.seed;
   int layers_done = 0;
@@ -398,7 +422,7 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
       };
     }
     SCAPE_ASSIGN_OR_RETURN(SearchResult r, AnnealedSearch(make_cost(stage.level, dims), space, so,
-                                                          control.cancel, pool));
+                                                          control.cancel, team));
     if (failed) return absl::InternalError("fit: an evaluation failed");
     fit.evaluations += r.evaluations;
     for (int k = 0; k < n; ++k) {
@@ -536,7 +560,7 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
     const auto full_cost = make_cost({0, false}, all_dims);
     RefineResult rr = PatternSearch(full_cost, base, fit.search_cost, dims, steps, lower, upper,
                                     options.refine_sweeps, 4, options.search.threads,
-                                    options.refine_give_up_above, out_of_time, pool);
+                                    options.refine_give_up_above, out_of_time, team);
     if (failed) return absl::InternalError("fit: an evaluation failed");
     current = rr.x;
     fit.objective = rr.cost;
@@ -560,7 +584,7 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
   return fit;
 }
 
-absl::StatusOr<SharedShapeFit> FitSharedShape(
+absl::StatusOr<SharedShapeResult> FitSharedShape(
     const std::vector<const HypothesisEvaluator*>& evaluators, const BodyFitOptions& options,
     int rounds, std::vector<BodyParams>* bodies, const FitControl& control) {
   SCAPE_RETURN_IF_ERROR(options.Validate());
@@ -583,9 +607,9 @@ absl::StatusOr<SharedShapeFit> FitSharedShape(
     return absl::InvalidArgumentError(absl::StrCat("BodyFitOptions.beta_prior_mean has ",
                                                    options.beta_prior_mean.size(),
                                                    " entries, the fit searches ", nb, " betas"));
-  std::optional<WorkerPool> own_pool;
-  SCAPE_ASSIGN_OR_RETURN(WorkerPool* const pool,
-                         PoolFor(control.pool, options.search.threads, &own_pool, "shared shape"));
+  std::optional<ForkJoinTeam> own_team;
+  SCAPE_ASSIGN_OR_RETURN(ForkJoinTeam* const team,
+                         TeamFor(control.team, options.search.threads, &own_team, "shared shape"));
   const Eigen::VectorXd beta_mean = options.beta_prior_mean.size() == 0
                                         ? Eigen::VectorXd::Zero(nb)
                                         : Eigen::VectorXd(options.beta_prior_mean.head(nb));
@@ -612,7 +636,7 @@ absl::StatusOr<SharedShapeFit> FitSharedShape(
     }
     return (total + options.prior_weight * 0.5 * (betas - beta_mean).squaredNorm() / b2) / frames;
   };
-  SharedShapeFit out;
+  SharedShapeResult out;
   // The start: the frames' mean betas or one frame's own, whichever the batch objective prefers.
   std::vector<Eigen::VectorXd> candidates(1, Eigen::VectorXd::Zero(nb));
   for (const BodyParams& b : *bodies) candidates[0] += b.betas.head(nb) / frames;
@@ -649,7 +673,7 @@ absl::StatusOr<SharedShapeFit> FitSharedShape(
     // (1) The shape, every body held.
     RefineResult rr = PatternSearch(objective, betas, best, free, steps, lower, upper, shape_sweeps,
                                     5, options.search.threads,
-                                    std::numeric_limits<double>::infinity(), out_of_time, pool);
+                                    std::numeric_limits<double>::infinity(), out_of_time, team);
     if (failed) return absl::InternalError("shared shape: an evaluation failed");
     out.evaluations += rr.evaluations * frames;
     out.stopped = rr.stopped;
@@ -662,10 +686,11 @@ absl::StatusOr<SharedShapeFit> FitSharedShape(
       o.fix_betas = true;
       o.refine_sweeps = sweeps;
       FitControl c = control;
-      c.pool = pool;
+      c.team = team;
       c.time_budget_s = TimeLeft(budget, t0);
-      SCAPE_ASSIGN_OR_RETURN(BodyFit fit,
-                             FitBody(*evaluators[f], o, &(*bodies)[f], Eigen::Vector3d::Zero(), c));
+      // A refinement moves every dimension alike: it needs no anatomy.
+      SCAPE_ASSIGN_OR_RETURN(BodyFitResult fit, FitBody(*evaluators[f], SkeletonAnatomy(), o,
+                                                        &(*bodies)[f], Eigen::Vector3d::Zero(), c));
       out.evaluations += fit.evaluations;
       out.stopped = fit.stopped;
       (*bodies)[f] = fit.params;

@@ -25,10 +25,11 @@
 #include <Eigen/Core>
 
 #include "absl/status/statusor.h"
+#include "core/body/human_skeleton.h"
 #include "core/body/skeleton.h"
 #include "core/fit/annealed_search.h"
 #include "core/fit/hypothesis_evaluator.h"
-#include "core/util/worker_pool.h"
+#include "core/util/fork_join_team.h"
 
 namespace scape {
 
@@ -78,8 +79,8 @@ struct BodyFitOptions {
   double refine_step_scale = 1.0;
   // Skip the particle search: only refine the starting body (needs a start).
   bool refine_only = false;
-  // The refinement gives up after a step size whose objective (BodyFit.objective) is still above
-  // this: a kinematic jump that is not going to beat the answer it competes with need not be
+  // The refinement gives up after a step size whose objective (BodyFitResult.objective) is still
+  // above this: a kinematic jump that is not going to beat the answer it competes with need not be
   // refined to the end.
   double refine_give_up_above = std::numeric_limits<double>::infinity();
   // The cold start's mean joint angles (#DOF; empty: the rest pose).
@@ -112,11 +113,11 @@ struct FitControl {
   std::function<void(const FitProgress&)> progress;  // may be empty
   int frame = 0;                                     // passed through to FitProgress
   // Runs the evaluations; needs at least options.search.threads threads (null: FitBody starts its
-  // own for the call). A pool kept from fit to fit keeps each thread's scratch warm.
-  WorkerPool* pool = nullptr;
+  // own for the call). A team kept from fit to fit keeps each thread's scratch warm.
+  ForkJoinTeam* team = nullptr;
 };
 
-struct BodyFit {
+struct BodyFitResult {
   BodyParams params;
   double cost = 0;                        // image cost at full detail and resolution
   std::vector<SilhouetteScore> per_view;  // observed views, full detail
@@ -142,13 +143,17 @@ double TimeBudget(const BodyFitOptions& options, const FitControl& control);
 // What is left of `budget` seconds counted from `since`, at least a millisecond (0: no budget).
 double TimeLeft(double budget, std::chrono::steady_clock::time_point since);
 
-// Fits one frame whose observations are already set on the evaluator. `start` (may be null) is
-// the starting body (previous frame or a given body); otherwise the body starts at the silhouette
-// centre `centre` with a searched heading.
-// `control.time_budget_s` and options.search.time_budget_s both bound the time when set.
-absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const BodyFitOptions& options,
-                                const BodyParams* start, const Eigen::Vector3d& centre,
-                                const FitControl& control = {});
+// Fits one frame whose observations are already set on the evaluator. `anatomy` says which joints
+// make up the limbs the hierarchical search partitions (LimbChains) and which DOFs a stride
+// moves (InvalidArgument when its sizes or indices do not fit the model's skeleton); an empty one
+// has no limbs. `start` (may be null) is the starting body (previous frame or
+// a given body); otherwise the body starts at the silhouette centre `centre` (world, metres) with a
+// searched heading. `control.time_budget_s` and options.search.time_budget_s both bound the time
+// when set.
+absl::StatusOr<BodyFitResult> FitBody(const HypothesisEvaluator& evaluator,
+                                      const SkeletonAnatomy& anatomy, const BodyFitOptions& options,
+                                      const BodyParams* start, const Eigen::Vector3d& centre,
+                                      const FitControl& control = {});
 
 // The shape several frames of one person share (the seed's §4 remark on processing "several
 // frames in a batch fashion where the shape parameters are shared across frames"): alternating
@@ -161,7 +166,7 @@ absl::StatusOr<BodyFit> FitBody(const HypothesisEvaluator& evaluator, const Body
 // `bodies`; the bodies are updated in place and share the resulting betas. The start is the
 // frames' mean betas or one frame's own, whichever the batch objective prefers; no step raises
 // the objective, and the rounds stop after one that does not lower it.
-struct SharedShapeFit {
+struct SharedShapeResult {
   Eigen::VectorXd betas;
   std::vector<double> costs;  // each frame's image cost at full detail
   std::vector<std::vector<SilhouetteScore>> per_view;
@@ -171,7 +176,7 @@ struct SharedShapeFit {
   int64_t evaluations = 0;
   bool stopped = false;
 };
-absl::StatusOr<SharedShapeFit> FitSharedShape(
+absl::StatusOr<SharedShapeResult> FitSharedShape(
     const std::vector<const HypothesisEvaluator*>& evaluators, const BodyFitOptions& options,
     int rounds, std::vector<BodyParams>* bodies, const FitControl& control = {});
 
