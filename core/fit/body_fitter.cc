@@ -1,10 +1,15 @@
 #include "core/fit/body_fitter.h"
 
+#include <algorithm>
+#include <array>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <limits>
 #include <numbers>
 #include <optional>
+#include <utility>
+#include <vector>
 
 #include <Eigen/Dense>
 #include <opencv2/imgproc.hpp>
@@ -214,6 +219,461 @@ absl::Status CheckAnatomy(const SkeletonAnatomy& anatomy, const Skeleton& skelet
   return absl::OkStatus();
 }
 
+// Which parameters a stage of the search moves.
+enum class Free { kTorso, kLimbs, kAll };
+
+// One stage of the coarse-to-fine search: its name (FitProgress.stage), its layers, how its
+// hypotheses are evaluated, and what it moves.
+struct Stage {
+  const char* name;
+  int layers;
+  EvaluationLevel level;
+  Free free;
+};
+
+// A state of the chained searches: the search vector, each dimension's proposal spread for the
+// next stage, and the cost its last stage ended at (at that stage's level).
+struct Branch {
+  Eigen::VectorXd current, stddev;
+  double cost = 0;
+  bool stopped = false;
+  bool stride = false;  // a cold start's hypothesis whose first stage searched the stride
+};
+
+// Keeps the `n` lowest-cost branches, in order (ties keep their order).
+void KeepBest(std::vector<Branch>* branches, size_t n) {
+  std::stable_sort(branches->begin(), branches->end(),
+                   [](const Branch& x, const Branch& y) { return x.cost < y.cost; });
+  branches->resize(std::min(branches->size(), n));
+}
+
+// How the search vector divides among the stages of partitioned sampling: the torso (the root,
+// the joints of no limb chain, and the shape), each limb chain, and the stride.
+struct Partition {
+  std::vector<char> is_torso, is_beta, is_stride;  // one per search-vector dimension
+  std::vector<std::vector<int>> chains;            // each limb chain's search-vector dimensions
+  bool fix_betas = false;                          // the betas are never free
+
+  Partition(const Skeleton& skel, const SkeletonAnatomy& anatomy, const ParameterLayout& layout,
+            bool fix) {
+    const int d = layout.Size(), nd = layout.num_dofs, nb = layout.num_betas;
+    fix_betas = fix;
+    const std::vector<std::vector<int>> limb_joints = LimbChains(skel, anatomy);
+    std::vector<char> in_limb(skel.NumJoints(), 0);
+    for (const std::vector<int>& joints : limb_joints)
+      for (const int j : joints) in_limb[j] = 1;
+    is_torso.assign(d, 0);
+    is_beta.assign(d, 0);
+    is_stride.assign(d, 0);
+    for (int i = 0; i < 6; ++i) is_torso[i] = 1;
+    for (int j = 1; j < skel.NumJoints(); ++j)
+      for (size_t k = 0; k < skel.joint(j).dofs.size(); ++k)
+        is_torso[6 + skel.DofOffset(j) + k] = in_limb[j] ? 0 : 1;
+    for (const int dof : anatomy.stride_dofs) is_stride[6 + dof] = 1;
+    for (int b = 0; b < nb; ++b) is_beta[6 + nd + b] = 1;
+    for (const std::vector<int>& joints : limb_joints) {
+      chains.emplace_back();
+      for (const int j : joints)
+        for (size_t k = 0; k < skel.joint(j).dofs.size(); ++k)
+          chains.back().push_back(6 + skel.DofOffset(j) + static_cast<int>(k));
+    }
+  }
+
+  // The dimensions a stage moving `free` searches, ascending; `stride`: a torso stage searches
+  // the stride too.
+  std::vector<int> Dims(Free free, bool stride = false) const {
+    std::vector<int> dims;
+    for (int i = 0; i < static_cast<int>(is_torso.size()); ++i) {
+      if (is_beta[i] && fix_betas) continue;
+      const bool torso = is_torso[i] || is_beta[i];
+      if (free == Free::kAll || (free == Free::kTorso) == torso ||
+          (free == Free::kTorso && stride && is_stride[i]))
+        dims.push_back(i);
+    }
+    return dims;
+  }
+};
+
+// One call of FitBody: what its stages read (the evaluator, the options, the space searched and
+// its partition) and what they share (the search vector the costs read held dimensions from, the
+// next search's seed, the layers done, the result so far). One method per stage, called in the
+// order FitBody lists them.
+class BodySearch {
+ public:
+  BodySearch(const HypothesisEvaluator& evaluator, const SkeletonAnatomy& anatomy,
+             const BodyFitOptions& options, const FitControl& control, ForkJoinTeam* team,
+             Clock::time_point t0)
+      : evaluator_(evaluator),
+        options_(options),
+        control_(control),
+        team_(team),
+        t0_(t0),
+        budget_(TimeBudget(options, control)),
+        skel_(evaluator.synthesizer().model().skeleton),
+        layout_{skel_.NumPoseDofs(),
+                std::min(options.betas, evaluator.synthesizer().model().NumBetas())},
+        partition_(skel_, anatomy, layout_, options.fix_betas),
+        next_seed_(options.search.seed) {
+    const int nb = layout_.num_betas;
+    beta_mean_ = options.beta_prior_mean.size() == 0
+                     ? Eigen::VectorXd::Zero(nb)
+                     : Eigen::VectorXd(options.beta_prior_mean.head(nb));
+    layout_.Bounds(skel_, &lower_, &upper_);
+    // Coarse to fine: three chained searches; in hierarchical mode over torso, limbs, then all.
+    const int layers = options.search.layers;
+    const int coarse = static_cast<int>(std::lround(options.coarse_fraction * layers));
+    const int medium = static_cast<int>(std::lround(options.medium_fraction * layers)) - coarse;
+    const int fine = layers - coarse - medium;
+    const bool have_lod = evaluator.low_detail() != nullptr;
+    const int top = evaluator.NumLevels() - 1;
+    const bool h = options.hierarchical;
+    stages_ = {{{"coarse", coarse, {std::min(2, top), have_lod}, h ? Free::kTorso : Free::kAll},
+                {"medium", medium, {std::min(1, top), have_lod}, h ? Free::kLimbs : Free::kAll},
+                {"fine", fine, {0, false}, Free::kAll}}};
+    // Whether a limb stage follows the heading hypotheses (hierarchical, with limbs to search).
+    rank_after_limbs_ = h && partition_.chains.size() > 1 && medium > 0;
+  }
+
+  // The first branch: around the start, or without one around the silhouette centre `centre`
+  // with the heading searched; a metre around either.
+  Branch StartBranch(const BodyParams* start, const Eigen::Vector3d& centre);
+  // The coarse, medium and fine stages over the branches (a cold start's first stage once per
+  // heading hypothesis, the limb stage one chain at a time); stops at the first stage that ran
+  // out of time.
+  absl::Status SearchStages(bool cold, std::vector<Branch>* branches);
+  // Moves to the best branch at full detail (the others become the alternatives), or to the
+  // start when that costs less; sets search_cost and objective there.
+  void ChooseBranch(const std::vector<Branch>& branches, const BodyParams* start);
+  // The local refinement from there (BodyFitOptions.refine_sweeps).
+  absl::Status Refine();
+  // The result at the answer, with its full-detail cost and per-view scores.
+  absl::StatusOr<BodyFitResult> Finish();
+
+ private:
+  absl::Status HeadingHypotheses(const Stage& stage, int layers, std::vector<Branch>* branches,
+                                 int* headings_tried);
+  absl::Status LimbStage(const Stage& stage, int layers, int headings_tried,
+                         std::vector<Branch>* branches);
+  // One annealed search of `dims` for `branch`, its other dimensions held; `heading_sd` > 0
+  // recentres the heading by `heading_offset` with at most that spread.
+  absl::Status RunStage(const Stage& stage, int layers, const std::vector<int>& dims,
+                        double heading_offset, double heading_sd, int particles, Branch* branch);
+  // The objective of the sub-vector of `dims`, the others read from current_, at `level`.
+  SearchCost CostOf(const EvaluationLevel& level, const std::vector<int>& dims);
+  // The full-detail objective (image cost plus prior) of a search vector.
+  double ObjectiveAt(const Eigen::VectorXd& x);
+  // The negative log prior of a search vector (BodyFitOptions' priors), before prior_weight.
+  double NegLogPrior(const Eigen::VectorXd& x) const;
+  void ReportProgress(const char* stage, double best_cost, int64_t evaluations) const;
+
+  const HypothesisEvaluator& evaluator_;
+  const BodyFitOptions& options_;
+  const FitControl& control_;
+  ForkJoinTeam* const team_;
+  const Clock::time_point t0_;
+  const double budget_;
+  const Skeleton& skel_;
+  const ParameterLayout layout_;
+  const Partition partition_;
+  Eigen::VectorXd beta_mean_;
+  Eigen::VectorXd lower_, upper_;
+  std::array<Stage, 3> stages_;
+  bool rank_after_limbs_ = false;
+
+  Eigen::VectorXd current_;  // the search vector; a stage's cost reads its held dimensions here
+  uint64_t next_seed_;
+  int layers_done_ = 0;
+  std::atomic<bool> failed_{false};
+  BodyFitResult result_;
+};
+
+double BodySearch::NegLogPrior(const Eigen::VectorXd& x) const {
+  const int nd = layout_.num_dofs, nb = layout_.num_betas;
+  const double s2 = options_.pose_prior_stddev * options_.pose_prior_stddev;
+  const double b2 = options_.beta_prior_stddev * options_.beta_prior_stddev;
+  const double m2 = options_.motion_prior_stddev * options_.motion_prior_stddev;
+  double p = 0.5 * x.segment(6, nd).squaredNorm() / s2 +
+             0.5 * (x.segment(6 + nd, nb) - beta_mean_).squaredNorm() / b2;
+  if (options_.motion_prior_mean.size() != 0)
+    p += 0.5 * (x.segment(6, nd) - options_.motion_prior_mean).squaredNorm() / m2;
+  return p;
+}
+
+SearchCost BodySearch::CostOf(const EvaluationLevel& level, const std::vector<int>& dims) {
+  return [this, level, dims](const Eigen::VectorXd& sub) {
+    Eigen::VectorXd x = current_;
+    for (size_t k = 0; k < dims.size(); ++k) x[dims[k]] = sub[k];
+    auto c = evaluator_.Evaluate(layout_.FromVector(x), level);
+    if (!c.ok()) {
+      failed_ = true;
+      return 1e9;
+    }
+    return *c + options_.prior_weight * NegLogPrior(x);
+  };
+}
+
+double BodySearch::ObjectiveAt(const Eigen::VectorXd& x) {
+  auto c = evaluator_.Evaluate(layout_.FromVector(x), {0, false});
+  if (!c.ok()) {
+    failed_ = true;
+    return 1e9;
+  }
+  return *c + options_.prior_weight * NegLogPrior(x);
+}
+
+void BodySearch::ReportProgress(const char* stage, double best_cost, int64_t evaluations) const {
+  FitProgress p;
+  p.frame = control_.frame;
+  p.stage = stage;
+  p.layer = layers_done_;
+  p.layers = options_.search.layers;
+  p.best_cost = best_cost;
+  p.evaluations = evaluations;
+  control_.progress(p);
+}
+
+Branch BodySearch::StartBranch(const BodyParams* start, const Eigen::Vector3d& centre) {
+  const int d = layout_.Size(), nd = layout_.num_dofs, nb = layout_.num_betas;
+  Eigen::VectorXd mean, stddev(d);
+  if (start != nullptr) {
+    mean = layout_.ToVector(*start);
+    stddev.segment<3>(0).setConstant(0.3 * options_.position_stddev);
+    stddev.segment<3>(3).setConstant(0.1);
+    stddev.segment(6, nd).setConstant(0.3 * options_.pose_stddev);
+    stddev.segment(6 + nd, nb).setConstant(0.3 * options_.beta_stddev);
+  } else {
+    BodyParams p;
+    p.transl = centre - skel_.joint(0).rest_position;
+    p.betas = beta_mean_;
+    if (options_.initial_pose.size() == nd) p.body_pose = options_.initial_pose;
+    mean = layout_.ToVector(p);
+    stddev.segment<3>(0).setConstant(options_.position_stddev);
+    stddev.segment<3>(3) << 0.05, 0.05, 1.5;  // the heading searched
+    stddev.segment(6, nd).setConstant(options_.pose_stddev);
+    stddev.segment(6 + nd, nb).setConstant(options_.beta_stddev);
+  }
+  lower_.segment<3>(0) = mean.segment<3>(0).array() - 1.0;
+  upper_.segment<3>(0) = mean.segment<3>(0).array() + 1.0;
+  Branch branch;
+  branch.current = mean.cwiseMax(lower_).cwiseMin(upper_);
+  branch.stddev = stddev;
+  current_ = branch.current;
+  return branch;
+}
+
+absl::Status BodySearch::RunStage(const Stage& stage, int layers, const std::vector<int>& dims,
+                                  double heading_offset, double heading_sd, int particles,
+                                  Branch* branch) {
+  const int n = static_cast<int>(dims.size());
+  current_ = branch->current;
+  SearchSpace space;
+  space.lower.resize(n);
+  space.upper.resize(n);
+  space.mean.resize(n);
+  space.stddev.resize(n);
+  for (int k = 0; k < n; ++k) {
+    space.lower[k] = lower_[dims[k]];
+    space.upper[k] = upper_[dims[k]];
+    space.mean[k] = branch->current[dims[k]];
+    space.stddev[k] = std::max(branch->stddev[dims[k]], 1e-4);
+    if (dims[k] == ParameterLayout::kHeading && heading_sd > 0) {
+      space.mean[k] += heading_offset;
+      space.stddev[k] = std::min(space.stddev[k], heading_sd);
+    }
+  }
+  AnnealedSearchOptions so = options_.search;
+  so.layers = layers;
+  so.particles = particles;
+  so.seed = next_seed_++;
+  so.time_budget_s = TimeLeft(budget_, t0_);
+  if (control_.progress) {
+    so.on_layer = [this, name = stage.name](int, const SearchLayer& info, int64_t evaluations) {
+      ++layers_done_;
+      ReportProgress(name, info.best_cost, result_.evaluations + evaluations);
+    };
+  }
+  SCAPE_ASSIGN_OR_RETURN(
+      SearchResult r, AnnealedSearch(CostOf(stage.level, dims), space, so, control_.cancel, team_));
+  if (failed_) return absl::InternalError("fit: an evaluation failed");
+  result_.evaluations += r.evaluations;
+  for (int k = 0; k < n; ++k) {
+    branch->current[dims[k]] = r.best[k];
+    branch->stddev[dims[k]] = r.stddev[k];
+  }
+  branch->cost = r.best_cost;
+  branch->stopped = r.stopped;
+  return absl::OkStatus();
+}
+
+absl::Status BodySearch::SearchStages(bool cold, std::vector<Branch>* branches) {
+  int carried = 0;         // layers of a stage with nothing to search go to the next one
+  int headings_tried = 1;  // heading hypotheses of a cold start's first stage
+  bool first_stage = true;
+  for (const Stage& stage : stages_) {
+    const std::vector<int> dims = partition_.Dims(stage.free);
+    if (stage.layers + carried <= 0) continue;
+    if (dims.empty()) {
+      carried += stage.layers;
+      continue;
+    }
+    const int layers = stage.layers + carried;
+    carried = 0;
+    const bool heading_free =
+        std::find(dims.begin(), dims.end(), ParameterLayout::kHeading) != dims.end();
+    if (cold && first_stage && heading_free && options_.headings > 1) {
+      SCAPE_RETURN_IF_ERROR(HeadingHypotheses(stage, layers, branches, &headings_tried));
+    } else if (stage.free == Free::kLimbs && partition_.chains.size() > 1) {
+      SCAPE_RETURN_IF_ERROR(LimbStage(stage, layers, headings_tried, branches));
+    } else {
+      for (Branch& b : *branches)
+        SCAPE_RETURN_IF_ERROR(RunStage(stage, layers, dims, 0, 0, options_.search.particles, &b));
+    }
+    first_stage = false;
+    bool stopped = false;
+    for (const Branch& b : *branches) stopped = stopped || b.stopped;
+    if (stopped) {
+      result_.stopped = true;
+      break;
+    }
+  }
+  return absl::OkStatus();
+}
+
+absl::Status BodySearch::HeadingHypotheses(const Stage& stage, int layers,
+                                           std::vector<Branch>* branches, int* headings_tried) {
+  // A cold start's first stage runs once per heading hypothesis, and the best `heading_branches`
+  // go on through the later stages: a body seen from behind casts nearly the silhouettes of one
+  // seen from the front, and the torso alone cannot tell them apart. With a limb stage to rank
+  // them, each heading runs twice: with the legs held at the start pose and with the stride
+  // searched beside the torso (see BodyFitOptions::headings).
+  std::vector<Branch> out;
+  const int legs = rank_after_limbs_ ? 2 : 1;
+  const std::vector<int> dims = partition_.Dims(stage.free);
+  const std::vector<int> stride_dims = partition_.Dims(stage.free, true);
+  for (int hyp = 0; hyp < options_.headings && (out.empty() || !out.back().stopped); ++hyp) {
+    const double offset = 2 * std::numbers::pi * hyp / options_.headings;
+    for (int stride = 0; stride < legs; ++stride) {
+      Branch b = (*branches)[0];
+      b.stride = stride;
+      SCAPE_RETURN_IF_ERROR(RunStage(stage, layers, stride ? stride_dims : dims, offset,
+                                     std::numbers::pi / options_.headings,
+                                     options_.search.particles, &b));
+      CoreLog().debug(
+          "frame {}: heading hypothesis {:.2f} rad{} ends its first stage at heading {:.3f}, "
+          "cost {:.5f}",
+          control_.frame, offset, stride ? " (stride)" : "", b.current[ParameterLayout::kHeading],
+          b.cost);
+      out.push_back(std::move(b));
+      if (out.back().stopped) break;
+    }
+  }
+  // With limbs to search, every hypothesis goes on through the limb stage and the ranking waits
+  // for it: the arms held at the start pose still turn the torso away, and the stride hypothesis
+  // always wins a first stage that searches more.
+  *headings_tried = static_cast<int>(out.size()) / legs;
+  KeepBest(&out, rank_after_limbs_ ? out.size() : options_.heading_branches);
+  *branches = std::move(out);
+  return absl::OkStatus();
+}
+
+absl::Status BodySearch::LimbStage(const Stage& stage, int layers, int headings_tried,
+                                   std::vector<Branch>* branches) {
+  // One limb at a time, each with half the particles (its space is a quarter of the limbs'),
+  // shared among a cold start's headings as if there were `heading_branches` (a heading's stride
+  // hypothesis gets as many as the one with its legs held).
+  int particles = std::max(8, options_.search.particles / 2);
+  const size_t keep = options_.heading_branches;  // >= 1 (Validate)
+  if (headings_tried > static_cast<int>(keep))
+    particles = std::max(8, particles * static_cast<int>(keep) / headings_tried);
+  for (Branch& b : *branches) {
+    for (const std::vector<int>& chain : partition_.chains) {
+      SCAPE_RETURN_IF_ERROR(RunStage(stage, layers, chain, 0, 0, particles, &b));
+      if (b.stopped) break;
+    }
+    if (b.stopped) break;
+  }
+  if (branches->size() > keep) {
+    for (const Branch& b : *branches)
+      CoreLog().debug(
+          "frame {}: a heading branch at {:.3f} rad{} ends the limb stage at cost {:.5f}",
+          control_.frame, b.current[ParameterLayout::kHeading], b.stride ? " (stride)" : "",
+          b.cost);
+    KeepBest(branches, keep);
+  }
+  return absl::OkStatus();
+}
+
+void BodySearch::ChooseBranch(const std::vector<Branch>& branches, const BodyParams* start) {
+  std::vector<std::pair<double, int>> ranked;
+  for (size_t i = 0; i < branches.size(); ++i)
+    ranked.emplace_back(ObjectiveAt(branches[i].current), static_cast<int>(i));
+  std::stable_sort(ranked.begin(), ranked.end());
+  for (size_t i = 1; i < ranked.size(); ++i)
+    result_.alternatives.push_back(layout_.FromVector(branches[ranked[i].second].current));
+  current_ = branches[ranked[0].second].current;
+  if (start != nullptr) {
+    // Never worse than the starting body (the coarse stages judge at low resolution).
+    const Eigen::VectorXd s = layout_.ToVector(*start).cwiseMax(lower_).cwiseMin(upper_);
+    const double cs = ObjectiveAt(s);
+    const double cc = ObjectiveAt(current_);
+    if (cs < cc) current_ = s;
+  }
+  result_.search_cost = ObjectiveAt(current_);
+  result_.objective = result_.search_cost;
+}
+
+absl::Status BodySearch::Refine() {
+  if (options_.refine_sweeps <= 0 || result_.stopped) return absl::OkStatus();
+  const int d = layout_.Size(), nd = layout_.num_dofs, nb = layout_.num_betas;
+  // Steps of 1 cm, 0.05 rad and 0.1σ, scaled, halving 3 times.
+  Eigen::VectorXd steps(d);
+  steps.segment<3>(0).setConstant(0.01);
+  steps.segment(3, 3 + nd).setConstant(0.05);
+  steps.segment(6 + nd, nb).setConstant(0.1);
+  steps *= options_.refine_step_scale;
+  // The cost maps the whole vector: the refinement moves in it.
+  std::vector<int> all_dims(d);
+  for (int i = 0; i < d; ++i) all_dims[i] = i;
+  RefineResult rr = PatternSearch(
+      CostOf({0, false}, all_dims), current_, result_.search_cost, partition_.Dims(Free::kAll),
+      steps, lower_, upper_, options_.refine_sweeps, 4, options_.search.threads,
+      options_.refine_give_up_above, [this] { return OutOfTime(control_, budget_, t0_); }, team_);
+  if (failed_) return absl::InternalError("fit: an evaluation failed");
+  current_ = rr.x;
+  result_.objective = rr.cost;
+  result_.refine_evaluations = rr.evaluations;
+  result_.evaluations += rr.evaluations;
+  result_.stopped = rr.stopped;
+  if (control_.progress) ReportProgress("refine", rr.cost, result_.evaluations);
+  return absl::OkStatus();
+}
+
+absl::StatusOr<BodyFitResult> BodySearch::Finish() {
+  result_.params = layout_.FromVector(current_);
+  SCAPE_ASSIGN_OR_RETURN(result_.cost,
+                         evaluator_.Evaluate(result_.params, {0, false}, &result_.per_view));
+  result_.seconds = Seconds(t0_);
+  return std::move(result_);
+}
+
+// InvalidArgument naming the first of the options' vectors whose size does not fit the model.
+absl::Status CheckSizes(const BodyFitOptions& options, const ParameterLayout& layout) {
+  const int nd = layout.num_dofs, nb = layout.num_betas;
+  if (options.initial_pose.size() != 0 && options.initial_pose.size() != nd)
+    return absl::InvalidArgumentError(absl::StrCat("BodyFitOptions.initial_pose has ",
+                                                   options.initial_pose.size(),
+                                                   " entries, the skeleton has ", nd, " DOFs"));
+  if (options.beta_prior_mean.size() != 0 && options.beta_prior_mean.size() < nb)
+    return absl::InvalidArgumentError(absl::StrCat("BodyFitOptions.beta_prior_mean has ",
+                                                   options.beta_prior_mean.size(),
+                                                   " entries, the fit searches ", nb, " betas"));
+  if (options.motion_prior_mean.size() != 0 && options.motion_prior_mean.size() != nd)
+    return absl::InvalidArgumentError(absl::StrCat("BodyFitOptions.motion_prior_mean has ",
+                                                   options.motion_prior_mean.size(),
+                                                   " entries, the skeleton has ", nd, " DOFs"));
+  return absl::OkStatus();
+}
+
 }  // namespace
 
 double TimeBudget(const BodyFitOptions& options, const FitControl& control) {
@@ -241,347 +701,17 @@ absl::StatusOr<BodyFitResult> FitBody(const HypothesisEvaluator& evaluator,
     return absl::InvalidArgumentError("BodyFitOptions.refine_only needs a starting body");
   const auto t0 = Clock::now();
   const ScapeModel& model = evaluator.synthesizer().model();
-  const Skeleton& skel = model.skeleton;
-  ParameterLayout layout{skel.NumPoseDofs(), std::min(options.betas, model.NumBetas())};
-  const int d = layout.Size(), nd = layout.num_dofs, nb = layout.num_betas;
-  if (options.initial_pose.size() != 0 && options.initial_pose.size() != nd)
-    return absl::InvalidArgumentError(absl::StrCat("BodyFitOptions.initial_pose has ",
-                                                   options.initial_pose.size(),
-                                                   " entries, the skeleton has ", nd, " DOFs"));
-  if (options.beta_prior_mean.size() != 0 && options.beta_prior_mean.size() < nb)
-    return absl::InvalidArgumentError(absl::StrCat("BodyFitOptions.beta_prior_mean has ",
-                                                   options.beta_prior_mean.size(),
-                                                   " entries, the fit searches ", nb, " betas"));
-  const Eigen::VectorXd beta_mean = options.beta_prior_mean.size() == 0
-                                        ? Eigen::VectorXd::Zero(nb)
-                                        : Eigen::VectorXd(options.beta_prior_mean.head(nb));
-  const bool motion_prior = options.motion_prior_mean.size() != 0;
-  if (motion_prior && options.motion_prior_mean.size() != nd)
-    return absl::InvalidArgumentError(absl::StrCat("BodyFitOptions.motion_prior_mean has ",
-                                                   options.motion_prior_mean.size(),
-                                                   " entries, the skeleton has ", nd, " DOFs"));
-  SCAPE_RETURN_IF_ERROR(CheckAnatomy(anatomy, skel));
+  SCAPE_RETURN_IF_ERROR(CheckSizes(
+      options,
+      ParameterLayout{model.skeleton.NumPoseDofs(), std::min(options.betas, model.NumBetas())}));
+  SCAPE_RETURN_IF_ERROR(CheckAnatomy(anatomy, model.skeleton));
 
-  // The space: joint limits, ±3σ betas, a metre around the start, any heading.
-  Eigen::VectorXd lower, upper;
-  layout.Bounds(skel, &lower, &upper);
-  Eigen::VectorXd mean, stddev(d);
-  if (start != nullptr) {
-    mean = layout.ToVector(*start);
-    stddev.segment<3>(0).setConstant(0.3 * options.position_stddev);
-    stddev.segment<3>(3).setConstant(0.1);
-    stddev.segment(6, nd).setConstant(0.3 * options.pose_stddev);
-    stddev.segment(6 + nd, nb).setConstant(0.3 * options.beta_stddev);
-  } else {
-    BodyParams p;
-    p.transl = centre - skel.joint(0).rest_position;
-    p.betas = beta_mean;
-    if (options.initial_pose.size() == nd) p.body_pose = options.initial_pose;
-    mean = layout.ToVector(p);
-    stddev.segment<3>(0).setConstant(options.position_stddev);
-    stddev.segment<3>(3) << 0.05, 0.05, 1.5;  // heading searched
-    stddev.segment(6, nd).setConstant(options.pose_stddev);
-    stddev.segment(6 + nd, nb).setConstant(options.beta_stddev);
-  }
-  lower.segment<3>(0) = mean.segment<3>(0).array() - 1.0;
-  upper.segment<3>(0) = mean.segment<3>(0).array() + 1.0;
-  mean = mean.cwiseMax(lower).cwiseMin(upper);
-
-  // Which dimensions each stage may move: the root, the spine and the head (the joints of no limb
-  // chain) and the shape, with the stride (anatomy.stride_dofs) when asked; the limbs; the shape is
-  // never free when fixed.
-  const std::vector<std::vector<int>> limb_joints = LimbChains(skel, anatomy);
-  std::vector<char> in_limb(skel.NumJoints(), 0);
-  for (const std::vector<int>& joints : limb_joints)
-    for (const int j : joints) in_limb[j] = 1;
-  std::vector<char> is_torso(d, 0), is_beta(d, 0), is_stride(d, 0);
-  for (int i = 0; i < 6; ++i) is_torso[i] = 1;
-  for (int j = 1; j < skel.NumJoints(); ++j)
-    for (size_t k = 0; k < skel.joint(j).dofs.size(); ++k)
-      is_torso[6 + skel.DofOffset(j) + k] = in_limb[j] ? 0 : 1;
-  for (const int dof : anatomy.stride_dofs) is_stride[6 + dof] = 1;
-  for (int b = 0; b < nb; ++b) is_beta[6 + nd + b] = 1;
-  // The limb chains (partitioned sampling searches each on its own with the rest held).
-  std::vector<std::vector<int>> chains;
-  for (const std::vector<int>& joints : limb_joints) {
-    chains.emplace_back();
-    for (const int j : joints)
-      for (size_t k = 0; k < skel.joint(j).dofs.size(); ++k)
-        chains.back().push_back(6 + skel.DofOffset(j) + static_cast<int>(k));
-  }
-  enum class Free { kTorso, kLimbs, kAll };
-  // `stride`: the torso stage searches each hip's flexion too.
-  const auto free_dims = [&](Free f, bool stride = false) {
-    std::vector<int> dims;
-    for (int i = 0; i < d; ++i) {
-      if (is_beta[i] && options.fix_betas) continue;
-      const bool torso = is_torso[i] || is_beta[i];
-      if (f == Free::kAll || (f == Free::kTorso) == torso ||
-          (f == Free::kTorso && stride && is_stride[i]))
-        dims.push_back(i);
-    }
-    return dims;
-  };
-
-  const double s2 = options.pose_prior_stddev * options.pose_prior_stddev;
-  const double b2 = options.beta_prior_stddev * options.beta_prior_stddev;
-  const double m2 = options.motion_prior_stddev * options.motion_prior_stddev;
-  const auto prior = [&](const Eigen::VectorXd& x) {
-    double p = 0.5 * x.segment(6, nd).squaredNorm() / s2 +
-               0.5 * (x.segment(6 + nd, nb) - beta_mean).squaredNorm() / b2;
-    if (motion_prior) p += 0.5 * (x.segment(6, nd) - options.motion_prior_mean).squaredNorm() / m2;
-    return options.prior_weight * p;
-  };
-  const double budget = TimeBudget(options, control);
-  const auto out_of_time = [&] { return OutOfTime(control, budget, t0); };
-
-  // Coarse to fine: three chained searches; in hierarchical mode over torso, limbs, then all.
-  const int layers = options.search.layers;
-  const int coarse = static_cast<int>(std::lround(options.coarse_fraction * layers));
-  const int medium = static_cast<int>(std::lround(options.medium_fraction * layers)) - coarse;
-  const int fine = layers - coarse - medium;
-  const bool have_lod = evaluator.low_detail() != nullptr;
-  const int top = evaluator.NumLevels() - 1;
-  struct Stage {
-    const char* name;
-    int layers;
-    EvaluationLevel level;
-    Free free;
-  };
-  const bool h = options.hierarchical;
-  const Stage stages[] = {
-      {"coarse", coarse, {std::min(2, top), have_lod}, h ? Free::kTorso : Free::kAll},
-      {"medium", medium, {std::min(1, top), have_lod}, h ? Free::kLimbs : Free::kAll},
-      {"fine", fine, {0, false}, Free::kAll}};
-  BodyFitResult fit;
-  Eigen::VectorXd current = mean;
-  uint64_t seed = options.search.seed;
-  int layers_done = 0;
-  std::atomic<bool> failed{false};
-  const auto make_cost = [&](const EvaluationLevel& level, const std::vector<int>& dims) {
-    return [&, level, dims](const Eigen::VectorXd& sub) {
-      Eigen::VectorXd x = current;
-      for (size_t k = 0; k < dims.size(); ++k) x[dims[k]] = sub[k];
-      auto c = evaluator.Evaluate(layout.FromVector(x), level);
-      if (!c.ok()) {
-        failed = true;
-        return 1e9;
-      }
-      return *c + prior(x);
-    };
-  };
-  // One stage of the search for one branch (a state of the chained searches): its free
-  // dimensions start at the branch's values and spread; `heading` > 0 recentres the heading.
-  struct Branch {
-    Eigen::VectorXd current, stddev;
-    double cost = 0;
-    bool stopped = false;
-    bool stride = false;  // a cold start's hypothesis whose first stage searched the stride
-  };
-  // The `n` lowest-cost branches, in order (ties keep their order).
-  const auto keep_best = [](std::vector<Branch>* v, size_t n) {
-    std::stable_sort(v->begin(), v->end(),
-                     [](const Branch& x, const Branch& y) { return x.cost < y.cost; });
-    v->resize(std::min(v->size(), n));
-  };
-  const auto run_stage = [&](const Stage& stage, int stage_layers, const std::vector<int>& dims,
-                             double heading_offset, double heading_sd, int particles,
-                             Branch* branch) -> absl::Status {
-    const int n = static_cast<int>(dims.size());
-    current = branch->current;  // the cost reads the held dimensions from here
-    SearchSpace space;
-    space.lower.resize(n);
-    space.upper.resize(n);
-    space.mean.resize(n);
-    space.stddev.resize(n);
-    for (int k = 0; k < n; ++k) {
-      space.lower[k] = lower[dims[k]];
-      space.upper[k] = upper[dims[k]];
-      space.mean[k] = branch->current[dims[k]];
-      space.stddev[k] = std::max(branch->stddev[dims[k]], 1e-4);
-      if (dims[k] == 5 && heading_sd > 0) {
-        space.mean[k] += heading_offset;
-        space.stddev[k] = std::min(space.stddev[k], heading_sd);
-      }
-    }
-    AnnealedSearchOptions so = options.search;
-    so.layers = stage_layers;
-    so.particles = particles;
-    so.seed = seed++;
-    so.time_budget_s = TimeLeft(budget, t0);
-    if (control.progress) {
-      so.on_layer = [&, name = stage.name](int, const SearchLayer& info, int64_t evaluations) {
-        FitProgress p;
-        p.frame = control.frame;
-        p.stage = name;
-        p.layer = ++layers_done;
-        p.layers = layers;
-        p.best_cost = info.best_cost;
-        p.evaluations = fit.evaluations + evaluations;
-        control.progress(p);
-      };
-    }
-    SCAPE_ASSIGN_OR_RETURN(SearchResult r, AnnealedSearch(make_cost(stage.level, dims), space, so,
-                                                          control.cancel, team));
-    if (failed) return absl::InternalError("fit: an evaluation failed");
-    fit.evaluations += r.evaluations;
-    for (int k = 0; k < n; ++k) {
-      branch->current[dims[k]] = r.best[k];
-      branch->stddev[dims[k]] = r.stddev[k];
-    }
-    branch->cost = r.best_cost;
-    branch->stopped = r.stopped;
-    return absl::OkStatus();
-  };
-
-  std::vector<Branch> branches(1);
-  branches[0].current = mean;
-  branches[0].stddev = stddev;
-  // Whether a limb stage follows the heading hypotheses (hierarchical, with limbs to search).
-  const bool rank_after_limbs = h && chains.size() > 1 && medium > 0;
-  int carried = 0;  // layers of a stage with nothing to search go to the next one
-  int headings_tried = 1;  // heading hypotheses of a cold start's first stage
-  bool first_stage = true;
-  for (const Stage& stage : stages) {
-    if (options.refine_only) break;
-    const std::vector<int> dims = free_dims(stage.free);
-    if (stage.layers + carried <= 0) continue;
-    if (dims.empty()) {
-      carried += stage.layers;
-      continue;
-    }
-    const int stage_layers = stage.layers + carried;
-    carried = 0;
-    const bool heading_free = std::find(dims.begin(), dims.end(), 5) != dims.end();
-    if (start == nullptr && first_stage && heading_free && options.headings > 1) {
-      // A cold start's first stage runs once per heading hypothesis, and the best
-      // `heading_branches` go on through the later stages: a body seen from behind casts nearly
-      // the silhouettes of one seen from the front, and the torso alone cannot tell them apart.
-      std::vector<Branch> out;
-      // With a limb stage to rank them, each heading runs twice: with the legs held at the start
-      // pose and with the stride searched beside the torso (see BodyFitOptions::headings).
-      const int legs = rank_after_limbs ? 2 : 1;
-      const std::vector<int> stride_dims = free_dims(stage.free, true);
-      for (int hyp = 0; hyp < options.headings && (out.empty() || !out.back().stopped); ++hyp) {
-        const double offset = 2 * std::numbers::pi * hyp / options.headings;
-        for (int stride = 0; stride < legs; ++stride) {
-          Branch b = branches[0];
-          b.stride = stride;
-          SCAPE_RETURN_IF_ERROR(run_stage(stage, stage_layers, stride ? stride_dims : dims, offset,
-                                          std::numbers::pi / options.headings,
-                                          options.search.particles, &b));
-          CoreLog().debug(
-              "frame {}: heading hypothesis {:.2f} rad{} ends its first stage at "
-              "heading {:.3f}, cost {:.5f}",
-              control.frame, offset, stride ? " (stride)" : "", b.current[5], b.cost);
-          out.push_back(std::move(b));
-          if (out.back().stopped) break;
-        }
-      }
-      // With limbs to search, every hypothesis goes on through the limb stage and the ranking
-      // waits for it: the arms held at the start pose still turn the torso away, and the stride
-      // hypothesis always wins a first stage that searches more.
-      headings_tried = static_cast<int>(out.size()) / legs;
-      const size_t ranked = rank_after_limbs ? out.size() : options.heading_branches;
-      keep_best(&out, ranked);
-      branches = std::move(out);
-    } else if (stage.free == Free::kLimbs && chains.size() > 1) {
-      // One limb at a time, each with half the particles (its space is a quarter of the limbs'),
-      // shared among a cold start's headings as if there were `heading_branches` (a heading's
-      // stride hypothesis gets as many as the one with its legs held).
-      int particles = std::max(8, options.search.particles / 2);
-      const size_t keep = options.heading_branches;  // >= 1 (Validate)
-      if (headings_tried > static_cast<int>(keep))
-        particles = std::max(8, particles * static_cast<int>(keep) / headings_tried);
-      for (Branch& b : branches) {
-        for (const std::vector<int>& chain : chains) {
-          SCAPE_RETURN_IF_ERROR(run_stage(stage, stage_layers, chain, 0, 0, particles, &b));
-          if (b.stopped) break;
-        }
-        if (b.stopped) break;
-      }
-      if (branches.size() > keep) {
-        for (const Branch& b : branches)
-          CoreLog().debug(
-              "frame {}: a heading branch at {:.3f} rad{} ends the limb stage at cost "
-              "{:.5f}",
-              control.frame, b.current[5], b.stride ? " (stride)" : "", b.cost);
-        keep_best(&branches, keep);
-      }
-    } else {
-      for (Branch& b : branches)
-        SCAPE_RETURN_IF_ERROR(
-            run_stage(stage, stage_layers, dims, 0, 0, options.search.particles, &b));
-    }
-    first_stage = false;
-    bool stopped = false;
-    for (const Branch& b : branches) stopped = stopped || b.stopped;
-    if (stopped) {
-      fit.stopped = true;
-      break;
-    }
-  }
-  // The best branch at full detail; the others are reported as alternatives.
-  std::vector<std::pair<double, int>> ranked;
-  for (size_t i = 0; i < branches.size(); ++i) {
-    current = branches[i].current;
-    ranked.emplace_back(make_cost({0, false}, {})(Eigen::VectorXd()), static_cast<int>(i));
-  }
-  std::stable_sort(ranked.begin(), ranked.end());
-  for (size_t i = 1; i < ranked.size(); ++i)
-    fit.alternatives.push_back(layout.FromVector(branches[ranked[i].second].current));
-  current = branches[ranked[0].second].current;
-  if (start != nullptr) {
-    // Never worse than the starting body (the coarse stages judge at low resolution).
-    const Eigen::VectorXd s = layout.ToVector(*start).cwiseMax(lower).cwiseMin(upper);
-    Eigen::VectorXd keep = current;
-    current = s;
-    const double cs = make_cost({0, false}, {})(Eigen::VectorXd());
-    current = keep;
-    const double cc = make_cost({0, false}, {})(Eigen::VectorXd());
-    if (cs < cc) current = s;
-  }
-  fit.search_cost = make_cost({0, false}, {})(Eigen::VectorXd());
-  fit.objective = fit.search_cost;
-  if (options.refine_sweeps > 0 && !fit.stopped) {
-    std::vector<int> dims = free_dims(Free::kAll);
-    Eigen::VectorXd steps(d);
-    steps.segment<3>(0).setConstant(0.01);
-    steps.segment(3, 3 + nd).setConstant(0.05);
-    steps.segment(6 + nd, nb).setConstant(0.1);
-    steps *= options.refine_step_scale;
-    const std::vector<int> all_dims = [&] {
-      std::vector<int> v(d);
-      for (int i = 0; i < d; ++i) v[i] = i;
-      return v;
-    }();
-    // Refine in the full vector: the cost maps all dimensions.
-    const Eigen::VectorXd base = current;
-    const auto full_cost = make_cost({0, false}, all_dims);
-    RefineResult rr = PatternSearch(full_cost, base, fit.search_cost, dims, steps, lower, upper,
-                                    options.refine_sweeps, 4, options.search.threads,
-                                    options.refine_give_up_above, out_of_time, team);
-    if (failed) return absl::InternalError("fit: an evaluation failed");
-    current = rr.x;
-    fit.objective = rr.cost;
-    fit.refine_evaluations = rr.evaluations;
-    fit.evaluations += rr.evaluations;
-    fit.stopped = rr.stopped;
-    if (control.progress) {
-      FitProgress p;
-      p.frame = control.frame;
-      p.stage = "refine";
-      p.layer = layers_done;
-      p.layers = layers;
-      p.best_cost = rr.cost;
-      p.evaluations = fit.evaluations;
-      control.progress(p);
-    }
-  }
-  fit.params = layout.FromVector(current);
-  SCAPE_ASSIGN_OR_RETURN(fit.cost, evaluator.Evaluate(fit.params, {0, false}, &fit.per_view));
-  fit.seconds = Seconds(t0);
-  return fit;
+  BodySearch search(evaluator, anatomy, options, control, team, t0);
+  std::vector<Branch> branches = {search.StartBranch(start, centre)};
+  if (!options.refine_only) SCAPE_RETURN_IF_ERROR(search.SearchStages(start == nullptr, &branches));
+  search.ChooseBranch(branches, start);
+  SCAPE_RETURN_IF_ERROR(search.Refine());
+  return search.Finish();
 }
 
 absl::StatusOr<SharedShapeResult> FitSharedShape(

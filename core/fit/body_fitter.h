@@ -35,6 +35,9 @@ namespace scape {
 
 // The search vector: [transl (3), global_orient (3), body_pose (#DOF), betas (K)].
 struct ParameterLayout {
+  // The heading's index: global_orient's z component, the turn about the up axis of a +Z-up model.
+  static constexpr int kHeading = 5;
+
   int num_dofs = 0;
   int num_betas = 0;
   int Size() const { return 6 + num_dofs + num_betas; }
