@@ -8,10 +8,11 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
-#include "core/capture/bvh.h"
 #include "core/camera/rig_io.h"
-#include "core/silhouette/silhouette.h"
+#include "core/capture/bvh.h"
+#include "core/capture/fit_json.h"
 #include "core/geometry/mesh_io.h"
+#include "core/silhouette/silhouette.h"
 #include "core/util/file_io.h"
 #include "core/util/status_macros.h"
 #include "proto/service_convert.h"
@@ -281,24 +282,11 @@ absl::StatusOr<v1::BodyParams> ReadBodyJson(const std::string& path) {
     j = json::parse(text.substr(0, text.find('\n')), nullptr, /*allow_exceptions=*/false);
   if (j.is_discarded() || !j.is_object())
     return absl::InvalidArgumentError(path + ": not a JSON object");
+  absl::StatusOr<BodyParams> params = BodyParamsFromJsonObject(j, "", BodyJsonFields::kAny);
+  if (!params.ok())
+    return absl::InvalidArgumentError(absl::StrCat(path, ": ", params.status().message()));
   v1::BodyParams body;
-  const auto read = [&](const char* key,
-                        google::protobuf::RepeatedField<double>* out) -> absl::Status {
-    if (!j.contains(key)) return absl::OkStatus();
-    if (!j[key].is_array())
-      return absl::InvalidArgumentError(absl::StrCat(path, ": `", key, "` must be an array"));
-    for (size_t i = 0; i < j[key].size(); ++i) {
-      if (!j[key][i].is_number())
-        return absl::InvalidArgumentError(
-            absl::StrCat(path, ": `", key, "[", i, "]` not a number"));
-      out->Add(j[key][i].get<double>());
-    }
-    return absl::OkStatus();
-  };
-  SCAPE_RETURN_IF_ERROR(read("betas", body.mutable_betas()));
-  SCAPE_RETURN_IF_ERROR(read("body_pose", body.mutable_body_pose()));
-  SCAPE_RETURN_IF_ERROR(read("global_orient", body.mutable_global_orient()));
-  SCAPE_RETURN_IF_ERROR(read("transl", body.mutable_transl()));
+  BodyParamsToProto(*params, &body);
   return body;
 }
 

@@ -1,23 +1,22 @@
 #include "client/scape_client.h"
 
 #include <chrono>
-#include <fstream>
 #include <mutex>
-#include <sstream>
 #include <thread>
 
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "core/util/file_io.h"
 
 namespace scape::client {
 namespace {
 
+// A file a flag names; InvalidArgument naming the flag and the file when it cannot be read.
 absl::StatusOr<std::string> ReadFile(const std::string& path, const char* what) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return absl::InvalidArgumentError(absl::StrCat(what, ": cannot read ", path));
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
+  absl::StatusOr<std::string> bytes = ReadFileBytes(path);
+  if (!bytes.ok())
+    return absl::InvalidArgumentError(absl::StrCat(what, ": ", bytes.status().message()));
+  return bytes;
 }
 
 }  // namespace

@@ -3,9 +3,9 @@
 #include <cerrno>
 #include <cstring>
 #include <fstream>
-#include <sstream>
 
 #include "absl/strings/str_cat.h"
+#include "core/util/file_io.h"
 #include "core/util/status_macros.h"
 
 namespace scape {
@@ -186,11 +186,7 @@ absl::Status SaveModel(const ScapeModel& model, const std::string& path) {
 }
 
 absl::StatusOr<ScapeModel> LoadModel(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return absl::NotFoundError(absl::StrCat(path, ": cannot open: ", std::strerror(errno)));
-  std::ostringstream ss;
-  ss << in.rdbuf();
-  const std::string bytes = std::move(ss).str();
+  SCAPE_ASSIGN_OR_RETURN(const std::string bytes, ReadFileBytes(path));
   scape::v1::ScapeModelFile file;
   if (!file.ParseFromString(bytes)) {
     return absl::DataLossError(absl::StrCat(

@@ -28,7 +28,7 @@ function(scape_script_test)
   set_tests_properties(${ARG_NAME} PROPERTIES LABELS ${ARG_LABEL})
 endfunction()
 
-scape_test(NAME util_test LABEL unit SRCS util/worker_pool_test.cc LINK scape_util)
+scape_test(NAME util_test LABEL unit SRCS util/json_test.cc util/worker_pool_test.cc LINK scape_util)
 scape_test(NAME geometry_test LABEL unit
   SRCS geometry/mesh_io_test.cc geometry/mesh_ops_test.cc geometry/implicit_mesh_test.cc
        geometry/remesh_test.cc geometry/level_of_detail_test.cc
@@ -54,6 +54,7 @@ scape_test(NAME sequence_test LABEL integration SRCS fit/sequence_fitter_test.cc
   LINK scape_fit scape_capture scape_databases)
 scape_test(NAME synth_test LABEL unit SRCS synth/noise_test.cc synth/motion_test.cc LINK scape_synth)
 scape_test(NAME capture_test LABEL unit SRCS capture/capture_test.cc capture/bvh_test.cc
+  capture/fit_json_test.cc
   LINK scape_capture scape_databases)
 scape_test(NAME render_test LABEL unit SRCS render/osmesa_renderer_test.cc
   LINK scape_render scape_databases)

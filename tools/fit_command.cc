@@ -37,22 +37,24 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_replace.h"
+#include "absl/strings/str_split.h"
 #include "core/body/synthesizer.h"
-#include "core/capture/bvh.h"
 #include "core/camera/rig_io.h"
-#include "core/capture/capture.h"
-#include "core/raster/cpu_rasterizer.h"
 #include "core/capture/accuracy.h"
+#include "core/capture/bvh.h"
+#include "core/capture/capture.h"
+#include "core/capture/fit_json.h"
 #include "core/fit/hypothesis_evaluator.h"
-#include "core/measure/measurements.h"
 #include "core/fit/mesh_registration.h"
 #include "core/fit/sequence_fitter.h"
-#include "core/silhouette/silhouette.h"
 #include "core/geometry/mesh_io.h"
+#include "core/measure/measurements.h"
+#include "core/silhouette/silhouette.h"
+#include "core/util/file_io.h"
 #include "core/util/status_macros.h"
 #include "core/util/worker_pool.h"
 #include "proto/model_io.h"
-#include "render/osmesa_renderer.h"
+#include "render/renderer_factory.h"
 #include "tools/command.h"
 
 namespace scape::tools {
@@ -204,19 +206,6 @@ struct SearchArgs {
   }
 };
 
-absl::StatusOr<std::shared_ptr<SilhouetteRenderer>> MakeRenderer(const std::string& name) {
-  if (name == "cpu") {
-    SCAPE_ASSIGN_OR_RETURN(auto r, CpuRasterizer::Create());
-    return std::shared_ptr<SilhouetteRenderer>(std::move(r));
-  }
-  if (name == "osmesa") {
-    SCAPE_ASSIGN_OR_RETURN(auto r, OsmesaRenderer::Create());
-    return std::shared_ptr<SilhouetteRenderer>(std::move(r));
-  }
-  return absl::InvalidArgumentError(
-      absl::StrCat("--renderer: expected cpu or osmesa, got \"", name, "\""));
-}
-
 struct FitArgs {
   std::string model = "out/default.scape";
   std::string capture, out, format = "ply";
@@ -250,7 +239,7 @@ absl::StatusOr<std::optional<FrameAccuracy>> Compare(const Capture& cap, const F
 absl::StatusOr<Fitted> FitCapture(std::shared_ptr<const ScapeModel> model, const Capture& cap,
                                   const SearchArgs& search, const std::string& out,
                                   const std::string& format, bool overlays) {
-  SCAPE_ASSIGN_OR_RETURN(auto renderer, MakeRenderer(search.renderer));
+  SCAPE_ASSIGN_OR_RETURN(auto renderer, MakeRenderer(search.renderer, "--renderer"));
   SCAPE_ASSIGN_OR_RETURN(auto fitter,
                          SequenceFitter::Create(model, cap.rig, renderer, search.Options()));
   if (!(search.fps > 0)) return absl::InvalidArgumentError("--fps must be > 0");
@@ -266,9 +255,7 @@ absl::StatusOr<Fitted> FitCapture(std::shared_ptr<const ScapeModel> model, const
     if (!jsonl) return absl::InternalError(out + "/frames.jsonl: cannot write");
   }
   if (!search.start.empty()) {
-    std::ifstream in(search.start);
-    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    if (!in && text.empty()) return absl::NotFoundError(search.start + ": cannot read");
+    SCAPE_ASSIGN_OR_RETURN(const std::string text, ReadFileBytes(search.start));
     const std::string first_line = text.substr(0, text.find('\n'));
     auto start = BodyParamsFromJson(first_line);
     if (!start.ok())
@@ -413,14 +400,14 @@ absl::StatusOr<json> RunEvaluate(const EvaluateArgs& a) {
     eo.supersample = a.supersample;
     SCAPE_ASSIGN_OR_RETURN(evaluator, HypothesisEvaluator::Create(model, cap.rig, renderer, eo));
   }
-  std::ifstream in(a.fits);
-  if (!in) return absl::NotFoundError(a.fits + ": cannot read");
+  SCAPE_ASSIGN_OR_RETURN(const std::string text, ReadFileBytes(a.fits));
   std::vector<FrameAccuracy> acc;
   json frames = json::array();
-  std::string line;
-  for (int n = 1; std::getline(in, line); ++n) {
+  int n = 0;
+  for (const absl::string_view line : absl::StrSplit(text, '\n')) {
+    ++n;
     if (line.empty()) continue;
-    auto fit = FrameFitFromJson(line);
+    auto fit = FrameFitFromJson(std::string(line));
     if (!fit.ok())
       return absl::InvalidArgumentError(absl::StrCat(a.fits, ":", n, ": ", fit.status().message()));
     BodyMesh body;

@@ -27,16 +27,17 @@
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
 #include "core/body/synthesizer.h"
+#include "core/camera/rig_io.h"
 #include "core/databases/database.h"
 #include "core/databases/makehuman.h"
 #include "core/databases/procedural_body.h"
 #include "core/databases/tube_model.h"
-#include "core/camera/rig_io.h"
-#include "core/raster/cpu_rasterizer.h"
 #include "core/fit/hypothesis_evaluator.h"
 #include "core/geometry/mesh_io.h"
 #include "core/geometry/mesh_preview.h"
 #include "core/learn/scape_learner.h"
+#include "core/raster/cpu_rasterizer.h"
+#include "core/util/json.h"
 #include "core/util/status_macros.h"
 #include "proto/model_io.h"
 #include "tools/command.h"
@@ -582,9 +583,7 @@ int main(int argc, char** argv) {
     std::cout << json{{"vertices", model->NumVertices()},
                       {"faces", model->NumFaces()},
                       {"betas", model->NumBetas()},
-                      {"shape_stddev", std::vector<double>(model->shape_stddev.data(),
-                                                           model->shape_stddev.data() +
-                                                               model->shape_stddev.size())},
+                      {"shape_stddev", scape::JsonArray(model->shape_stddev)},
                       {"pose_dofs", model->skeleton.NumPoseDofs()},
                       {"units", model->units},
                       {"up", {model->up.x(), model->up.y(), model->up.z()}},

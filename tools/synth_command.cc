@@ -31,16 +31,18 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "core/body/synthesizer.h"
+#include "core/camera/rig_io.h"
+#include "core/capture/capture.h"
+#include "core/capture/fit_json.h"
 #include "core/databases/database.h"
 #include "core/databases/makehuman.h"
 #include "core/databases/procedural_body.h"
-#include "core/camera/rig_io.h"
-#include "core/capture/capture.h"
-#include "core/synth/motion.h"
-#include "core/synth/noise.h"
+#include "core/geometry/mesh_io.h"
 #include "core/raster/cpu_rasterizer.h"
 #include "core/silhouette/silhouette.h"
-#include "core/geometry/mesh_io.h"
+#include "core/synth/motion.h"
+#include "core/synth/noise.h"
+#include "core/util/file_io.h"
 #include "core/util/status_macros.h"
 #include "proto/model_io.h"
 #include "tools/command.h"
@@ -129,29 +131,12 @@ struct OverlayArgs {
 };
 
 absl::StatusOr<json> ReadJsonFile(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) return absl::NotFoundError(path + ": cannot open");
-  std::stringstream ss;
-  ss << f.rdbuf();
+  SCAPE_ASSIGN_OR_RETURN(const std::string text, ReadFileBytes(path));
   try {
-    return json::parse(ss.str());
+    return json::parse(text);
   } catch (const json::exception& e) {
     return absl::InvalidArgumentError(absl::StrCat(path, ": cannot parse: ", e.what()));
   }
-}
-
-absl::StatusOr<Eigen::VectorXd> JsonVector(const json& obj, const std::string& key,
-                                           const std::string& where) {
-  if (!obj.contains(key)) return Eigen::VectorXd();
-  const json& a = obj[key];
-  if (!a.is_array()) return absl::InvalidArgumentError(where + "." + key + ": expected an array");
-  Eigen::VectorXd v(static_cast<Eigen::Index>(a.size()));
-  for (size_t i = 0; i < a.size(); ++i) {
-    if (!a[i].is_number())
-      return absl::InvalidArgumentError(absl::StrCat(where, ".", key, "[", i, "]: not a number"));
-    v[static_cast<Eigen::Index>(i)] = a[i].get<double>();
-  }
-  return v;
 }
 
 // A list of BodyParams: [{"betas", "body_pose", "global_orient", "transl"}, ...], or a ground
@@ -166,17 +151,8 @@ absl::StatusOr<std::vector<BodyParams>> ReadParamsFile(const std::string& path, 
     const std::string where = absl::StrCat(path, ": [", i, "]");
     json p = root[i];
     if (p.is_object() && p.contains("params")) p = p["params"];
-    if (!p.is_object()) return absl::InvalidArgumentError(where + ": expected an object");
-    BodyParams b;
-    SCAPE_ASSIGN_OR_RETURN(b.betas, JsonVector(p, "betas", where));
-    SCAPE_ASSIGN_OR_RETURN(b.body_pose, JsonVector(p, "body_pose", where));
+    SCAPE_ASSIGN_OR_RETURN(BodyParams b, BodyParamsFromJsonObject(p, where, BodyJsonFields::kAny));
     if (b.body_pose.size() == 0) b.body_pose = Eigen::VectorXd::Zero(pose_dofs);
-    for (const char* key : {"global_orient", "transl"}) {
-      SCAPE_ASSIGN_OR_RETURN(Eigen::VectorXd v, JsonVector(p, key, where));
-      if (v.size() != 0 && v.size() != 3)
-        return absl::InvalidArgumentError(absl::StrCat(where, ".", key, ": expected 3 values"));
-      if (v.size() == 3) (std::string(key) == "transl" ? b.transl : b.global_orient) = v;
-    }
     out.push_back(std::move(b));
   }
   return out;

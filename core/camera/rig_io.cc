@@ -26,6 +26,7 @@
 #include "absl/strings/str_split.h"
 #include "absl/strings/string_view.h"
 #include "core/util/file_io.h"
+#include "core/util/json.h"
 #include "core/util/status_macros.h"
 
 namespace scape {
@@ -295,31 +296,6 @@ cv::Mat ToCvMat(const Eigen::MatrixXd& m) {
 // ---------------------------------------------------------------------------------------------
 // JSON.
 
-absl::StatusOr<std::vector<double>> JsonNumbers(const json& object, const std::string& key,
-                                                const std::string& path,
-                                                std::initializer_list<int> sizes) {
-  const auto it = object.find(key);
-  if (it == object.end()) return absl::InvalidArgumentError(absl::StrCat(path, ": missing"));
-  if (!it->is_array()) {
-    return absl::InvalidArgumentError(absl::StrCat(path, ": expected an array of numbers"));
-  }
-  std::vector<double> values;
-  for (size_t i = 0; i < it->size(); ++i) {
-    const json& v = (*it)[i];
-    if (!v.is_number()) {
-      return absl::InvalidArgumentError(
-          absl::StrCat(path, "[", i, "]: expected a number (got ", v.dump(), ")"));
-    }
-    values.push_back(v.get<double>());
-  }
-  const int n = static_cast<int>(values.size());
-  if (std::find(sizes.begin(), sizes.end(), n) == sizes.end()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat(path, ": expected ", absl::StrJoin(sizes, " or "), " numbers (got ", n, ")"));
-  }
-  return values;
-}
-
 absl::StatusOr<int> JsonInt(const json& object, const std::string& key, const std::string& path) {
   const auto it = object.find(key);
   if (it == object.end()) return absl::InvalidArgumentError(absl::StrCat(path, ": missing"));
@@ -334,20 +310,6 @@ absl::StatusOr<int> JsonInt(const json& object, const std::string& key, const st
   return static_cast<int>(value);
 }
 
-Eigen::Matrix3d Matrix3FromRowMajor(const std::vector<double>& v) {
-  Eigen::Matrix3d m;
-  for (int i = 0; i < 9; ++i) m(i / 3, i % 3) = v[i];
-  return m;
-}
-
-json RowMajor(const Eigen::Matrix3d& m) {
-  json out = json::array();
-  for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) out.push_back(m(r, c));
-  }
-  return out;
-}
-
 absl::StatusOr<Camera> CameraFromJson(const json& j, const std::string& path) {
   if (!j.is_object()) return absl::InvalidArgumentError(absl::StrCat(path, ": expected an object"));
   Camera camera;
@@ -358,14 +320,12 @@ absl::StatusOr<Camera> CameraFromJson(const json& j, const std::string& path) {
   camera.name = name->get<std::string>();
   SCAPE_ASSIGN_OR_RETURN(camera.width, JsonInt(j, "width", path + ".width"));
   SCAPE_ASSIGN_OR_RETURN(camera.height, JsonInt(j, "height", path + ".height"));
-  SCAPE_ASSIGN_OR_RETURN(std::vector<double> K, JsonNumbers(j, "K", path + ".K", {9}));
-  camera.K = Matrix3FromRowMajor(K);
-  SCAPE_ASSIGN_OR_RETURN(std::vector<double> dist, JsonNumbers(j, "dist", path + ".dist", {4, 5}));
-  for (size_t i = 0; i < dist.size(); ++i) camera.dist[i] = dist[i];
-  SCAPE_ASSIGN_OR_RETURN(std::vector<double> R, JsonNumbers(j, "R", path + ".R", {9}));
-  SCAPE_ASSIGN_OR_RETURN(camera.R, SnapRotation(Matrix3FromRowMajor(R), path + ".R"));
-  SCAPE_ASSIGN_OR_RETURN(std::vector<double> t, JsonNumbers(j, "t", path + ".t", {3}));
-  camera.t = Eigen::Vector3d(t[0], t[1], t[2]);
+  SCAPE_ASSIGN_OR_RETURN(camera.K, MatrixMemberFromJson(j, "K", path, 3, 3));
+  SCAPE_ASSIGN_OR_RETURN(const Eigen::VectorXd dist, VectorMemberFromJson(j, "dist", path, {4, 5}));
+  camera.dist.head(dist.size()) = dist;
+  SCAPE_ASSIGN_OR_RETURN(const Eigen::MatrixXd R, MatrixMemberFromJson(j, "R", path, 3, 3));
+  SCAPE_ASSIGN_OR_RETURN(camera.R, SnapRotation(R, path + ".R"));
+  SCAPE_ASSIGN_OR_RETURN(camera.t, VectorMemberFromJson(j, "t", path, {3}));
   return camera;
 }
 
@@ -547,17 +507,17 @@ absl::Status WriteOpenCvRig(const CameraRig& rig, const std::string& intri_yml,
 
 std::string RigToJsonString(const CameraRig& rig) {
   json out;
-  out["up"] = {rig.up.x(), rig.up.y(), rig.up.z()};
+  out["up"] = JsonArray(rig.up);
   json cameras = json::array();
   for (const Camera& c : rig.cameras) {
     json j;
     j["name"] = c.name;
     j["width"] = c.width;
     j["height"] = c.height;
-    j["K"] = RowMajor(c.K);
-    j["dist"] = std::vector<double>(c.dist.data(), c.dist.data() + 5);
-    j["R"] = RowMajor(c.R);
-    j["t"] = {c.t.x(), c.t.y(), c.t.z()};
+    j["K"] = JsonArray(c.K);
+    j["dist"] = JsonArray(c.dist);
+    j["R"] = JsonArray(c.R);
+    j["t"] = JsonArray(c.t);
     cameras.push_back(std::move(j));
   }
   out["cameras"] = std::move(cameras);
@@ -574,8 +534,7 @@ absl::StatusOr<CameraRig> RigFromJsonString(const std::string& text) {
   if (!root.is_object()) return absl::InvalidArgumentError("rig JSON: expected an object");
   CameraRig rig;
   if (root.contains("up")) {
-    SCAPE_ASSIGN_OR_RETURN(std::vector<double> up, JsonNumbers(root, "up", "up", {3}));
-    rig.up = Eigen::Vector3d(up[0], up[1], up[2]);
+    SCAPE_ASSIGN_OR_RETURN(rig.up, VectorMemberFromJson(root, "up", "", {3}));
   }
   const auto cameras = root.find("cameras");
   if (cameras == root.end() || !cameras->is_array()) {

@@ -5,7 +5,6 @@
 #include <filesystem>
 #include <fstream>
 #include <map>
-#include <sstream>
 
 #include <Eigen/Dense>
 #include <nlohmann/json.hpp>
@@ -16,7 +15,10 @@
 #include "absl/strings/str_format.h"
 #include "core/body/human_skeleton.h"
 #include "core/camera/rig_io.h"
+#include "core/capture/fit_json.h"
 #include "core/silhouette/silhouette.h"
+#include "core/util/file_io.h"
+#include "core/util/json.h"
 #include "core/util/status_macros.h"
 
 namespace scape {
@@ -38,28 +40,6 @@ json NoiseToJson(const SilhouetteNoise& n) {
               {"missing_radius_px", {n.missing_radius_min_px, n.missing_radius_max_px}},
               {"drop_view_probability", n.drop_view_probability},
               {"dropped_views", n.dropped_views}};
-}
-
-json Numbers(const Eigen::VectorXd& v) {
-  return json(std::vector<double>(v.data(), v.data() + v.size()));
-}
-
-// Reads value[key] as numbers (any count when `count` < 0); errors name `where`.
-absl::StatusOr<Eigen::VectorXd> ReadNumbers(const json& value, const std::string& key,
-                                            const std::string& where, int count = -1) {
-  const auto it = value.find(key);
-  if (it == value.end() || !it->is_array())
-    return absl::InvalidArgumentError(absl::StrCat(where, ".", key, ": expected an array"));
-  if (count >= 0 && static_cast<int>(it->size()) != count)
-    return absl::InvalidArgumentError(
-        absl::StrCat(where, ".", key, ": expected ", count, " values, got ", it->size()));
-  Eigen::VectorXd out(static_cast<Eigen::Index>(it->size()));
-  for (size_t i = 0; i < it->size(); ++i) {
-    if (!(*it)[i].is_number())
-      return absl::InvalidArgumentError(absl::StrCat(where, ".", key, "[", i, "]: not a number"));
-    out[static_cast<Eigen::Index>(i)] = (*it)[i].get<double>();
-  }
-  return out;
 }
 
 absl::StatusOr<SilhouetteNoise> NoiseFromJson(const json& j, const std::string& where) {
@@ -105,26 +85,15 @@ absl::StatusOr<FrameGroundTruth> FrameFromJson(const json& f, const std::string&
   }
   if (f.contains("params")) {
     const json& p = f["params"];
-    const std::string pw = where + ".params";
-    if (!p.is_object()) return absl::InvalidArgumentError(pw + ": expected an object");
-    BodyParams params;
-    SCAPE_ASSIGN_OR_RETURN(params.body_pose, ReadNumbers(p, "body_pose", pw));
-    SCAPE_ASSIGN_OR_RETURN(Eigen::VectorXd go, ReadNumbers(p, "global_orient", pw, 3));
-    SCAPE_ASSIGN_OR_RETURN(Eigen::VectorXd tr, ReadNumbers(p, "transl", pw, 3));
-    params.global_orient = go;
-    params.transl = tr;
+    SCAPE_ASSIGN_OR_RETURN(
+        out.params, BodyParamsFromJsonObject(p, where + ".params", BodyJsonFields::kAllButBetas));
     out.betas_known = p.contains("betas");
-    if (out.betas_known) {
-      SCAPE_ASSIGN_OR_RETURN(params.betas, ReadNumbers(p, "betas", pw));
-    }
-    out.params = std::move(params);
   }
   if (f.contains("joints")) {
     if (!f["joints"].is_object())
       return absl::InvalidArgumentError(where + ".joints: expected an object");
     for (const auto& [name, v] : f["joints"].items()) {
-      SCAPE_ASSIGN_OR_RETURN(Eigen::VectorXd x,
-                             ReadNumbers(f["joints"], name, where + ".joints", 3));
+      SCAPE_ASSIGN_OR_RETURN(Eigen::VectorXd x, VectorFromJson(v, where + ".joints." + name, {3}));
       out.joints.emplace_back(name, Eigen::Vector3d(x));
     }
   }
@@ -156,15 +125,13 @@ absl::Status WriteGroundTruth(const std::string& path, const CaptureGroundTruth&
     json j = {{"frame", f.frame}};
     if (!f.subject.empty()) j["subject"] = f.subject;
     if (f.params) {
-      json p = {{"body_pose", Numbers(f.params->body_pose)},
-                {"global_orient", Numbers(f.params->global_orient)},
-                {"transl", Numbers(f.params->transl)}};
-      if (f.betas_known) p["betas"] = Numbers(f.params->betas);
+      json p = json::object();
+      AddBodyParamsJson(*f.params, &p, f.betas_known);
       j["params"] = std::move(p);
     }
     if (!f.joints.empty()) {
       json joints = json::object();
-      for (const auto& [name, x] : f.joints) joints[name] = {x.x(), x.y(), x.z()};
+      for (const auto& [name, x] : f.joints) joints[name] = JsonArray<json>(x);
       j["joints"] = std::move(joints);
     }
     if (!f.vertices_file.empty()) j["vertices_file"] = f.vertices_file;
@@ -184,13 +151,10 @@ absl::Status WriteGroundTruth(const std::string& path, const CaptureGroundTruth&
 }
 
 absl::StatusOr<CaptureGroundTruth> ReadGroundTruth(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  if (!f) return absl::NotFoundError(path + ": cannot open");
-  std::stringstream ss;
-  ss << f.rdbuf();
+  SCAPE_ASSIGN_OR_RETURN(const std::string text, ReadFileBytes(path));
   json root;
   try {
-    root = json::parse(ss.str());
+    root = json::parse(text);
   } catch (const json::exception& e) {
     return absl::InvalidArgumentError(absl::StrCat(path, ": cannot parse: ", e.what()));
   }

@@ -3,12 +3,13 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <sstream>
 
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
 #include "core/geometry/mesh_io.h"
+#include "core/util/file_io.h"
+#include "core/util/json.h"
 #include "core/util/status_macros.h"
 
 namespace scape {
@@ -23,10 +24,6 @@ constexpr char kTemplateFile[] = "template.ply";
 const char* SetName(DatabaseSet set) { return set == DatabaseSet::kPose ? "pose" : "shape"; }
 
 bool AllFinite(const Vertices& v) { return v.allFinite(); }
-
-json VectorJson(const Eigen::VectorXd& v) {
-  return std::vector<double>(v.data(), v.data() + v.size());
-}
 
 // Reads manifest fields with errors that name the field path.
 class Reader {
@@ -257,10 +254,10 @@ absl::Status WriteDatabase(const std::string& folder, const Database& db) {
     o["pose"] = m.pose;
     o["set"] = SetName(m.set);
     if (m.params) {
-      o["body_pose"] = VectorJson(m.params->body_pose);
-      o["global_orient"] = VectorJson(m.params->global_orient);
-      o["transl"] = VectorJson(m.params->transl);
-      if (m.params->betas.size() > 0) o["betas"] = VectorJson(m.params->betas);
+      o["body_pose"] = JsonArray(m.params->body_pose);
+      o["global_orient"] = JsonArray(m.params->global_orient);
+      o["transl"] = JsonArray(m.params->transl);
+      if (m.params->betas.size() > 0) o["betas"] = JsonArray(m.params->betas);
     }
     if (!m.measurements.empty()) o["measurements"] = m.measurements;
     meshes.push_back(o);
@@ -284,11 +281,10 @@ absl::Status WriteDatabase(const std::string& folder, const Database& db) {
 absl::StatusOr<Database> ReadDatabase(const std::string& folder) {
   const fs::path root(folder);
   const std::string file = (root / kManifest).string();
-  std::ifstream in(file);
-  if (!in) return absl::NotFoundError(absl::StrCat(file, ": cannot open the database manifest"));
+  SCAPE_ASSIGN_OR_RETURN(const std::string text, ReadFileBytes(file));
   json manifest;
   try {
-    manifest = json::parse(in);
+    manifest = json::parse(text);
   } catch (const json::exception& e) {
     return absl::InvalidArgumentError(absl::StrCat(file, ": not valid JSON: ", e.what()));
   }

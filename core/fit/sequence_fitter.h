@@ -263,13 +263,4 @@ Eigen::VectorXd RelaxedPose(const Skeleton& skeleton);
 BodyParams PredictMotion(const Skeleton& skeleton, const BodyParams& before,
                          const BodyParams& previous, double fraction);
 
-// One frame's result as a JSON object (one line, for JSONL): frame, timestamp_s, betas, body_pose,
-// global_orient, transl, joints {name: [x, y, z]}, measurements {name: value}, views [{camera,
-// precision, recall, cost}], precision, recall, cost, evaluations, seconds, tracked, stopped.
-std::string FrameFitToJson(const FrameFit& fit);
-absl::StatusOr<FrameFit> FrameFitFromJson(const std::string& json);
-// Only the body of such an object: betas, body_pose, global_orient and transl (other fields are
-// ignored), e.g. a start body or one line of a frames.jsonl.
-absl::StatusOr<BodyParams> BodyParamsFromJson(const std::string& json);
-
 }  // namespace scape

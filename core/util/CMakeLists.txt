@@ -1,5 +1,5 @@
-# util: status macros, whole-file IO, the fork-join thread team.
+# util: status macros, whole-file IO, JSON of Eigen values, the fork-join thread team.
 scape_add_library(NAME scape_util
-  SRCS file_io.cc log.cc worker_pool.cc
+  SRCS file_io.cc json.cc log.cc worker_pool.cc
   PUBLIC_LINK_LIBS absl::status absl::statusor absl::strings absl::str_format spdlog::spdlog
-                   Threads::Threads)
+                   Threads::Threads Eigen3::Eigen nlohmann_json::nlohmann_json)

@@ -370,69 +370,6 @@ TEST_F(SequenceFitterTest, RendersAndSynthesizesBodies) {
   EXPECT_EQ(mesh->faces.rows(), scene_.model->template_mesh.faces.rows());
 }
 
-TEST(FrameFitJson, RoundTripsAndNamesBadFields) {
-  FrameFit f;
-  f.frame = 7;
-  f.timestamp_s = 0.25;
-  f.params.transl = Eigen::Vector3d(1, 2, 3);
-  f.params.global_orient = Eigen::Vector3d(0.1, 0.2, 0.3);
-  f.params.body_pose = Eigen::VectorXd::LinSpaced(4, -1, 1);
-  f.params.betas = Eigen::Vector2d(0.5, -0.25);
-  f.joints = {{"pelvis", Eigen::Vector3d(0, 0, 1)}, {"head", Eigen::Vector3d(0, 0.1, 1.6)}};
-  f.measurements = {{"height", 1.7}, {"volume", 0.07}};
-  f.views = {"a", "b"};
-  f.per_view = {{0.1, 0.9, 0.8}, {0.2, 0.7, 0.6}};
-  f.precision = 0.8;
-  f.recall = 0.7;
-  f.cost = 0.15;
-  f.evaluations = 1234;
-  f.seconds = 1.5;
-  f.tracked = true;
-  auto back = FrameFitFromJson(FrameFitToJson(f));
-  ASSERT_TRUE(back.ok()) << back.status();
-  EXPECT_EQ(back->frame, 7);
-  EXPECT_EQ(back->params.body_pose, f.params.body_pose);
-  EXPECT_EQ(back->params.betas, f.params.betas);
-  EXPECT_EQ(back->params.transl, f.params.transl);
-  ASSERT_EQ(back->joints.size(), 2u);
-  EXPECT_EQ(back->views, f.views);
-  EXPECT_DOUBLE_EQ(back->per_view[1].precision, 0.7);
-  EXPECT_EQ(back->evaluations, 1234);
-  EXPECT_TRUE(back->tracked);
-  EXPECT_FALSE(back->stopped);
-  EXPECT_FALSE(FrameFitFromJson("[1, 2]").ok());
-  auto bad = FrameFitFromJson(R"({"frame": 1, "timestamp_s": 0, "betas": [], "body_pose": "x"})");
-  ASSERT_FALSE(bad.ok());
-  EXPECT_NE(bad.status().message().find("body_pose"), std::string::npos);
-}
-
-TEST(FrameFitJson, ABodyNeedsOnlyItsFourParameterFields) {
-  // A start body (`scape fit --start`) has no frame or timestamp, and a frames.jsonl line's other
-  // fields are ignored.
-  auto body = BodyParamsFromJson(
-      R"({"betas": [0.5], "body_pose": [0.1, 0.2], "global_orient": [0, 0, 1.5],
-          "transl": [0.1, -0.2, 0.3]})");
-  ASSERT_TRUE(body.ok()) << body.status();
-  EXPECT_EQ(body->betas.size(), 1);
-  EXPECT_DOUBLE_EQ(body->body_pose[1], 0.2);
-  EXPECT_DOUBLE_EQ(body->global_orient[2], 1.5);
-  EXPECT_DOUBLE_EQ(body->transl[1], -0.2);
-  auto short_transl = BodyParamsFromJson(
-      R"({"betas": [], "body_pose": [], "global_orient": [0, 0, 0], "transl": [1, 2]})");
-  ASSERT_FALSE(short_transl.ok());
-  EXPECT_NE(short_transl.status().message().find("body JSON: `global_orient` and `transl`"),
-            std::string::npos)
-      << short_transl.status();
-  auto missing = BodyParamsFromJson(R"({"betas": [], "body_pose": [], "transl": [1, 2, 3]})");
-  ASSERT_FALSE(missing.ok());
-  EXPECT_NE(missing.status().message().find("`global_orient` must be an array"), std::string::npos)
-      << missing.status();
-  // A frame line still needs its frame number.
-  EXPECT_FALSE(FrameFitFromJson(R"({"betas": [], "body_pose": [], "global_orient": [0, 0, 0],
-                                     "transl": [1, 2, 3]})")
-                   .ok());
-}
-
 TEST(FitAccuracy, ComparesJointsVerticesAndHeight) {
   FrameFit fit;
   fit.frame = 3;
