@@ -1,5 +1,5 @@
-# capture: capture folders and their ground truth, accuracy against it.
+# capture: capture folders and their ground truth, accuracy against it, fit results and their JSON.
 scape_add_library(NAME scape_capture
-  SRCS accuracy.cc capture.cc
+  SRCS accuracy.cc capture.cc fit_json.cc
   PUBLIC_LINK_LIBS scape_fit scape_measure scape_synth scape_camera nlohmann_json::nlohmann_json
   PRIVATE_LINK_LIBS scape_silhouette opencv_imgcodecs opencv_imgproc)
