@@ -120,287 +120,328 @@ std::optional<BodyParams> SequenceFitter::NextStart() const {
   return PredictMotion(model_->skeleton, *before_previous_, previous_, options_.motion_prediction);
 }
 
+// What the helpers of one FitFrame call share: the frame, its masks, its control and time
+// budget, whether the shape is settled, and whether the frame is (still) tracked.
+struct SequenceFitter::FrameContext {
+  int frame = 0;
+  const std::vector<cv::Mat>* masks = nullptr;
+  std::chrono::steady_clock::time_point t0;
+  FitControl base;             // the caller's control with the frame and the team set
+  double budget = 0;           // seconds for the whole frame (0: none)
+  bool shape_settled = false;  // the search holds the sequence's shape
+  bool tracked = false;        // the answer so far was started from the previous frame
+
+  // `base` with what is left of the frame's budget: every search, polish, jump and shape fit gets
+  // what is left of the one budget, not a budget of its own.
+  FitControl Left() const {
+    FitControl c = base;
+    c.time_budget_s = TimeLeft(budget, t0);
+    return c;
+  }
+};
+
+namespace {
+
+// Restart k of a cold frame searches with seeds of its own (restart 0 with the options' seeds).
+BodyFitOptions Reseeded(BodyFitOptions o, int restart) {
+  o.search.seed += static_cast<uint64_t>(restart) * 1000003;
+  return o;
+}
+
+}  // namespace
+
 absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
                                                   const std::vector<cv::Mat>& masks,
                                                   const FitControl& control) {
-  const auto t0 = std::chrono::steady_clock::now();
+  FrameContext ctx;
+  ctx.t0 = std::chrono::steady_clock::now();
   if (static_cast<int>(masks.size()) != rig_.NumCameras())
     return absl::InvalidArgumentError(absl::StrCat("frame ", frame, ": ", masks.size(),
                                                    " masks for a rig of ", rig_.NumCameras(),
                                                    " cameras"));
   SCAPE_RETURN_IF_ERROR(evaluator_->SetObservations(masks));
-  FitControl base = control;
-  base.frame = frame;
-  if (base.team == nullptr) base.team = team_.get();
-  // One time budget for the whole frame (the caller's or the frame's search's, the tighter): each
-  // search, polish, jump and shape fit gets what is left of it, not a budget of its own.
-  const double frame_budget = TimeBudget(have_previous_ ? options_.track : options_.cold, control);
-  const auto ctl_left = [&] {
-    FitControl c = base;
-    c.time_budget_s = TimeLeft(frame_budget, t0);
-    return c;
-  };
-  const int nb = std::min(options_.cold.betas, model_->NumBetas());
-  const bool shape_settled = shape_.size() > 0 && frames_fitted_ >= options_.shape_frames;
-
-  // Restart k of a cold frame searches with seeds of its own (restart 0 with the options' seeds).
-  const auto reseeded = [](BodyFitOptions o, int restart) {
-    o.search.seed += static_cast<uint64_t>(restart) * 1000003;
-    return o;
-  };
-  bool tracked = false;
-  // A cold start's search from the silhouettes' centre, then a tracked search from its answer and
-  // from each other surviving heading branch, as if it were the previous frame; the best polished
-  // one wins and the others go to `runners_up`. A polished fit is never worse than its start
-  // (FitBody keeps its start when nothing better turns up), and polishing the runner-up too lets a
-  // front/back flip lose on the evidence of the whole search.
-  const auto cold_fit = [&](const Eigen::Vector3d& centre, int restart,
-                            std::vector<BodyParams>* runners_up) -> absl::StatusOr<BodyFitResult> {
-    BodyFitOptions o = reseeded(options_.cold, restart);
-    if (o.initial_pose.size() == 0) o.initial_pose = anatomy_.relaxed_pose;
-    SCAPE_ASSIGN_OR_RETURN(BodyFitResult fit,
-                           FitBody(*evaluator_, anatomy_, o, nullptr, centre, ctl_left()));
-    if (!options_.polish_cold || fit.stopped) return fit;
-    std::vector<BodyParams> starts = {fit.params};
-    starts.insert(starts.end(), fit.alternatives.begin(), fit.alternatives.end());
-    int64_t evaluations = fit.evaluations;
-    std::optional<BodyFitResult> best;
-    for (const BodyParams& s : starts) {
-      BodyFitOptions t = reseeded(options_.track, restart);
-      t.refine_sweeps = options_.cold.refine_sweeps;
-      t.beta_prior_mean = s.betas;
-      SCAPE_ASSIGN_OR_RETURN(BodyFitResult polished, FitBody(*evaluator_, anatomy_, t, &s,
-                                                             Eigen::Vector3d::Zero(), ctl_left()));
-      evaluations += polished.evaluations;
-      CoreLog().debug("frame {}: a cold branch at heading {:.3f} rad polishes to {:.3f}, cost {:.5f}",
-                    frame, s.global_orient[2], polished.params.global_orient[2], polished.cost);
-      const bool stopped = polished.stopped;
-      if (!best || polished.cost < best->cost) {
-        if (best) runners_up->push_back(best->params);
-        best = std::move(polished);
-      } else {
-        runners_up->push_back(polished.params);
-      }
-      if (stopped) break;
-    }
-    best->evaluations = evaluations;
-    return std::move(*best);
-  };
-  // The kinematic jumps of the answer and of a cold start's polished runners-up, each searched
-  // like a tracked frame (with the shape held as the frame's own search held it); the lowest cost
-  // wins. On a tracked frame only the refinement: its steps carry a jump into its new mode, and a
-  // short particle search from each jump did no better in the benchmark there, for more
-  // evaluations. A cold answer can be further off than the refinement's steps reach: with a search
-  // from each jump and the heading turns, bench fit --quick (clean, cold) went from MPJPE 81.5 to
-  // 35.1 mm for 30,900 instead of 16,900 evaluations per cold frame.
-  const auto jump = [&](BodyFitResult fit, const std::vector<BodyParams>& runners_up,
-                        int restart) -> absl::StatusOr<BodyFitResult> {
-    if (!options_.kinematic_jumps || fit.stopped) return fit;
-    BodyFitOptions t = reseeded(options_.track, restart);
-    t.refine_only = tracked;
-    t.refine_sweeps = std::max(1, (tracked ? options_.track : options_.cold).refine_sweeps);
-    if (shape_settled) {
-      t.fix_betas = true;
-    } else {
-      t.beta_prior_mean = shape_.size() > 0 ? shape_ : fit.params.betas;
-    }
-    int64_t evaluations = fit.evaluations;
-    bool stopped = false;
-    const int rounds = tracked ? options_.track_jump_rounds : options_.cold_jump_rounds;
-    const std::vector<double>& turns =
-        tracked ? options_.track_heading_turns : options_.cold_heading_turns;
-    for (int round = 0; round < rounds && !stopped; ++round) {
-      // A later round jumps from the answer the round before it moved to (the runners-up only
-      // take part in the first), and comes only after a round that lowered the cost.
-      const double round_cost = fit.cost;
-      std::vector<BodyParams> jumps =
-          tracked ? LimbSwapJumps(model_->skeleton, limbs_, fit.params)
-                  : KinematicJumps(model_->skeleton, limbs_, model_->up, fit.params);
-      if (round == 0)
-        for (const BodyParams& r : runners_up)
-          for (BodyParams& j : KinematicJumps(model_->skeleton, limbs_, model_->up, r))
-            jumps.push_back(std::move(j));
-      for (BodyParams& j : HeadingTurns(model_->up, fit.params, turns))
-        jumps.push_back(std::move(j));
-      CoreLog().debug("frame {}: jump round {} tries {} jumps, {} of them heading turns", frame,
-                    round + 1, jumps.size(), turns.size());
-      for (size_t i = 0; i < jumps.size() && !stopped; ++i) {
-        t.refine_give_up_above = options_.jump_give_up_ratio * fit.objective;
-        SCAPE_ASSIGN_OR_RETURN(BodyFitResult refined, FitBody(*evaluator_, anatomy_, t, &jumps[i],
-                                                              Eigen::Vector3d::Zero(), ctl_left()));
-        evaluations += refined.evaluations;
-        stopped = refined.stopped;
-        if (refined.cost < fit.cost) {
-          CoreLog().debug("frame {}: kinematic jump {} of {} (round {}) lowers the cost from {:.5f} "
-                        "to {:.5f}",
-                        frame, i + 1, jumps.size(), round + 1, fit.cost, refined.cost);
-          fit = std::move(refined);
-        }
-      }
-      if (!(fit.cost < round_cost)) break;
-    }
-    fit.evaluations = evaluations;
-    fit.stopped = fit.stopped || stopped;
-    return fit;
-  };
+  ctx.frame = frame;
+  ctx.masks = &masks;
+  ctx.base = control;
+  ctx.base.frame = frame;
+  if (ctx.base.team == nullptr) ctx.base.team = team_.get();
+  ctx.budget = TimeBudget(have_previous_ ? options_.track : options_.cold, control);
+  ctx.shape_settled = shape_.size() > 0 && frames_fitted_ >= options_.shape_frames;
 
   BodyFitResult fit;
   if (have_previous_) {
-    BodyFitOptions o = options_.track;
-    BodyParams start = *NextStart();
-    if (options_.motion_prior_stddev > 0) {
-      o.motion_prior_mean = start.body_pose;
-      o.motion_prior_stddev = options_.motion_prior_stddev;
-    }
-    if (shape_settled) {
-      start.betas = shape_;
-      o.fix_betas = true;
-    } else if (shape_.size() > 0) {
-      o.beta_prior_mean = shape_;
-    }
-    SCAPE_ASSIGN_OR_RETURN(
-        fit, FitBody(*evaluator_, anatomy_, o, &start, Eigen::Vector3d::Zero(), ctl_left()));
-    tracked = true;
-    const double p = MeanOf(fit.per_view, &SilhouetteScore::precision);
-    const double r = MeanOf(fit.per_view, &SilhouetteScore::recall);
-    if (!fit.stopped && std::min(p, r) < options_.lost_threshold) {
-      // Lost: fit again from the silhouettes alone and keep the better.
-      CoreLog().info("frame {}: track lost (precision {:.2f}, recall {:.2f}), fitting cold", frame, p,
-                   r);
-      auto centre = SilhouetteCentre(rig_, masks);
-      if (centre.ok()) {
-        BodyFitOptions c = options_.cold;
-        if (c.initial_pose.size() == 0) c.initial_pose = anatomy_.relaxed_pose;
-        if (shape_.size() > 0) c.beta_prior_mean = shape_;
-        SCAPE_ASSIGN_OR_RETURN(BodyFitResult cold,
-                               FitBody(*evaluator_, anatomy_, c, nullptr, *centre, ctl_left()));
-        cold.evaluations += fit.evaluations;
-        if (cold.cost < fit.cost) {
-          fit = std::move(cold);
-          tracked = false;
-        } else {
-          fit.evaluations = cold.evaluations;
-        }
-      }
-    }
-    SCAPE_ASSIGN_OR_RETURN(fit, jump(std::move(fit), {}, 0));
+    SCAPE_ASSIGN_OR_RETURN(fit, FitTrackedFrame(ctx));
   } else {
-    // Each restart is a whole cold fit (search, polish, jumps) with its own seeds; the lowest cost
-    // wins. A restart cut short by the frame's time or a cancellation ends them, and loses unless
-    // it is the first or did better.
-    SCAPE_ASSIGN_OR_RETURN(const Eigen::Vector3d centre, SilhouetteCentre(rig_, masks));
-    int64_t evaluations = 0;
-    for (int restart = 0; restart < options_.cold_restarts; ++restart) {
-      std::vector<BodyParams> runners_up;
-      SCAPE_ASSIGN_OR_RETURN(BodyFitResult f, cold_fit(centre, restart, &runners_up));
-      SCAPE_ASSIGN_OR_RETURN(f, jump(std::move(f), runners_up, restart));
-      evaluations += f.evaluations;
-      CoreLog().debug("frame {}: cold restart {} of {}: cost {:.5f}", frame, restart + 1,
-                    options_.cold_restarts, f.cost);
-      const bool stopped = f.stopped;
-      if (restart == 0 || f.cost < fit.cost) fit = std::move(f);
-      if (stopped) break;
-    }
-    fit.evaluations = evaluations;
+    SCAPE_ASSIGN_OR_RETURN(fit, FitColdFrame(ctx));
   }
-
-  // The shared shape, until it settles (then the search holds it): fitted to the kept shape frames
-  // at once (shape_rounds > 0), or a quality-weighted running mean of the frames' betas.
-  double p = MeanOf(fit.per_view, &SilhouetteScore::precision);
-  double r = MeanOf(fit.per_view, &SilhouetteScore::recall);
-  if (!fit.stopped && !shape_settled && fit.params.betas.size() == nb &&
-      options_.shape_rounds > 0) {
-    // Kept for the batch: this frame's observations and body, in the ring of the last
-    // shape_batch_frames frames.
-    const size_t window = static_cast<size_t>(options_.shape_batch_frames);
-    const size_t slot = shape_next_;
-    shape_next_ = (shape_next_ + 1) % window;
-    if (shape_evaluators_.size() <= slot) {
-      HypothesisEvaluatorOptions eo = options_.evaluator;
-      eo.levels = 1;  // the batch refines at full detail only
-      eo.low_detail_faces = 0;
-      SCAPE_ASSIGN_OR_RETURN(auto e, HypothesisEvaluator::Create(model_, rig_, renderer_, eo));
-      shape_evaluators_.push_back(std::move(e));
-    }
-    SCAPE_RETURN_IF_ERROR(shape_evaluators_[slot]->SetObservations(masks));
-    if (shape_bodies_.size() <= slot) shape_bodies_.resize(slot + 1);
-    shape_bodies_[slot] = fit.params;
-    if (shape_bodies_.size() < 2) {
-      shape_ = fit.params.betas;
-    } else {
-      std::vector<const HypothesisEvaluator*> evaluators;
-      for (size_t i = 0; i < shape_bodies_.size(); ++i)
-        evaluators.push_back(shape_evaluators_[i].get());
-      BodyFitOptions o = tracked ? options_.track : options_.cold;
-      o.betas = nb;
-      o.beta_prior_mean.resize(0);
-      SCAPE_ASSIGN_OR_RETURN(
-          const SharedShapeResult shared,
-          FitSharedShape(evaluators, o, options_.shape_rounds, &shape_bodies_, ctl_left()));
-      CoreLog().debug(
-          "frame {}: the shape over {} frames: objective {:.6f} -> {:.6f} in {} rounds, "
-          "{} evaluations",
-          frame, shape_bodies_.size(), shared.start_objective, shared.objective, shared.rounds,
-          shared.evaluations);
-      shape_ = shared.betas;
-      fit.params = shape_bodies_[slot];
-      fit.cost = shared.costs[slot];
-      fit.per_view = shared.per_view[slot];
-      fit.evaluations += shared.evaluations;
-      fit.stopped = shared.stopped;
-      p = MeanOf(fit.per_view, &SilhouetteScore::precision);
-      r = MeanOf(fit.per_view, &SilhouetteScore::recall);
-    }
-  } else if (!fit.stopped && !shape_settled && fit.params.betas.size() == nb) {
-    const double w = std::max(1e-3, p * r);
-    if (shape_.size() != nb) {
-      shape_ = fit.params.betas;
-      shape_weight_ = w;
-    } else {
-      shape_ = (shape_weight_ * shape_ + w * fit.params.betas) / (shape_weight_ + w);
-      shape_weight_ += w;
-    }
-  }
-  before_previous_ = tracked ? std::optional<BodyParams>(previous_) : std::nullopt;
+  SCAPE_RETURN_IF_ERROR(UpdateShape(ctx, &fit));
+  before_previous_ = ctx.tracked ? std::optional<BodyParams>(previous_) : std::nullopt;
   previous_ = fit.params;
   have_previous_ = true;
   ++frames_fitted_;
+  return MakeFrameFit(ctx, timestamp_s, fit);
+}
 
+absl::StatusOr<BodyFitResult> SequenceFitter::FitColdFrame(const FrameContext& ctx) {
+  // Each restart is a whole cold fit (search, polish, jumps) with its own seeds; the lowest cost
+  // wins. A restart cut short by the frame's time or a cancellation ends them, and loses unless it
+  // is the first or did better.
+  SCAPE_ASSIGN_OR_RETURN(const Eigen::Vector3d centre, SilhouetteCentre(rig_, *ctx.masks));
+  BodyFitResult fit;
+  int64_t evaluations = 0;
+  for (int restart = 0; restart < options_.cold_restarts; ++restart) {
+    std::vector<BodyParams> runners_up;
+    SCAPE_ASSIGN_OR_RETURN(BodyFitResult f, SearchCold(ctx, centre, restart, &runners_up));
+    SCAPE_ASSIGN_OR_RETURN(f, TryJumps(ctx, std::move(f), runners_up, restart));
+    evaluations += f.evaluations;
+    CoreLog().debug("frame {}: cold restart {} of {}: cost {:.5f}", ctx.frame, restart + 1,
+                    options_.cold_restarts, f.cost);
+    const bool stopped = f.stopped;
+    if (restart == 0 || f.cost < fit.cost) fit = std::move(f);
+    if (stopped) break;
+  }
+  fit.evaluations = evaluations;
+  return fit;
+}
+
+absl::StatusOr<BodyFitResult> SequenceFitter::SearchCold(const FrameContext& ctx,
+                                                         const Eigen::Vector3d& centre, int restart,
+                                                         std::vector<BodyParams>* runners_up) {
+  BodyFitOptions o = Reseeded(options_.cold, restart);
+  if (o.initial_pose.size() == 0) o.initial_pose = anatomy_.relaxed_pose;
+  SCAPE_ASSIGN_OR_RETURN(BodyFitResult fit,
+                         FitBody(*evaluator_, anatomy_, o, nullptr, centre, ctx.Left()));
+  if (!options_.polish_cold || fit.stopped) return fit;
+  // The polish: a tracked search from the answer and from each other surviving heading branch, as
+  // if it were the previous frame. A polished fit is never worse than its start (FitBody keeps
+  // its start when nothing better turns up), and polishing the runner-up too lets a front/back
+  // flip lose on the evidence of the whole search.
+  std::vector<BodyParams> starts = {fit.params};
+  starts.insert(starts.end(), fit.alternatives.begin(), fit.alternatives.end());
+  int64_t evaluations = fit.evaluations;
+  std::optional<BodyFitResult> best;
+  for (const BodyParams& s : starts) {
+    BodyFitOptions t = Reseeded(options_.track, restart);
+    t.refine_sweeps = options_.cold.refine_sweeps;
+    t.beta_prior_mean = s.betas;
+    SCAPE_ASSIGN_OR_RETURN(BodyFitResult polished, FitBody(*evaluator_, anatomy_, t, &s,
+                                                           Eigen::Vector3d::Zero(), ctx.Left()));
+    evaluations += polished.evaluations;
+    CoreLog().debug("frame {}: a cold branch at heading {:.3f} rad polishes to {:.3f}, cost {:.5f}",
+                    ctx.frame, s.global_orient[2], polished.params.global_orient[2], polished.cost);
+    const bool stopped = polished.stopped;
+    if (!best || polished.cost < best->cost) {
+      if (best) runners_up->push_back(best->params);
+      best = std::move(polished);
+    } else {
+      runners_up->push_back(polished.params);
+    }
+    if (stopped) break;
+  }
+  best->evaluations = evaluations;
+  return std::move(*best);
+}
+
+absl::StatusOr<BodyFitResult> SequenceFitter::FitTrackedFrame(FrameContext& ctx) {
+  BodyFitOptions o = options_.track;
+  BodyParams start = *NextStart();
+  if (options_.motion_prior_stddev > 0) {
+    o.motion_prior_mean = start.body_pose;
+    o.motion_prior_stddev = options_.motion_prior_stddev;
+  }
+  if (ctx.shape_settled) {
+    start.betas = shape_;
+    o.fix_betas = true;
+  } else if (shape_.size() > 0) {
+    o.beta_prior_mean = shape_;
+  }
+  SCAPE_ASSIGN_OR_RETURN(BodyFitResult fit, FitBody(*evaluator_, anatomy_, o, &start,
+                                                    Eigen::Vector3d::Zero(), ctx.Left()));
+  ctx.tracked = true;
+  SCAPE_RETURN_IF_ERROR(RecoverLostTrack(ctx, &fit));
+  return TryJumps(ctx, std::move(fit), {}, 0);
+}
+
+absl::Status SequenceFitter::RecoverLostTrack(FrameContext& ctx, BodyFitResult* fit) {
+  const double p = MeanOf(fit->per_view, &SilhouetteScore::precision);
+  const double r = MeanOf(fit->per_view, &SilhouetteScore::recall);
+  if (fit->stopped || !(std::min(p, r) < options_.lost_threshold)) return absl::OkStatus();
+  // Lost: fit again from the silhouettes alone and keep the better.
+  CoreLog().info("frame {}: track lost (precision {:.2f}, recall {:.2f}), fitting cold", ctx.frame,
+                 p, r);
+  auto centre = SilhouetteCentre(rig_, *ctx.masks);
+  if (!centre.ok()) return absl::OkStatus();
+  BodyFitOptions c = options_.cold;
+  if (c.initial_pose.size() == 0) c.initial_pose = anatomy_.relaxed_pose;
+  if (shape_.size() > 0) c.beta_prior_mean = shape_;
+  SCAPE_ASSIGN_OR_RETURN(BodyFitResult cold,
+                         FitBody(*evaluator_, anatomy_, c, nullptr, *centre, ctx.Left()));
+  cold.evaluations += fit->evaluations;
+  if (cold.cost < fit->cost) {
+    *fit = std::move(cold);
+    ctx.tracked = false;
+  } else {
+    fit->evaluations = cold.evaluations;
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<BodyFitResult> SequenceFitter::TryJumps(const FrameContext& ctx, BodyFitResult fit,
+                                                       const std::vector<BodyParams>& runners_up,
+                                                       int restart) {
+  if (!options_.kinematic_jumps || fit.stopped) return fit;
+  // Each jump is searched like a tracked frame, with the shape held as the frame's own search
+  // held it; a tracked frame only refines its jumps (its steps carry a jump into its new mode).
+  const bool tracked = ctx.tracked;
+  BodyFitOptions t = Reseeded(options_.track, restart);
+  t.refine_only = tracked;
+  t.refine_sweeps = std::max(1, (tracked ? options_.track : options_.cold).refine_sweeps);
+  if (ctx.shape_settled) {
+    t.fix_betas = true;
+  } else {
+    t.beta_prior_mean = shape_.size() > 0 ? shape_ : fit.params.betas;
+  }
+  int64_t evaluations = fit.evaluations;
+  bool stopped = false;
+  const int rounds = tracked ? options_.track_jump_rounds : options_.cold_jump_rounds;
+  const std::vector<double>& turns =
+      tracked ? options_.track_heading_turns : options_.cold_heading_turns;
+  for (int round = 0; round < rounds && !stopped; ++round) {
+    // A later round jumps from the answer the round before it moved to (the runners-up only take
+    // part in the first), and comes only after a round that lowered the cost.
+    const double round_cost = fit.cost;
+    std::vector<BodyParams> jumps =
+        tracked ? LimbSwapJumps(model_->skeleton, limbs_, fit.params)
+                : KinematicJumps(model_->skeleton, limbs_, model_->up, fit.params);
+    if (round == 0)
+      for (const BodyParams& r : runners_up)
+        for (BodyParams& j : KinematicJumps(model_->skeleton, limbs_, model_->up, r))
+          jumps.push_back(std::move(j));
+    for (BodyParams& j : HeadingTurns(model_->up, fit.params, turns)) jumps.push_back(std::move(j));
+    CoreLog().debug("frame {}: jump round {} tries {} jumps, {} of them heading turns", ctx.frame,
+                    round + 1, jumps.size(), turns.size());
+    for (size_t i = 0; i < jumps.size() && !stopped; ++i) {
+      t.refine_give_up_above = options_.jump_give_up_ratio * fit.objective;
+      SCAPE_ASSIGN_OR_RETURN(BodyFitResult refined, FitBody(*evaluator_, anatomy_, t, &jumps[i],
+                                                            Eigen::Vector3d::Zero(), ctx.Left()));
+      evaluations += refined.evaluations;
+      stopped = refined.stopped;
+      if (refined.cost < fit.cost) {
+        CoreLog().debug(
+            "frame {}: kinematic jump {} of {} (round {}) lowers the cost from {:.5f} to {:.5f}",
+            ctx.frame, i + 1, jumps.size(), round + 1, fit.cost, refined.cost);
+        fit = std::move(refined);
+      }
+    }
+    if (!(fit.cost < round_cost)) break;
+  }
+  fit.evaluations = evaluations;
+  fit.stopped = fit.stopped || stopped;
+  return fit;
+}
+
+absl::Status SequenceFitter::UpdateShape(const FrameContext& ctx, BodyFitResult* fit) {
+  // The shared shape, until it settles (then the search holds it): fitted to the kept shape frames
+  // at once (shape_rounds > 0), or a quality-weighted running mean of the frames' betas.
+  const int nb = std::min(options_.cold.betas, model_->NumBetas());
+  if (fit->stopped || ctx.shape_settled || fit->params.betas.size() != nb) return absl::OkStatus();
+  if (options_.shape_rounds > 0) return FitBatchShape(ctx, fit);
+  const double p = MeanOf(fit->per_view, &SilhouetteScore::precision);
+  const double r = MeanOf(fit->per_view, &SilhouetteScore::recall);
+  const double w = std::max(1e-3, p * r);
+  if (shape_.size() != nb) {
+    shape_ = fit->params.betas;
+    shape_weight_ = w;
+  } else {
+    shape_ = (shape_weight_ * shape_ + w * fit->params.betas) / (shape_weight_ + w);
+    shape_weight_ += w;
+  }
+  return absl::OkStatus();
+}
+
+absl::Status SequenceFitter::FitBatchShape(const FrameContext& ctx, BodyFitResult* fit) {
+  // Kept for the batch: this frame's observations and body, in the ring of the last
+  // shape_batch_frames frames.
+  const size_t window = static_cast<size_t>(options_.shape_batch_frames);
+  const size_t slot = shape_next_;
+  shape_next_ = (shape_next_ + 1) % window;
+  if (shape_evaluators_.size() <= slot) {
+    HypothesisEvaluatorOptions eo = options_.evaluator;
+    eo.levels = 1;  // the batch refines at full detail only
+    eo.low_detail_faces = 0;
+    SCAPE_ASSIGN_OR_RETURN(auto e, HypothesisEvaluator::Create(model_, rig_, renderer_, eo));
+    shape_evaluators_.push_back(std::move(e));
+  }
+  SCAPE_RETURN_IF_ERROR(shape_evaluators_[slot]->SetObservations(*ctx.masks));
+  if (shape_bodies_.size() <= slot) shape_bodies_.resize(slot + 1);
+  shape_bodies_[slot] = fit->params;
+  if (shape_bodies_.size() < 2) {
+    shape_ = fit->params.betas;
+    return absl::OkStatus();
+  }
+  std::vector<const HypothesisEvaluator*> evaluators;
+  for (size_t i = 0; i < shape_bodies_.size(); ++i)
+    evaluators.push_back(shape_evaluators_[i].get());
+  BodyFitOptions o = ctx.tracked ? options_.track : options_.cold;
+  o.betas = std::min(options_.cold.betas, model_->NumBetas());
+  o.beta_prior_mean.resize(0);
+  SCAPE_ASSIGN_OR_RETURN(
+      const SharedShapeResult shared,
+      FitSharedShape(evaluators, o, options_.shape_rounds, &shape_bodies_, ctx.Left()));
+  CoreLog().debug(
+      "frame {}: the shape over {} frames: objective {:.6f} -> {:.6f} in {} rounds, {} "
+      "evaluations",
+      ctx.frame, shape_bodies_.size(), shared.start_objective, shared.objective, shared.rounds,
+      shared.evaluations);
+  shape_ = shared.betas;
+  fit->params = shape_bodies_[slot];
+  fit->cost = shared.costs[slot];
+  fit->per_view = shared.per_view[slot];
+  fit->evaluations += shared.evaluations;
+  fit->stopped = shared.stopped;
+  return absl::OkStatus();
+}
+
+absl::StatusOr<FrameFit> SequenceFitter::MakeFrameFit(const FrameContext& ctx, double timestamp_s,
+                                                      const BodyFitResult& fit) {
   FrameFit out;
-  out.frame = frame;
+  out.frame = ctx.frame;
   out.timestamp_s = timestamp_s;
   out.params = fit.params;
   out.cost = fit.cost;
   out.per_view = fit.per_view;
-  out.precision = p;
-  out.recall = r;
+  out.precision = MeanOf(fit.per_view, &SilhouetteScore::precision);
+  out.recall = MeanOf(fit.per_view, &SilhouetteScore::recall);
   out.evaluations = fit.evaluations;
-  out.tracked = tracked;
+  out.tracked = ctx.tracked;
   out.stopped = fit.stopped;
   for (int v = 0; v < rig_.NumCameras(); ++v)
-    if (!masks[v].empty()) out.views.push_back(rig_.cameras[v].name);
+    if (!(*ctx.masks)[v].empty()) out.views.push_back(rig_.cameras[v].name);
   BodyMesh mesh;
   SCAPE_RETURN_IF_ERROR(synthesizer_->Synthesize(fit.params, &mesh));
   const Skeleton& skel = model_->skeleton;
   for (int j = 0; j < skel.NumJoints(); ++j)
     out.joints.emplace_back(skel.joint(j).name, mesh.joints.row(j).transpose());
-  // Measurements of the sequence's shape, measured again only when it changed.
-  const Eigen::VectorXd& measured = shape_.size() > 0 ? shape_ : fit.params.betas;
-  if (!have_measurements_ || measured_shape_.size() != measured.size() ||
-      measured_shape_ != measured) {
-    auto m = MeasureBody(*synthesizer_, measured);
-    measurements_.clear();
-    if (m.ok()) {
-      measurements_ = MeasurementList(*m);
-    } else {
-      CoreLog().debug("frame {}: no measurements: {}", frame, std::string(m.status().message()));
-    }
-    measured_shape_ = measured;
-    have_measurements_ = true;
-  }
-  out.measurements = measurements_;
-  out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  out.measurements = MeasurementsOf(ctx.frame, shape_.size() > 0 ? shape_ : fit.params.betas);
+  out.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - ctx.t0).count();
   return out;
+}
+
+const std::vector<std::pair<std::string, double>>& SequenceFitter::MeasurementsOf(
+    int frame, const Eigen::VectorXd& shape) {
+  // Measured again only when the shape changed.
+  if (have_measurements_ && measured_shape_.size() == shape.size() && measured_shape_ == shape)
+    return measurements_;
+  auto m = MeasureBody(*synthesizer_, shape);
+  measurements_.clear();
+  if (m.ok()) {
+    measurements_ = MeasurementList(*m);
+  } else {
+    CoreLog().debug("frame {}: no measurements: {}", frame, std::string(m.status().message()));
+  }
+  measured_shape_ = shape;
+  have_measurements_ = true;
+  return measurements_;
 }
 
 absl::StatusOr<TriMesh> SequenceFitter::SynthesizeMesh(const BodyParams& params) const {

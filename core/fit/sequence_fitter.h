@@ -224,7 +224,41 @@ class SequenceFitter {
   int frames_fitted() const { return frames_fitted_; }
 
  private:
+  struct FrameContext;
+
   SequenceFitter() = default;
+
+  // The stages of FitFrame, in the order it runs them. A cold frame: `cold_restarts` times a search
+  // from the silhouettes' centre and its polish (SearchCold), then its jumps; the lowest cost wins.
+  absl::StatusOr<BodyFitResult> FitColdFrame(const FrameContext& ctx);
+  // One cold search (seeds moved by `restart`), then a tracked search from its answer and from
+  // each other surviving heading branch; the best polished one wins and the others go to
+  // `runners_up`.
+  absl::StatusOr<BodyFitResult> SearchCold(const FrameContext& ctx, const Eigen::Vector3d& centre,
+                                           int restart, std::vector<BodyParams>* runners_up);
+  // A tracked frame: a search from NextStart, fitted cold again when the track is lost, then its
+  // jumps.
+  absl::StatusOr<BodyFitResult> FitTrackedFrame(FrameContext& ctx);
+  // When the tracked answer's mean precision or recall is under lost_threshold: a cold search,
+  // kept (and the frame no longer tracked) when it costs less.
+  absl::Status RecoverLostTrack(FrameContext& ctx, BodyFitResult* fit);
+  // The kinematic jumps of the answer and of a cold frame's polished runners-up, each searched
+  // like a tracked frame (a tracked frame's only refined), in rounds while they lower the cost; the
+  // lowest cost wins.
+  absl::StatusOr<BodyFitResult> TryJumps(const FrameContext& ctx, BodyFitResult fit,
+                                         const std::vector<BodyParams>& runners_up, int restart);
+  // The sequence's shape from this frame's answer, until it settles: FitBatchShape, or a
+  // quality-weighted running mean of the frames' betas.
+  absl::Status UpdateShape(const FrameContext& ctx, BodyFitResult* fit);
+  // The shape fitted to the kept shape frames at once (FitSharedShape); this frame's answer takes
+  // its body from the batch.
+  absl::Status FitBatchShape(const FrameContext& ctx, BodyFitResult* fit);
+  // The frame's result: the answer, its joints and the measurements of the sequence's shape.
+  absl::StatusOr<FrameFit> MakeFrameFit(const FrameContext& ctx, double timestamp_s,
+                                        const BodyFitResult& fit);
+  // The measurements of `shape`, measured again only when it changed.
+  const std::vector<std::pair<std::string, double>>& MeasurementsOf(int frame,
+                                                                    const Eigen::VectorXd& shape);
 
   std::shared_ptr<const ScapeModel> model_;
   CameraRig rig_;
