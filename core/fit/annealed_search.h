@@ -27,12 +27,14 @@ namespace scape {
 
 class ForkJoinTeam;
 
+// The summary of one layer of the search.
 struct SearchLayer {
   double beta = 0;       // the layer's annealing exponent
   double best_cost = 0;  // lowest cost among its particles
   double effective_sample_size = 0;
 };
 
+// How the search runs.
 struct AnnealedSearchOptions {
   int particles = 200;    // per layer, >= 4
   int layers = 10;        // >= 1
@@ -47,6 +49,7 @@ struct AnnealedSearchOptions {
   // Called after each finished layer with its index, its summary and the evaluations so far (from
   // the thread that called AnnealedSearch). May be empty.
   std::function<void(int, const SearchLayer&, int64_t)> on_layer;
+  // InvalidArgument naming the first field out of its range.
   absl::Status Validate() const;
 };
 
@@ -54,9 +57,11 @@ struct AnnealedSearchOptions {
 struct SearchSpace {
   Eigen::VectorXd lower, upper;  // D, lower <= upper
   Eigen::VectorXd mean, stddev;  // D, the initial proposal; stddev > 0
+  // InvalidArgument naming the first dimension whose bounds or proposal are bad.
   absl::Status Validate() const;
 };
 
+// The result of AnnealedSearch.
 struct SearchResult {
   Eigen::VectorXd best;  // lowest-cost particle seen
   double best_cost = 0;

@@ -2,18 +2,20 @@
 
 // Fitting one frame (seed: scape-shape-and-pose-from-images §4): the annealed search over
 // (transl, global_orient, body_pose, betas) with the silhouette cost of HypothesisEvaluator plus a
-// weak prior (betas ~ N(0, I), joint angles ~ N(0, σ_pose²) inside their limits), coarse to fine:
-// the early layers render the low-detail mesh at low resolution, the last ones the full mesh at
-// full resolution. Without a starting body, the position comes from the silhouettes themselves (the
-// least-squares intersection of the rays through each view's foreground centroid, dropped to the
-// floor) and the heading is searched.
+// weak prior (joint angles ~ N(0, σ_pose²) inside their limits, betas ~ N(beta_prior_mean, σ²),
+// and on a tracked frame joint angles ~ N(motion_prior_mean, σ_motion²)), coarse to fine: the
+// early layers render the low-detail mesh at low resolution, the last ones the full mesh at full
+// resolution. Without a starting body, the root starts at the silhouettes' centre (the
+// least-squares intersection of the rays through each view's foreground centroid) and the
+// heading is searched.
 //
 // Hierarchical mode (partitioned sampling, after Deutscher et al. and the seed's §6.4 remark):
 // the coarse stage searches the root, the spine, the head and the shape with the limbs held (a
-// cold start also tries it with the stride, each hip's flexion, searched), the medium stage the
-// limbs with the root and torso held, the fine stage everything. A deterministic
-// local refinement follows: a Hooke–Jeeves pattern search on the full-detail cost (coordinate
-// steps, then moves along each sweep's net step while they pay; steps halving).
+// cold start also tries it with the stride searched), the medium stage each limb chain with the
+// rest held, the fine stage everything. Which joints are limbs and which DOFs make the stride is
+// the skeleton's anatomy (SkeletonAnatomy), given by the caller. A deterministic local refinement
+// follows: a Hooke–Jeeves pattern search on the full-detail cost (coordinate steps, then moves
+// along each sweep's net step while they pay; steps halving).
 
 #include <atomic>
 #include <chrono>
@@ -33,70 +35,77 @@
 
 namespace scape {
 
-// The search vector: [transl (3), global_orient (3), body_pose (#DOF), betas (K)].
+// The search vector: [transl (3, metres), global_orient (3, axis-angle), body_pose (#DOF,
+// radians), betas (K, units of σ)].
 struct ParameterLayout {
-  // The heading's index: global_orient's z component, the turn about the up axis of a +Z-up model.
+  // The heading: global_orient's z component, the turn about the up axis of a +Z-up model.
   static constexpr int kHeading = 5;
 
-  int num_dofs = 0;
-  int num_betas = 0;
+  int num_dofs = 0;   // #DOF
+  int num_betas = 0;  // K
   int Size() const { return 6 + num_dofs + num_betas; }
+  // The search vector of a body; a body_pose of another size leaves the angles 0, missing betas 0.
   Eigen::VectorXd ToVector(const BodyParams& p) const;
+  // The body of a search vector of Size() entries.
   BodyParams FromVector(const Eigen::VectorXd& x) const;
   // The fitter's space: the skeleton's joint limits and betas within ±3σ; the root unbounded.
   void Bounds(const Skeleton& skeleton, Eigen::VectorXd* lower, Eigen::VectorXd* upper) const;
 };
 
+// How one frame is fitted.
 struct BodyFitOptions {
   AnnealedSearchOptions search;    // particles, layers, threads, seed, time budget
-  int betas = 6;                   // shape coefficients searched (the model's first ones)
-  double pose_prior_stddev = 0.6;  // radians, the weak prior on every joint angle
-  // Weight of the negative log prior against the image cost. At 1e-3 the prior (the arms held 70°
-  // below the rest pose already cost about as much as a good fit's image cost) pulled the limbs
-  // off: started from the true pose, frames settled at MPJPE 17.8–19.7 mm against 14.2–16.1 mm
-  // at 1e-4.
+  int betas = 6;                   // shape coefficients searched (the model's first ones), >= 0
+  double pose_prior_stddev = 0.6;  // radians, > 0: the weak prior on every joint angle
+  // Weight of the negative log prior against the image cost, >= 0: small, since a prior as heavy
+  // as the image cost of a good fit pulls the limbs off their silhouettes.
   double prior_weight = 1e-4;
-  double position_stddev = 0.15;   // metres, initial spread of transl (no starting body)
-  double pose_stddev = 0.3;        // radians, initial spread of the joint angles
-  double beta_stddev = 1.0;        // initial spread of betas
-  // Evaluation levels by layer fraction: layers before coarse_fraction·layers use the low-detail
-  // mesh at ¼ resolution, before medium_fraction at ½, the rest the full mesh at full resolution.
+  // Initial spreads, > 0, of a cold start (a started fit uses 0.3 times them, and 0.1 rad for
+  // global_orient): transl in metres, the joint angles in radians, betas in units of σ.
+  double position_stddev = 0.15;
+  double pose_stddev = 0.3;
+  double beta_stddev = 1.0;
+  // Evaluation levels by layer fraction, 0 <= coarse_fraction <= medium_fraction <= 1: layers
+  // before coarse_fraction·layers (the coarse stage) use the low-detail mesh at ¼ resolution,
+  // those before medium_fraction·layers (the medium stage) at ½, the rest (the fine stage) the
+  // full mesh at full resolution. A stage with nothing to search hands its layers to the next.
   double coarse_fraction = 0.4;
   double medium_fraction = 0.8;
   bool hierarchical = true;  // torso first, then limbs, then all (see above)
   // Heading hypotheses of a cold start: its first stage runs once per heading 2π·h/headings, in
   // hierarchical mode with limbs to search twice: with the legs held at the start pose and with
-  // the stride (each hip's flexion) searched beside the torso. Every hypothesis then goes through
-  // the limb stage (each limb searched with particles/2 · heading_branches/headings particles, at
-  // least 8 and at most particles/2), and the best `heading_branches` after it go on (after the
-  // first stage in plain mode). Both >= 1.
-  // Why both: straight legs cover a striding silhouette best turned side-on, so with the legs
-  // held 2 of 16 cold frames of bench fit --quick --subjects 4 --subject-seed 11 came out turned
-  // front to back (165, 220 mm); with the stride always searched, frames that were right lost
-  // (the main job's cold frame 15.3 -> 23.8 mm, seed 7 tracked 16.0 -> 18.4 mm).
+  // the stride (SkeletonAnatomy::stride_dofs) searched beside the torso, since straight legs cover
+  // a striding silhouette best turned side-on. Every hypothesis then goes through the limb stage
+  // (each limb searched with particles/2 · heading_branches/headings particles, at least 8 and at
+  // most particles/2), and the best `heading_branches` after it go on (after the first stage in
+  // plain mode). Both >= 1; chosen on `scape bench fit --quick`.
   int headings = 4;
   int heading_branches = 2;
-  // Sweeps of the local refinement over every searched parameter at each of its step sizes (0:
-  // none). Steps start at refine_step_scale · (1 cm, 0.05 rad, 0.1 σ) and halve 3 times.
+  // Sweeps of the local refinement over every searched parameter at each of its step sizes (>= 0;
+  // 0: none). Steps start at refine_step_scale (> 0) · (1 cm, 0.05 rad, 0.1 σ) and halve 3 times.
   int refine_sweeps = 1;
   double refine_step_scale = 1.0;
   // Skip the particle search: only refine the starting body (needs a start).
   bool refine_only = false;
   // The refinement gives up after a step size whose objective (BodyFitResult.objective) is still
-  // above this: a kinematic jump that is not going to beat the answer it competes with need not be
-  // refined to the end.
+  // above this (not NaN): a kinematic jump that is not going to beat the answer it competes with
+  // need not be refined to the end.
   double refine_give_up_above = std::numeric_limits<double>::infinity();
-  // The cold start's mean joint angles (#DOF; empty: the rest pose).
+  // The cold start's mean joint angles (#DOF radians; empty: the rest pose), e.g. the anatomy's
+  // relaxed pose.
   Eigen::VectorXd initial_pose;
   // Hold the betas at the start's (tracking with the sequence's shape); needs a start.
   bool fix_betas = false;
-  // Centre of the shape prior (empty: 0) and its standard deviation in units of σ.
+  // Centre of the shape prior (at least `betas` entries; empty: 0) and its standard deviation in
+  // units of σ, > 0.
   Eigen::VectorXd beta_prior_mean;
   double beta_prior_stddev = 1.0;
-  // A tracked frame's dynamics p(θ_t | θ_t−1): the joint angles also ~ N(motion_prior_mean,
-  // motion_prior_stddev²), weighed by prior_weight like the rest of the prior (empty: none).
+  // A tracked frame's dynamics p(θ_t | θ_t−1): the joint angles also ~ N(motion_prior_mean
+  // (#DOF radians), motion_prior_stddev² (radians, > 0)), weighed by prior_weight like the rest of
+  // the prior (empty: none).
   Eigen::VectorXd motion_prior_mean;
-  double motion_prior_stddev = 0.1;  // radians
+  double motion_prior_stddev = 0.1;
+  // InvalidArgument naming the first field out of its range.
   absl::Status Validate() const;
 };
 
@@ -110,6 +119,7 @@ struct FitProgress {
   int64_t evaluations = 0;  // so far
 };
 
+// How a caller steers a running fit: cancellation, a time budget, progress reports, the threads.
 struct FitControl {
   const std::atomic<bool>* cancel = nullptr;         // stops the fit between evaluations
   double time_budget_s = 0;                          // > 0: stop after this many seconds
@@ -120,8 +130,9 @@ struct FitControl {
   ForkJoinTeam* team = nullptr;
 };
 
+// The result of FitBody.
 struct BodyFitResult {
-  BodyParams params;
+  BodyParams params;                      // the answer (betas: the searched ones)
   double cost = 0;                        // image cost at full detail and resolution
   std::vector<SilhouetteScore> per_view;  // observed views, full detail
   int64_t evaluations = 0;
@@ -131,7 +142,7 @@ struct BodyFitResult {
   // A cold start's other surviving heading branches (e.g. the body turned by π, which casts
   // nearly the same silhouettes), best first, before refinement; empty otherwise.
   std::vector<BodyParams> alternatives;
-  double seconds = 0;
+  double seconds = 0;    // wall time of the fit
   bool stopped = false;  // cancelled or out of time
 };
 
@@ -147,12 +158,12 @@ double TimeBudget(const BodyFitOptions& options, const FitControl& control);
 double TimeLeft(double budget, std::chrono::steady_clock::time_point since);
 
 // Fits one frame whose observations are already set on the evaluator. `anatomy` says which joints
-// make up the limbs the hierarchical search partitions (LimbChains) and which DOFs a stride
-// moves (InvalidArgument when its sizes or indices do not fit the model's skeleton); an empty one
-// has no limbs. `start` (may be null) is the starting body (previous frame or
-// a given body); otherwise the body starts at the silhouette centre `centre` (world, metres) with a
+// make up the limbs the hierarchical search partitions (LimbChains) and which DOFs a stride moves;
+// an empty one has no limbs. `start` (may be null) is the starting body (previous frame or a given
+// body); otherwise the root starts at the silhouette centre `centre` (world, metres) with a
 // searched heading. `control.time_budget_s` and options.search.time_budget_s both bound the time
-// when set.
+// when set. Errors: invalid options, option vectors or an anatomy whose sizes do not fit the
+// model, a failed evaluation.
 absl::StatusOr<BodyFitResult> FitBody(const HypothesisEvaluator& evaluator,
                                       const SkeletonAnatomy& anatomy, const BodyFitOptions& options,
                                       const BodyParams* start, const Eigen::Vector3d& centre,
@@ -170,14 +181,14 @@ absl::StatusOr<BodyFitResult> FitBody(const HypothesisEvaluator& evaluator,
 // frames' mean betas or one frame's own, whichever the batch objective prefers; no step raises
 // the objective, and the rounds stop after one that does not lower it.
 struct SharedShapeResult {
-  Eigen::VectorXd betas;
-  std::vector<double> costs;  // each frame's image cost at full detail
-  std::vector<std::vector<SilhouetteScore>> per_view;
+  Eigen::VectorXd betas;                               // the shared shape (options.betas entries)
+  std::vector<double> costs;                           // each frame's image cost at full detail
+  std::vector<std::vector<SilhouetteScore>> per_view;  // each frame's observed views
   double objective = 0;        // the batch objective (above) at the answer
   double start_objective = 0;  // the same at the start
   int rounds = 0;              // rounds that lowered it
-  int64_t evaluations = 0;
-  bool stopped = false;
+  int64_t evaluations = 0;     // image evaluations, every frame's counted
+  bool stopped = false;        // cancelled or out of time
 };
 absl::StatusOr<SharedShapeResult> FitSharedShape(
     const std::vector<const HypothesisEvaluator*>& evaluators, const BodyFitOptions& options,

@@ -23,9 +23,10 @@
 
 namespace scape {
 
+// How hypotheses are evaluated.
 struct HypothesisEvaluatorOptions {
-  SilhouetteCostOptions cost;
-  SynthesisPrecision precision = SynthesisPrecision::kFloat;
+  SilhouetteCostOptions cost;                                 // the silhouette cost (Eq. 5)
+  SynthesisPrecision precision = SynthesisPrecision::kFloat;  // the synthesizer's arithmetic
   int levels = 3;               // resolution levels prepared: full, ½, ¼ (1..4)
   int low_detail_faces = 4000;  // faces of the low-detail mesh; 0 builds none
   // Full resolution (level 0) renders each hypothesis at this multiple of the camera's size (1, 2
@@ -35,6 +36,7 @@ struct HypothesisEvaluatorOptions {
   // outline, so the local refinement sees the slope a step of a few millimetres makes instead of
   // the pixel noise around it (see SequenceFitOptions.evaluator).
   int supersample = 1;
+  // InvalidArgument naming the first field out of its range.
   absl::Status Validate() const;
 };
 
@@ -57,8 +59,10 @@ struct EvaluationLevel {
   bool low_detail = false;  // render the low-detail mesh
 };
 
+// Evaluates hypotheses against one frame's observed silhouettes (see the top of this file).
 class HypothesisEvaluator {
  public:
+  // Errors: invalid options or rig, no renderer, a model the synthesizer refuses.
   static absl::StatusOr<std::unique_ptr<HypothesisEvaluator>> Create(
       std::shared_ptr<const ScapeModel> model, const CameraRig& rig,
       std::shared_ptr<SilhouetteRenderer> renderer, const HypothesisEvaluatorOptions& options = {});

@@ -39,6 +39,7 @@ namespace scape {
 // order.
 std::vector<std::vector<int>> LimbChains(const Skeleton& skeleton, const SkeletonAnatomy& anatomy);
 
+// A skeleton's limb chains and which of them mirror each other (FindLimbSymmetry).
 struct LimbSymmetry {
   std::vector<std::vector<int>> chains;  // LimbChains
   // Chains that mirror each other (left, right), in chain order of the left one.

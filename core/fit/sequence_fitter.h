@@ -1,12 +1,13 @@
 #pragma once
 
 // Fitting a sequence of frames (seed: scape-shape-and-pose-from-images §4 and §6): each frame is
-// one annealed search (FitBody) started either from the silhouettes alone (the first frame, or
-// after Reset) or from the previous frame with motion noise (tracking), followed by an optional
-// deterministic local refinement. One body shape is shared by the whole sequence (the person does
-// not change between frames): the betas of the first `shape_frames` frames are searched and
-// averaged (weighted by fit quality), or, with shape_rounds > 0, fitted to those frames at once as
-// the seed's §4 suggests (FitSharedShape); later frames keep the shape fixed.
+// fitted by FitBody's annealed search and local refinement, started either from the silhouettes
+// alone (the first frame, after Reset, or when the track is lost: cold, with restarts, a polish
+// and kinematic jumps) or from the previous frame (tracking, with its own jumps). One body shape is
+// shared by the whole sequence (the person does not change between frames): the betas of the
+// first `shape_frames` frames are searched and averaged (weighted by fit quality), or, with
+// shape_rounds > 0, fitted to those frames at once as the seed's §4 suggests (FitSharedShape);
+// later frames keep the shape fixed.
 //
 // This is the unit the offline tool (`scape fit`), the daemon's sessions and the benchmark share:
 // one SequenceFitter per sequence; FitFrame is called from one thread at a time and spreads its
@@ -35,14 +36,11 @@
 
 namespace scape {
 
+// How a sequence is fitted; the defaults `scape fit` and `scaped` share, chosen on the captures of
+// `scape bench fit --quick`.
 struct SequenceFitOptions {
-  // The search for a frame without a start (cold: 250 particles × 12 layers) and for a tracked
-  // frame (120 × 6, its first half at ½ resolution since it starts near the answer). These are the
-  // defaults `scape fit` and `scaped` share.
-  // A cold frame's refinements (its own, its polish's and its jumps') sweep up to 3 times per
-  // step, a tracked frame's once: on bench fit --quick (seed 7) 3 sweeps everywhere took cold
-  // MPJPE from 19.1 to 17.6 mm and height error from 8.6 to 5.1 mm for 9% more evaluations, but
-  // took tracked frames from 2.7 to 5.9 s (2,214 to 5,133 evaluations) for 0.5 mm.
+  // The search of a frame without a start (cold: 250 particles × 12 layers, refinements of up to
+  // 3 sweeps per step size for its own search, its polish and its jumps).
   BodyFitOptions cold = [] {
     BodyFitOptions o;
     o.search.particles = 250;
@@ -50,6 +48,8 @@ struct SequenceFitOptions {
     o.refine_sweeps = 3;
     return o;
   }();
+  // The search of a tracked frame (120 particles × 6 layers, the first half at ½ resolution and
+  // none at ¼ since it starts near the answer; refinements of 1 sweep per step size).
   BodyFitOptions track = [] {
     BodyFitOptions o;
     o.search.particles = 120;
@@ -58,114 +58,69 @@ struct SequenceFitOptions {
     o.medium_fraction = 0.5;
     return o;
   }();
-  // Frames whose searched betas make up the sequence's shape; later frames fix betas to it.
+  // Frames whose searched betas make up the sequence's shape, >= 1; later frames fix betas to it.
   int shape_frames = 3;
-  // With shape_rounds > 0, from the second of those frames on the shape is fitted to the last
-  // `shape_batch_frames` of them at once (FitSharedShape: `shape_rounds` rounds of the shape, then
-  // every frame's pose), and the frame that fitted it carries it; with 0 the shape is the
-  // quality-weighted mean of the frames' own betas. Off by default: on bench fit --quick (seed 7)
-  // 2 rounds took the default model's tracking from MPJPE 18.4 to 18.2 mm (vertex 14.8 -> 14.3,
-  // height 4.2 -> 2.9 mm) and MakeHuman's from 22.5 to 23.0 mm (vertex 15.2 -> 15.5), 1 round
-  // 17.9 and 23.2 mm: within what one draw of 6 tracked frames can tell, for 1.5–2 times the
-  // evaluations of each shape frame. The batch lowers the shared objective (a MakeHuman subject's
-  // tracked costs 0.0023 -> 0.0020) but the error is the pose search's: started from the truth's
-  // registered body and shape, tracking drifts to 12–17 mm within 3 frames.
+  // With shape_rounds > 0 (in [0, 8]), from the second shape frame on the shape is fitted to the
+  // last `shape_batch_frames` (in [1, 16]) of them at once (FitSharedShape: `shape_rounds` rounds
+  // of the shape, then every frame's pose; seed §4's batch remark), and the frame that fitted it
+  // carries it; with 0 the shape is the quality-weighted (precision × recall) mean of the shape
+  // frames' own betas.
   int shape_batch_frames = 3;
   int shape_rounds = 0;
-  // With motion_prior_stddev > 0, a tracked frame's search also holds its joint angles near its
-  // start's (BodyFitOptions.motion_prior_mean: the previous frame's, or their prediction) with
-  // this standard deviation, radians: silhouettes barely see a forearm's or a thigh's twist, and
-  // without it a track drifts there (from a MakeHuman subject's registered body, one frame moved
-  // l_forearm.x by 0.11 rad away from values the start had right). The held-out walk moves each
-  // DOF 0.04 rad RMS (at most 0.13) between frames. On bench fit --quick's captures with the
-  // supersampled cost and 3 cold restarts, tracked frames 1–3 of both subjects from each search
-  // seed's cold frame, seeds 1–4: MakeHuman MPJPE 20.25 -> 18.52 mm (vertex 13.1 -> 11.2 mm), the
-  // default model 14.71 -> 13.69 mm (vertex 11.8 -> 11.6 mm); on MakeHuman subject 0 (seeds 1–3)
-  // 0.05 gave 19.3 and 0.2 gave 20.0 against 20.8 mm without and 18.1 mm at 0.1. (At whole pixels
-  // it had moved the default model the other way, 18.4 -> 19.2 mm, on one seed.)
+  // With motion_prior_stddev > 0 (radians, >= 0), a tracked frame's search also holds its joint
+  // angles near its start's (BodyFitOptions.motion_prior_mean: the previous frame's, or their
+  // prediction) with this standard deviation: silhouettes barely see a forearm's or a thigh's
+  // twist, and without it a track drifts there. 0: no motion prior.
   double motion_prior_stddev = 0.1;
   // A tracked frame whose previous frame was tracked too starts from PredictMotion(the frame
   // before it, the previous frame, motion_prediction), which also centres the motion prior: the
-  // previous body moved on by this fraction of its last change (0: the previous body; 1: constant
-  // velocity). Off by default: the held-out walk's acceleration is a quarter of its velocity (0.01
-  // against 0.04 rad RMS per DOF), yet with the motion prior, and by the protocol above, 0.5 gave
-  // MakeHuman 18.28 mm against 18.52 and the default model 13.70 against 13.69 mm, and 1 gave
-  // MakeHuman's subject 0 18.6 against 18.1 mm: the fits' own frame-to-frame noise is in the
-  // velocity it extrapolates. It is for motion faster than the prior's standard deviation.
+  // previous body moved on by this fraction of its last change, in [0, 1] (0: the previous body;
+  // 1: constant velocity). For motion faster than the motion prior's standard deviation.
   double motion_prediction = 0;
-  // After a cold fit, a tracked search from its answer (polishing it at the tracking cost).
+  // After a cold search, a tracked search from its answer and from each other surviving heading
+  // branch (polishing them at the tracking cost); the best polished one wins.
   bool polish_cold = true;
-  // A cold frame is fitted this many times (search, polish and jumps), each with its own seeds,
-  // and the lowest cost wins: the search lands in a different mode for each seed, and with the
-  // supersampled cost (`evaluator`) the lower cost is the better body. On bench fit --quick's
-  // captures the cost ranked every pair of one cold MakeHuman frame's answers as their MPJPE did
-  // (0.00162, 0.00136, 0.00124, 0.00107 for 32.6, 28.1, 25.4, 20.4 mm), where at whole pixels it
-  // misranked both pairs (0.00169 for 27.9 mm against 0.00216 for 24.5 mm), and restarts there
-  // made it worse (seed 1, 2 restarts: 25.0 against 22.5 mm). With the supersampled cost, the
-  // tracking (all frames) of MakeHuman's search seeds 1 and 2 went from MPJPE 24.3 and 24.0 mm
-  // with one restart to 21.9 and 23.2 mm with two and 18.9 and 20.3 mm with three; seed 3 from
-  // 20.8 mm with two to 21.4 with three (vertex 13.6, 18.2, 13.7 -> 11.9, 12.5, 13.4 mm); the
-  // default model's seeds 1 and 2 from 17.2 and 15.7 to 16.5 and 14.6 mm with two. Each restart
-  // costs a whole cold frame (MakeHuman's took 58 s at whole pixels and one restart, 146 s with
-  // two, 220–263 s with three).
+  // A cold frame is fitted this many times, in [1, 16] (search, polish and jumps), restart k with
+  // every search's seed moved by k · 1000003, and the lowest cost wins: the search lands in a
+  // different mode for each seed, and with the supersampled cost (`evaluator`) the lower cost is
+  // the better body.
   int cold_restarts = 3;
   // Kinematic jumps (core/fit/kinematic_jumps.h): after each frame's search, its body (and on a
   // cold frame each polished runner-up heading branch) with the root turned back to its children
-  // (cold frames only), with the arms, the legs, or both exchanged left for right, and turned
-  // about the up axis by each of the heading turns (HeadingTurns), is searched again, and the
-  // lowest cost wins. A tracked frame inherits its root's twist from the frame before, and
-  // untwisting it there lowered single frames' costs but led the track astray: bench fit --quick
-  // (seed 7) tracked 17.2 mm with it, 15.6 mm without (MakeHuman 25.9 mm either way); the wider
-  // seed-11 draw, 16.4 and 16.6 mm.
-  // Silhouettes hardly tell a walk's left leg forward from its right, nor a torso turned by
-  // 10–15°: the limbs hold it where it is. A cold frame gives every jump a tracked search
-  // (`track`): a cold answer can be far off in more than the jump. A tracked frame, which starts
-  // near its answer, only refines its jumps. After a round of jumps that lowered the cost, the
-  // new answer's jumps are tried again, up to `cold_jump_rounds` / `track_jump_rounds` rounds: a
-  // cold answer whose root untwisted often still wants a turn or a swap. On the bench fit --quick
-  // capture (clean, track) the second cold round and the tracked turns took MPJPE from 19.7 to
-  // 16.0 mm and vertex error from 18.6 to 13.6 mm, for 38,000 instead of 28,000 evaluations per
-  // cold frame and 2,400 instead of 1,830 per tracked frame; a second tracked round gained
-  // 0.4 mm more for 3,200. A cold frame also turns its answer by π: when both heading branches
-  // kept after the limb stage face the wrong way (one cold frame of bench fit --quick --seed 2,
-  // whose true heading's branch had cost 0.0162 there against 0.0139 for the wrong ones), the
-  // polished runner-up cannot cover it; turned and searched, that frame went from MPJPE 390 to
-  // 26 mm.
+  // (cold frames only: a tracked frame inherits its root's twist from the frame before), with the
+  // arms, the legs, or both exchanged left for right, and turned about the up axis by each of the
+  // heading turns (HeadingTurns), is searched again, and the lowest cost wins. Silhouettes hardly
+  // tell a walk's left leg forward from its right, nor a torso turned by 10–15°, nor (when both
+  // heading branches kept after the limb stage face the wrong way) a body from its back: hence
+  // the swaps, the small turns and a cold frame's turn by π. A cold frame gives every jump a
+  // tracked search (`track`), since a cold answer can be far off in more than the jump; a tracked
+  // frame, which starts near its answer, only refines its jumps. After a round of jumps that
+  // lowered the cost, the new answer's jumps are tried again, up to `cold_jump_rounds` /
+  // `track_jump_rounds` rounds (>= 1). Turns are radians in [−π, π].
   bool kinematic_jumps = true;
   std::vector<double> cold_heading_turns = {0.25, -0.25, 0.5, -0.5, std::numbers::pi};  // radians
   std::vector<double> track_heading_turns = {0.15, -0.15};                              // radians
   int cold_jump_rounds = 2;
   int track_jump_rounds = 1;
-  // A jump whose refinement is still above this multiple of the answer's objective after its
-  // first step size is given up (BodyFitOptions.refine_give_up_above); +inf refines every jump to
-  // the end. Over 13 tracked frames the jumps that won were within 1.09 of the answer at that
-  // point and the losers mostly 1.2–3 times it: 1.35 kept every winner for 28% fewer evaluations.
+  // A jump whose refinement is still above this multiple (>= 1) of the answer's objective after
+  // its first step size is given up (BodyFitOptions.refine_give_up_above); +inf refines every
+  // jump to the end.
   double jump_give_up_ratio = 1.35;
-  // A tracked frame whose mean recall or precision drops below this is fitted again cold.
+  // A tracked frame whose mean recall or precision drops below this, in [0, 1), is fitted again
+  // cold, and the cheaper answer kept.
   double lost_threshold = 0.5;
-  // The evaluator; its cost weighs the body outside the silhouettes and the silhouettes outside
-  // the body equally (a = 0.5): with the seed's a = 0.75 the search settles on bodies that are too
-  // small, inside the silhouettes (recall 0.65 against 0.83, MPJPE 325 against 54 mm on the same
-  // frames; see the note on issue 5).
-  // Full resolution renders at twice the camera's size (supersample 2): at whole pixels the cost
-  // near an answer is pixel noise (a translation scan of ±4 mm shows bumps of 2e-5, and from a
-  // tracked MakeHuman fit toward its registered truth the straight line lowers the cost while
-  // every single coordinate raises it), which stalls the refinement and ranks answers at random.
-  // On bench fit --quick's captures (track, all frames, one restart, search seeds 1 and 2) it took
-  // the default model from MPJPE 18.4 and 17.9 mm to 17.2 and 15.7 mm (vertex 14.8 and 15.1 ->
-  // 13.1 and 13.4 mm) and MakeHuman's vertex error from 15.2 and 22.0 to 14.6 and 17.4 mm (MPJPE
-  // 22.5 and 25.8 -> 24.3 and 24.0 mm: its cold frames land apart, which the restarts then sort);
-  // tracked from a MakeHuman subject's registered body, 15.6 -> 13.7 mm. Together with the second
-  // cold restart: the default model 18.2 -> 15.5 mm (vertex 14.9 -> 12.4 mm, 2 seeds), MakeHuman
-  // 23.8 -> 22.0 mm (vertex 17.9 -> 15.2 mm, 3 seeds); with three restarts MakeHuman 20.2 mm
-  // (vertex 12.6 mm). A tracked frame takes about 1.6 times as long (MakeHuman 3.6 s against
-  // 2.3 s).
+  // The evaluator. Its cost weighs the body outside the silhouettes and the silhouettes outside
+  // the body equally (cost.a = 0.5, where the seed's Eq. 5 takes a > 0.5: larger a settles on
+  // bodies too small, inside the silhouettes). Full resolution renders at twice the camera's size
+  // (supersample 2): at whole pixels the cost near an answer is pixel noise, which stalls the
+  // refinement and ranks answers at random.
   HypothesisEvaluatorOptions evaluator = [] {
     HypothesisEvaluatorOptions o;
     o.cost.a = 0.5;
     o.supersample = 2;
     return o;
   }();
+  // InvalidArgument naming the first field out of its range.
   absl::Status Validate() const;
 };
 
@@ -186,8 +141,11 @@ struct FrameFit {
   bool stopped = false;  // cancelled or out of time: the best body so far
 };
 
+// The fitter of one sequence: its model, rig, evaluator and threads, and what the sequence has
+// established so far (the previous frame, the shape, their measurements).
 class SequenceFitter {
  public:
+  // Errors: no model or renderer, invalid options, a rig the evaluator refuses.
   static absl::StatusOr<std::unique_ptr<SequenceFitter>> Create(
       std::shared_ptr<const ScapeModel> model, const CameraRig& rig,
       std::shared_ptr<SilhouetteRenderer> renderer, const SequenceFitOptions& options);
@@ -267,7 +225,7 @@ class SequenceFitter {
   std::unique_ptr<HypothesisEvaluator> evaluator_;
   std::unique_ptr<Synthesizer> synthesizer_;  // for meshes and measurements
   SkeletonAnatomy anatomy_;                   // the model's, by the human naming
-  LimbSymmetry limbs_;                         // for the kinematic jumps
+  LimbSymmetry limbs_;                        // for the kinematic jumps
   // Every frame's fits run on these threads unless the caller's FitControl brings a team.
   std::unique_ptr<ForkJoinTeam> team_;
   bool have_previous_ = false;
