@@ -40,7 +40,6 @@ TEST(AnnealedSearch, FindsTheMinimumOfABowl) {
   for (int i = 0; i < 6; ++i) EXPECT_NEAR(r->best[i], 0.1 * (i - 2), 0.05) << i;
   // From a start costing ~165, within 0.5 after 12 layers.
   EXPECT_LT(r->best_cost, 0.5);
-  RecordProperty("best_cost", std::to_string(r->best_cost));
   EXPECT_EQ(r->evaluations, 150 * 12);
   ASSERT_EQ(r->layers.size(), 12u);
   // β keeps about half of the particles effective, and grows as the particles concentrate.
