@@ -8,7 +8,7 @@ add_library(scape_server
   request_validation.cc
   server.cc
   session.cc
-  worker_pool.cc)
+  strand_executor.cc)
 target_include_directories(scape_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_definitions(scape_server PRIVATE SCAPE_VERSION="${PROJECT_VERSION}")
 target_link_libraries(scape_server

@@ -1,7 +1,7 @@
 #pragma once
 
 // The state of one daemon that the service's handlers share: configuration, the engine (model,
-// renderer), sessions, jobs, the fitting and preparation pools, fit admission, metrics and the
+// renderer), sessions, jobs, the fitting and preparation executors, fit admission, metrics and the
 // streams open now (for shutdown).
 
 #include <atomic>
@@ -18,7 +18,7 @@
 #include "server/job_manager.h"
 #include "server/metrics.h"
 #include "server/session.h"
-#include "server/worker_pool.h"
+#include "server/strand_executor.h"
 
 namespace scape::server {
 
@@ -48,8 +48,8 @@ struct Daemon {
   Metrics metrics;
   SessionManager sessions;
   FitSlots slots;
-  std::unique_ptr<WorkerPool> fit_pool;
-  std::unique_ptr<WorkerPool> prep_pool;
+  std::unique_ptr<StrandExecutor> fit_pool;
+  std::unique_ptr<StrandExecutor> prep_pool;
   std::unique_ptr<JobManager> jobs;
   std::string token;  // empty: calls need no token
   std::atomic<bool> draining{false};

@@ -4,10 +4,10 @@
 // stream that fits frames for minutes would pin one of those threads, and fitting on them would
 // make gRPC's pool the fitting pool, sized by gRPC, not by the daemon. With the callback API no
 // thread belongs to a call: handlers and reactions return at once, and the work goes to the
-// daemon's two pools (server/worker_pool.h):
-//   - the preparation pool decodes and checks frames (PNG decoding, session set-up), off gRPC's
+// daemon's two strand executors (server/strand_executor.h):
+//   - the preparation executor decodes and checks frames (PNG decoding, session set-up), off gRPC's
 //     threads, since the gRPC guidance is that reactions never block;
-//   - the fitting pool (worker_threads) runs the fits: a session's frames one at a time on its
+//   - the fitting executor (worker_threads) runs the fits: a session's frames one at a time on its
 //     strand (tracking needs the previous frame), sessions in parallel, round robin.
 // Reactions only move messages and flags under a per-call mutex, and every Start*/Finish is issued
 // after that mutex is released (a reaction may run on another thread as soon as it is issued).
@@ -249,7 +249,7 @@ class FitReactor final : public grpc::ServerUnaryReactor {
   std::atomic<bool> cancel_{false};
   std::vector<DecodedFrame> frames_;
   std::shared_ptr<Session> session_;
-  std::shared_ptr<WorkerPool::Strand> strand_;
+  std::shared_ptr<StrandExecutor::Strand> strand_;
   SteadyClock::time_point ready_at_;
 };
 
@@ -514,7 +514,7 @@ class StreamFitReactor final
   grpc::CallbackServerContext* context_;
   CallLog log_;
   bool slot_ = false, registered_ = false;
-  std::shared_ptr<WorkerPool::Strand> prep_;
+  std::shared_ptr<StrandExecutor::Strand> prep_;
   std::atomic<bool> cancel_{false};
 
   std::mutex mu_;

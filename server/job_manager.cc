@@ -58,10 +58,10 @@ void Job::NotifyAndUnlock(std::unique_lock<std::mutex>& lock) {
   for (auto& [w, a] : actions) w->Act(a);
 }
 
-JobManager::JobManager(const Engine* engine, WorkerPool* fit_pool, FitSlots* slots, int max_queued,
-                       int max_retained)
+JobManager::JobManager(const Engine* engine, StrandExecutor* fit_executor, FitSlots* slots,
+                       int max_queued, int max_retained)
     : engine_(engine),
-      fit_pool_(fit_pool),
+      fit_executor_(fit_executor),
       slots_(slots),
       max_queued_(max_queued),
       max_retained_(max_retained) {}
@@ -140,7 +140,7 @@ void JobManager::Run(const std::shared_ptr<Job>& job) {
   }
   Log()->info("job={} label=\"{}\" state=RUNNING frames={}", job->id, job->label,
               job->frames_total);
-  std::shared_ptr<WorkerPool::Strand> strand = fit_pool_->NewStrand();
+  std::shared_ptr<StrandExecutor::Strand> strand = fit_executor_->NewStrand();
   for (int i = 0; i < job->frames_total; ++i)
     strand->Post([this, job, i] { FitFrameTask(job, i); });
   if (!strand->Post([this, job] { FinishTask(job); })) FinishTask(job);

@@ -1,7 +1,7 @@
 #pragma once
 
 // Batch fitting jobs (SubmitJob … ListJobs): a job is a private session fitted frame by frame on
-// the fitting pool once it holds a fit slot; it waits in a bounded queue until then. Jobs and
+// the fitting executor once it holds a fit slot; it waits in a bounded queue until then. Jobs and
 // their results are kept in memory; the oldest finished ones are forgotten beyond
 // max_retained_jobs.
 
@@ -22,7 +22,7 @@
 #include "server/fit_slots.h"
 #include "server/request_validation.h"
 #include "server/session.h"
-#include "server/worker_pool.h"
+#include "server/strand_executor.h"
 
 namespace scape::server {
 
@@ -72,7 +72,7 @@ struct Job {
 
 class JobManager {
  public:
-  JobManager(const Engine* engine, WorkerPool* fit_pool, FitSlots* slots, int max_queued,
+  JobManager(const Engine* engine, StrandExecutor* fit_executor, FitSlots* slots, int max_queued,
              int max_retained);
 
   // Queues the job (ResourceExhausted when max_queued jobs wait) and starts it when a slot is free.
@@ -103,7 +103,7 @@ class JobManager {
   void EvictLocked();
 
   const Engine* engine_;
-  WorkerPool* fit_pool_;
+  StrandExecutor* fit_executor_;
   FitSlots* slots_;
   const int max_queued_, max_retained_;
 

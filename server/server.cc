@@ -98,8 +98,8 @@ absl::StatusOr<std::unique_ptr<ScapeServer>> ScapeServer::Start(
   } else {
     credentials = grpc::InsecureServerCredentials();
   }
-  d->fit_pool = std::make_unique<WorkerPool>(config.WorkerThreads(), "fit");
-  d->prep_pool = std::make_unique<WorkerPool>(config.prep_threads, "prep");
+  d->fit_pool = std::make_unique<StrandExecutor>(config.WorkerThreads(), "fit");
+  d->prep_pool = std::make_unique<StrandExecutor>(config.prep_threads, "prep");
   d->jobs = std::make_unique<JobManager>(&d->engine, d->fit_pool.get(), &d->slots,
                                          config.max_queued_jobs, config.max_retained_jobs);
   JobManager* jobs = d->jobs.get();

@@ -3,7 +3,7 @@
 // Fitting sessions: a rig, fit options and one SequenceFitter (the tracking state), plus the
 // daemon-wide resources every session shares (Engine). Session::Fit is the one place a frame is
 // fitted, for streams, Fit calls and jobs alike; it runs on the session's strand of the fitting
-// pool, so a session's frames are fitted one at a time, in order.
+// executor, so a session's frames are fitted one at a time, in order.
 
 #include <atomic>
 #include <chrono>
@@ -23,7 +23,7 @@
 #include "scape/v1/fitting_service.pb.h"
 #include "server/metrics.h"
 #include "server/request_validation.h"
-#include "server/worker_pool.h"
+#include "server/strand_executor.h"
 
 namespace scape::server {
 
@@ -80,8 +80,8 @@ class Session {
   const v1::FitOptions& options() const { return options_proto_; }
   int64_t frames_fitted() const { return frames_fitted_.load(); }
 
-  // The fitting pool's strand of this session (set by whoever runs its frames).
-  std::shared_ptr<WorkerPool::Strand> strand;
+  // The fitting executor's strand of this session (set by whoever runs its frames).
+  std::shared_ptr<StrandExecutor::Strand> strand;
 
   // Streams: one at a time. TryAttach fails (FailedPrecondition) when one is attached.
   absl::Status TryAttach();

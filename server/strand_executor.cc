@@ -1,34 +1,34 @@
-#include "server/worker_pool.h"
+#include "server/strand_executor.h"
 
 #include <utility>
 
 namespace scape::server {
 
-WorkerPool::WorkerPool(int threads, std::string name) : name_(std::move(name)) {
+StrandExecutor::StrandExecutor(int threads, std::string name) : name_(std::move(name)) {
   if (threads < 1) threads = 1;
   for (int i = 0; i < threads; ++i) threads_.emplace_back([this] { Run(); });
 }
 
-WorkerPool::~WorkerPool() { Stop(); }
+StrandExecutor::~StrandExecutor() { Stop(); }
 
-std::shared_ptr<WorkerPool::Strand> WorkerPool::NewStrand() {
+std::shared_ptr<StrandExecutor::Strand> StrandExecutor::NewStrand() {
   return std::make_shared<Strand>(this);
 }
 
-bool WorkerPool::Strand::Post(std::function<void()> task) {
-  std::lock_guard<std::mutex> lock(pool_->mu_);
-  if (pool_->stopping_) return false;
+bool StrandExecutor::Strand::Post(std::function<void()> task) {
+  std::lock_guard<std::mutex> lock(executor_->mu_);
+  if (executor_->stopping_) return false;
   tasks_.push_back(std::move(task));
-  ++pool_->queued_;
+  ++executor_->queued_;
   if (!scheduled_) {
     scheduled_ = true;
-    pool_->ready_.push_back(shared_from_this());
-    pool_->cv_.notify_one();
+    executor_->ready_.push_back(shared_from_this());
+    executor_->cv_.notify_one();
   }
   return true;
 }
 
-void WorkerPool::Run() {
+void StrandExecutor::Run() {
   std::unique_lock<std::mutex> lock(mu_);
   for (;;) {
     cv_.wait(lock, [&] { return stopping_ || !ready_.empty(); });
@@ -56,7 +56,7 @@ void WorkerPool::Run() {
   }
 }
 
-void WorkerPool::Stop() {
+void StrandExecutor::Stop() {
   {
     std::lock_guard<std::mutex> lock(mu_);
     if (stopping_ && threads_.empty()) return;
@@ -68,12 +68,12 @@ void WorkerPool::Stop() {
   threads_.clear();
 }
 
-int WorkerPool::running() const {
+int StrandExecutor::running() const {
   std::lock_guard<std::mutex> lock(mu_);
   return running_;
 }
 
-int WorkerPool::queued() const {
+int StrandExecutor::queued() const {
   std::lock_guard<std::mutex> lock(mu_);
   return queued_;
 }
