@@ -5,6 +5,7 @@
 #include <limits>
 
 #include <Eigen/Cholesky>
+#include <opencv2/imgproc.hpp>
 
 #include "absl/strings/str_cat.h"
 #include "core/geometry/mesh_ops.h"
@@ -159,27 +160,18 @@ std::vector<Eigen::Vector2d> HorizontalSection(const TriMesh& mesh,
   return points;
 }
 
-double ConvexHullPerimeter(std::vector<Eigen::Vector2d> points) {
-  std::sort(points.begin(), points.end(), [](const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
-    return a.x() < b.x() || (a.x() == b.x() && a.y() < b.y());
-  });
-  points.erase(std::unique(points.begin(), points.end()), points.end());
-  const int n = static_cast<int>(points.size());
-  if (n < 2) return 0;
-  // Andrew's monotone chain: lower hull left to right, then upper hull right to left.
-  std::vector<Eigen::Vector2d> hull(2 * n);
-  int h = 0;
-  for (int i = 0; i < n; ++i) {
-    while (h >= 2 && Cross(hull[h - 2], hull[h - 1], points[i]) <= 0) --h;
-    hull[h++] = points[i];
-  }
-  for (int i = n - 2, lower = h + 1; i >= 0; --i) {
-    while (h >= lower && Cross(hull[h - 2], hull[h - 1], points[i]) <= 0) --h;
-    hull[h++] = points[i];
-  }
-  // hull[h − 1] == hull[0]: the closed polygon's edges.
+double ConvexHullPerimeter(const std::vector<Eigen::Vector2d>& points) {
+  if (points.size() < 2) return 0;
+  // The hull by cv::convexHull, which takes single-precision points; its perimeter in double
+  // precision from the points themselves (cv::arcLength would sum in single precision).
+  std::vector<cv::Point2f> p(points.size());
+  for (size_t i = 0; i < points.size(); ++i)
+    p[i] = {static_cast<float>(points[i].x()), static_cast<float>(points[i].y())};
+  std::vector<int> hull;
+  cv::convexHull(p, hull, /*clockwise=*/false, /*returnPoints=*/false);
+  const size_t n = hull.size();
   double perimeter = 0;
-  for (int i = 0; i + 1 < h; ++i) perimeter += (hull[i + 1] - hull[i]).norm();
+  for (size_t i = 0; i < n; ++i) perimeter += (points[hull[(i + 1) % n]] - points[hull[i]]).norm();
   return perimeter;
 }
 

@@ -92,9 +92,9 @@ absl::StatusOr<MeasurementJoints> FindMeasurementJoints(const Skeleton& skeleton
 std::vector<Eigen::Vector2d> HorizontalSection(const TriMesh& mesh,
                                                const std::vector<bool>& face_mask, double height);
 
-// Perimeter of the convex hull of 2D points (0 for fewer than two distinct points; twice the
-// distance for collinear points).
-double ConvexHullPerimeter(std::vector<Eigen::Vector2d> points);
+// Perimeter of the convex hull of 2D points, in their units (0 for fewer than two distinct points;
+// twice the distance for collinear points).
+double ConvexHullPerimeter(const std::vector<Eigen::Vector2d>& points);
 
 // ConvexHullPerimeter(HorizontalSection(...)): the girth a tape measure reads at that height.
 double SectionGirth(const TriMesh& mesh, const std::vector<bool>& face_mask, double height);

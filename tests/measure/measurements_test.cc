@@ -78,6 +78,24 @@ TEST(ConvexHullPerimeter, IsTheTapeAroundThePoints) {
   EXPECT_EQ(ConvexHullPerimeter({}), 0.0);
 }
 
+TEST(ConvexHullPerimeter, IsExactForASectionsRepeatedAndCollinearPoints) {
+  // A section has each cut point twice (once per face of the cut edge), equal up to rounding,
+  // points on the hull's edges and points inside: the hull is the polygon's.
+  const int n = 48;
+  std::vector<Eigen::Vector2d> pts;
+  const Eigen::Vector2d centre(0.3, -0.2);
+  for (int i = 0; i < n; ++i) {
+    const double t = 2 * kPi * i / n, u = 2 * kPi * (i + 1) / n;
+    const Eigen::Vector2d p = centre + Eigen::Vector2d(0.15 * std::cos(t), 0.1 * std::sin(t));
+    const Eigen::Vector2d q = centre + Eigen::Vector2d(0.15 * std::cos(u), 0.1 * std::sin(u));
+    pts.push_back(p);
+    pts.emplace_back(std::nextafter(p.x(), 1.0), std::nextafter(p.y(), -1.0));
+    for (double s : {0.25, 0.5, 0.75}) pts.push_back((1 - s) * p + s * q);
+    pts.push_back(0.5 * (p + centre));
+  }
+  EXPECT_NEAR(ConvexHullPerimeter(pts), PolygonPerimeter(0.15, 0.1, n), 1e-12);
+}
+
 TEST(SectionGirth, PrismAndSphereSectionsHaveTheirKnownPerimeters) {
   TriMesh prism;
   AddPrism(&prism, 0.1, -0.2, 0.15, 0.1, 0.0, 1.0, 48);
