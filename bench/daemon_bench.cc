@@ -1,10 +1,10 @@
 // Frames per second through scaped against fitting in-process (issue 6 §7), with 1 and 4
 // concurrent streams: the same frames, the same fit options (so the same evaluations), the same
 // number of fitting threads. In-process: one SequenceFitter per stream, each on its own thread,
-// fed the masks directly. Daemon: an in-process ScapeServer on a loopback port with one worker
-// per stream, each stream a session fed PNGs through StreamFit by its own client thread (gRPC,
-// PNG decoding, validation and result conversion included). Each configuration runs --repeats
-// times, interleaved, and the best run of each side is kept (the machine may be shared).
+// fed the masks directly. Daemon: an in-process scape::server::Daemon on a loopback port with one
+// worker per stream, each stream a session fed PNGs through StreamFit by its own client thread
+// (gRPC, PNG decoding, validation and result conversion included). Each configuration runs
+// --repeats times, interleaved, and the best run of each side is kept (the machine may be shared).
 //
 //   build/bench/daemon_bench [--model out/default.scape] [--frames 6] [--streams 1,4]
 //                            [--out out/bench/daemon_bench.json]
@@ -32,7 +32,7 @@
 #include "proto/model_io.h"
 #include "proto/service_convert.h"
 #include "scape/v1/fitting_service.grpc.pb.h"
-#include "server/server.h"
+#include "server/daemon.h"
 
 namespace {
 
@@ -125,7 +125,7 @@ Run ThroughDaemon(const Workload& w, const scape::v1::FitOptions& options, int s
   c.worker_threads = streams;
   c.max_concurrent_fits = streams;
   c.log_level = "warn";
-  auto server = scape::server::ScapeServer::Start(c, w.model).value();
+  auto server = scape::server::Daemon::Start(c, w.model).value();
   const std::string target = "127.0.0.1:" + std::to_string(server->port());
   std::vector<int64_t> evaluations(streams, 0);
   // Sessions first (set-up is not fitting), then all streams at once.

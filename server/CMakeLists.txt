@@ -1,12 +1,14 @@
-# server: `scaped`, the fitting daemon — the service, sessions, jobs, pools, metrics — as a
+# server: `scaped`, the fitting daemon — the service, sessions, jobs, executors, metrics — as a
 # library (scape_server, which tests start in-process) and a thin main. Depends on everything below.
 add_library(scape_server
   config.cc
+  daemon.cc
+  daemon_state.cc
   fitting_service.cc
   job_manager.cc
   metrics.cc
+  model_engine.cc
   request_validation.cc
-  server.cc
   session.cc
   strand_executor.cc)
 target_include_directories(scape_server PUBLIC ${PROJECT_SOURCE_DIR})

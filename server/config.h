@@ -11,13 +11,13 @@
 namespace scape::server {
 
 struct ServerConfig {
-  // host:port to listen on; port 0 picks a free one (ScapeServer::port() tells which).
+  // host:port to listen on; port 0 picks a free one (Daemon::port() tells which).
   std::string listen_address = "127.0.0.1:50051";
-  // The model file loaded once at start (a model given to ScapeServer::Start directly wins).
+  // The model file loaded once at start (a model given to Daemon::Start directly wins).
   std::string model_path = "out/default.scape";
   // Silhouette renderer of the fits: "cpu" (the CPU rasterizer, fastest) or "osmesa".
   std::string renderer = "cpu";
-  // Threads of the fitting pool: frames fitted at once, >= 1 (0 = one per core).
+  // Threads of the fitting executor: frames fitted at once, >= 1 (0 = one per core).
   int worker_threads = 0;
   // Threads that decode and check requests (PNG decoding, session set-up), >= 1.
   int prep_threads = 1;

@@ -1,64 +1,66 @@
 #pragma once
 
-// The state of one daemon that the service's handlers share: configuration, the engine (model,
-// renderer), sessions, jobs, the fitting and preparation executors, fit admission, metrics and the
-// streams open now (for shutdown).
+// One scaped daemon in a process: it loads the model once, builds the daemon's state and executors,
+// listens (with TLS and a token when configured) and serves the fitting service, grpc.health.v1 and
+// reflection, until it shuts down. Tests start it in-process on port 0; `scaped` (scaped_main.cc)
+// wraps it with flags and signals.
 
-#include <atomic>
+#include <condition_variable>
 #include <memory>
 #include <mutex>
-#include <set>
 #include <string>
+#include <thread>
 
 #include <grpcpp/grpcpp.h>
 
-#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "core/body/scape_model.h"
+#include "core/fit/sequence_fitter.h"
 #include "server/config.h"
-#include "server/fit_slots.h"
-#include "server/job_manager.h"
-#include "server/metrics.h"
-#include "server/session.h"
-#include "server/strand_executor.h"
 
 namespace scape::server {
 
-// Trailing metadata of StreamFit: the count of frames the stream accepted.
-inline constexpr char kFramesAcceptedKey[] = "scape-frames-accepted";
+struct DaemonState;
+class FittingService;
 
-// The one conversion of core statuses into gRPC ones (codes are numbered alike).
-inline grpc::Status ToGrpcStatus(const absl::Status& s) {
-  return grpc::Status(static_cast<grpc::StatusCode>(s.code()), std::string(s.message()));
-}
+// The fit options a request's unset FitOptions fields take: those of `scape fit` (cold 250
+// particles × 12 layers, tracked 120 × 6 starting at half resolution) with `threads` per frame.
+SequenceFitOptions DefaultFitOptions(int threads);
 
-// A stream that must stop accepting frames when the daemon shuts down.
-class Drainable {
+// The running daemon: owns the gRPC server, the fitting service, the daemon state and the reaper
+// of idle sessions.
+class Daemon {
  public:
-  virtual ~Drainable() = default;
-  virtual void Drain() = 0;
-};
+  // Validates the config, loads the model (unless `model` is given), reads the TLS files and the
+  // token, and starts listening. Errors name the flag or file at fault.
+  static absl::StatusOr<std::unique_ptr<Daemon>> Start(
+      const ServerConfig& config, std::shared_ptr<const ScapeModel> model = nullptr);
+  ~Daemon();  // Shutdown(0) when not shut down yet
 
-struct Daemon {
-  explicit Daemon(const ServerConfig& c)
-      : config(c),
-        sessions(c.max_sessions, c.idle_session_timeout_s),
-        slots(c.max_concurrent_fits) {}
+  // The port bound (the configured one, or the one picked for port 0).
+  int port() const { return port_; }
+  // The address clients use: the listen host with the bound port.
+  std::string address() const;
 
-  ServerConfig config;
-  Engine engine;
-  Metrics metrics;
-  SessionManager sessions;
-  FitSlots slots;
-  std::unique_ptr<StrandExecutor> fit_pool;
-  std::unique_ptr<StrandExecutor> prep_pool;
-  std::unique_ptr<JobManager> jobs;
-  std::string token;  // empty: calls need no token
-  std::atomic<bool> draining{false};
+  // Graceful shutdown: health turns NOT_SERVING, new calls are refused, streams stop accepting
+  // frames and answer the ones they accepted, queued jobs are cancelled; in-flight work gets
+  // `grace_s` seconds, then it is cancelled (fits stop within one annealing layer). Returns when
+  // every call has ended and the executors are stopped. Idempotent.
+  void Shutdown(double grace_s);
 
-  std::mutex streams_mu;
-  std::set<Drainable*> streams;
+ private:
+  Daemon() = default;
 
-  // UNAUTHENTICATED unless the call carries `authorization: Bearer <token>` (when a token is set).
-  grpc::Status CheckAuth(const grpc::CallbackServerContext* context) const;
+  std::unique_ptr<DaemonState> state_;
+  std::unique_ptr<FittingService> service_;
+  std::unique_ptr<grpc::Server> server_;
+  int port_ = 0;
+  std::string host_;
+  std::thread reaper_;
+  std::mutex mu_;
+  std::condition_variable cv_;
+  bool stopping_ = false;
+  bool shut_down_ = false;
 };
 
 }  // namespace scape::server

@@ -25,6 +25,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "proto/service_convert.h"
+#include "server/grpc_status.h"
 #include "server/request_validation.h"
 
 #ifndef SCAPE_VERSION
@@ -57,7 +58,7 @@ double DeadlineBudget(const grpc::CallbackServerContext* context) {
 // The request log line and metrics of one call.
 class CallLog {
  public:
-  CallLog(Daemon* d, const char* method, const grpc::CallbackServerContext* context)
+  CallLog(DaemonState* d, const char* method, const grpc::CallbackServerContext* context)
       : d_(d), method_(method), peer_(context->peer()), start_(SteadyClock::now()) {}
 
   // Records the outcome; returns `status` for Finish.
@@ -75,7 +76,7 @@ class CallLog {
   }
 
  private:
-  Daemon* d_;
+  DaemonState* d_;
   const char* method_;
   std::string peer_;
   SteadyClock::time_point start_;
@@ -94,7 +95,7 @@ Status Unavailable() {
 }
 
 // The auth check and, for calls that start work, the shutdown check.
-Status Admit(const Daemon* d, const grpc::CallbackServerContext* context, bool starts_work) {
+Status Admit(const DaemonState* d, const grpc::CallbackServerContext* context, bool starts_work) {
   Status s = d->CheckAuth(context);
   if (s.ok() && starts_work && d->draining.load()) return Unavailable();
   return s;
@@ -108,7 +109,7 @@ struct Setup {
   std::optional<BodyParams> start;
 };
 
-absl::StatusOr<Setup> ParseSetup(const Daemon* d, bool has_rig, const v1::Rig& rig,
+absl::StatusOr<Setup> ParseSetup(const DaemonState* d, bool has_rig, const v1::Rig& rig,
                                  const v1::FitOptions& options, const v1::BodyParams& start) {
   Setup out;
   if (!has_rig) return absl::InvalidArgumentError("rig: missing");
@@ -129,7 +130,7 @@ absl::StatusOr<Setup> ParseSetup(const Daemon* d, bool has_rig, const v1::Rig& r
   return out;
 }
 
-absl::Status CheckFrameCount(const Daemon* d, int n) {
+absl::Status CheckFrameCount(const DaemonState* d, int n) {
   if (n == 0) return absl::InvalidArgumentError("frames: no frames");
   if (n > d->config.max_frames_per_request)
     return absl::InvalidArgumentError(absl::StrCat("frames: ", n, " frames, at most ",
@@ -139,7 +140,7 @@ absl::Status CheckFrameCount(const Daemon* d, int n) {
 
 // Decodes every frame of a Fit or job, indices strictly increasing.
 absl::StatusOr<std::vector<DecodedFrame>> DecodeFrames(
-    const Daemon* d, const google::protobuf::RepeatedPtrField<v1::Frame>& frames,
+    const DaemonState* d, const google::protobuf::RepeatedPtrField<v1::Frame>& frames,
     const CameraRig& rig) {
   std::vector<DecodedFrame> out;
   out.reserve(frames.size());
@@ -161,7 +162,7 @@ absl::StatusOr<std::vector<DecodedFrame>> DecodeFrames(
 // finishes the call.
 class FitReactor final : public grpc::ServerUnaryReactor {
  public:
-  FitReactor(Daemon* d, grpc::CallbackServerContext* context, const v1::FitRequest* request,
+  FitReactor(DaemonState* d, grpc::CallbackServerContext* context, const v1::FitRequest* request,
              v1::FitResponse* response)
       : d_(d), context_(context), request_(request), response_(response), log_(d, "Fit", context) {
     Status s = Admit(d_, context_, true);
@@ -181,7 +182,7 @@ class FitReactor final : public grpc::ServerUnaryReactor {
                                 ") fits are running: retry later"));
       }
     }
-    if (s.ok() && !d_->prep_pool->NewStrand()->Post([this] { Prepare(); })) s = Unavailable();
+    if (s.ok() && !d_->prep_executor->NewStrand()->Post([this] { Prepare(); })) s = Unavailable();
     if (!s.ok()) Finish(log_.Done(s));
   }
 
@@ -200,7 +201,7 @@ class FitReactor final : public grpc::ServerUnaryReactor {
                                    setup_.fields, setup_.start ? &*setup_.start : nullptr);
     if (!session.ok()) return Complete(ToGrpcStatus(session.status()));
     session_ = std::move(*session);
-    strand_ = d_->fit_pool->NewStrand();
+    strand_ = d_->fit_executor->NewStrand();
     ready_at_ = SteadyClock::now();
     if (!strand_->Post([this] { FitTask(0); })) Complete(Unavailable());
   }
@@ -239,7 +240,7 @@ class FitReactor final : public grpc::ServerUnaryReactor {
     Finish(log_.Done(s, absl::StrCat("frames=", request_->frames_size())));
   }
 
-  Daemon* d_;
+  DaemonState* d_;
   grpc::CallbackServerContext* context_;
   const v1::FitRequest* request_;
   v1::FitResponse* response_;
@@ -261,7 +262,7 @@ class StreamFitReactor final
     : public grpc::ServerBidiReactor<v1::StreamFitRequest, v1::StreamFitResponse>,
       public Drainable {
  public:
-  StreamFitReactor(Daemon* d, grpc::CallbackServerContext* context)
+  StreamFitReactor(DaemonState* d, grpc::CallbackServerContext* context)
       : d_(d), context_(context), log_(d, "StreamFit", context) {
     Status s = Admit(d_, context_, true);
     if (s.ok()) {
@@ -278,7 +279,7 @@ class StreamFitReactor final
       Finish(log_.Done(s));
       return;
     }
-    prep_ = d_->prep_pool->NewStrand();
+    prep_ = d_->prep_executor->NewStrand();
     {
       std::lock_guard<std::mutex> lock(d_->streams_mu);
       d_->streams.insert(this);
@@ -510,7 +511,7 @@ class StreamFitReactor final
     }));
   }
 
-  Daemon* d_;
+  DaemonState* d_;
   grpc::CallbackServerContext* context_;
   CallLog log_;
   bool slot_ = false, registered_ = false;
@@ -535,7 +536,7 @@ class StreamFitReactor final
 // WatchJob: its state lives under the job's mutex (see JobWatcher).
 class WatchJobReactor final : public grpc::ServerWriteReactor<v1::JobUpdate>, public JobWatcher {
  public:
-  WatchJobReactor(Daemon* d, grpc::CallbackServerContext* context,
+  WatchJobReactor(DaemonState* d, grpc::CallbackServerContext* context,
                   const v1::WatchJobRequest* request)
       : log_(d, "WatchJob", context), include_results_(request->include_results()) {
     Status s = Admit(d, context, false);
@@ -636,22 +637,6 @@ class WatchJobReactor final : public grpc::ServerWriteReactor<v1::JobUpdate>, pu
 
 // ------------------------------------------------------------------------------------------------
 
-grpc::Status Daemon::CheckAuth(const grpc::CallbackServerContext* context) const {
-  if (token.empty()) return Status::OK;
-  const auto& md = context->client_metadata();
-  const auto it = md.find("authorization");
-  if (it == md.end())
-    return Status(StatusCode::UNAUTHENTICATED,
-                  "authorization: missing; this daemon needs `authorization: Bearer <token>`");
-  const std::string value(it->second.data(), it->second.size());
-  const std::string want = "Bearer " + token;
-  // Constant-time comparison of equal-length strings.
-  unsigned char diff = value.size() == want.size() ? 0 : 1;
-  for (size_t i = 0; i < value.size() && i < want.size(); ++i) diff |= value[i] ^ want[i];
-  if (diff != 0) return Status(StatusCode::UNAUTHENTICATED, "authorization: wrong token");
-  return Status::OK;
-}
-
 grpc::ServerUnaryReactor* FittingService::GetModelInfo(grpc::CallbackServerContext* context,
                                                        const v1::GetModelInfoRequest* request,
                                                        v1::ModelInfo* response) {
@@ -689,9 +674,9 @@ grpc::ServerUnaryReactor* FittingService::CreateSession(grpc::CallbackServerCont
   if (!st.ok()) return Reply(context, *log, ToGrpcStatus(st));
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
   auto shared = std::make_shared<Setup>(std::move(*setup));
-  Daemon* d = d_;
+  DaemonState* d = d_;
   const bool posted =
-      d_->prep_pool->NewStrand()->Post([d, request, response, reactor, log, shared] {
+      d_->prep_executor->NewStrand()->Post([d, request, response, reactor, log, shared] {
         auto session =
             Session::Create(&d->engine, NewId("s-"), request->label(), shared->rig, shared->options,
                             shared->fields, shared->start ? &*shared->start : nullptr);
@@ -701,7 +686,7 @@ grpc::ServerUnaryReactor* FittingService::CreateSession(grpc::CallbackServerCont
           return;
         }
         std::shared_ptr<Session> s = std::move(*session);
-        s->strand = d->fit_pool->NewStrand();
+        s->strand = d->fit_executor->NewStrand();
         d->sessions.Insert(s);
         response->set_session_id(s->id());
         *response->mutable_options() = s->options();
@@ -755,9 +740,9 @@ grpc::ServerUnaryReactor* FittingService::SubmitJob(grpc::CallbackServerContext*
   if (!st.ok()) return Reply(context, *log, ToGrpcStatus(st));
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
   auto shared = std::make_shared<Setup>(std::move(*setup));
-  Daemon* d = d_;
+  DaemonState* d = d_;
   const bool posted =
-      d_->prep_pool->NewStrand()->Post([d, request, response, reactor, log, shared] {
+      d_->prep_executor->NewStrand()->Post([d, request, response, reactor, log, shared] {
         auto frames = DecodeFrames(d, request->frames(), shared->rig);
         if (!frames.ok()) {
           reactor->Finish(log->Done(ToGrpcStatus(frames.status())));
@@ -849,10 +834,10 @@ grpc::ServerUnaryReactor* FittingService::Render(grpc::CallbackServerContext* co
   auto body = BodyParamsFromProto(request->body(), *d_->engine.model, "body");
   if (!body.ok()) return Reply(context, *log, ToGrpcStatus(body.status()));
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  Daemon* d = d_;
+  DaemonState* d = d_;
   std::shared_ptr<Session> s = *session;
   auto params = std::make_shared<BodyParams>(std::move(*body));
-  const bool posted = d_->prep_pool->NewStrand()->Post([d, response, reactor, log, s, params] {
+  const bool posted = d_->prep_executor->NewStrand()->Post([d, response, reactor, log, s, params] {
     auto masks = d->engine.RenderBody(*params, s->rig().cameras);
     if (!masks.ok()) {
       reactor->Finish(log->Done(ToGrpcStatus(masks.status())));
@@ -885,8 +870,8 @@ grpc::ServerUnaryReactor* FittingService::GetMetrics(grpc::CallbackServerContext
     response->set_streams_open(static_cast<int>(d_->streams.size()));
   }
   response->set_fits_admitted(d_->slots.in_use());
-  response->set_frames_running(d_->fit_pool->running());
-  response->set_frames_queued(d_->fit_pool->queued());
+  response->set_frames_running(d_->fit_executor->running());
+  response->set_frames_queued(d_->fit_executor->queued());
   response->set_jobs_queued(d_->jobs->queued());
   response->set_jobs_running(d_->jobs->running());
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();

@@ -2,16 +2,19 @@
 
 // The gRPC service of scaped (scape/v1/fitting_service.proto): a thin class whose handlers check
 // the caller, parse the request (proto/service_convert.h, server/request_validation.h) and hand the
-// work to the daemon's pools (server/daemon.h). Design notes are in fitting_service.cc.
+// work to the daemon's executors (server/daemon_state.h). Design notes are in fitting_service.cc.
 
 #include "scape/v1/fitting_service.grpc.pb.h"
-#include "server/daemon.h"
+#include "server/daemon_state.h"
 
 namespace scape::server {
 
+// Trailing metadata of StreamFit: the count of frames the stream accepted (decimal).
+inline constexpr char kFramesAcceptedKey[] = "scape-frames-accepted";
+
 class FittingService final : public v1::ScapeFitter::CallbackService {
  public:
-  explicit FittingService(Daemon* daemon) : d_(daemon) {}
+  explicit FittingService(DaemonState* daemon) : d_(daemon) {}
 
   grpc::ServerUnaryReactor* GetModelInfo(grpc::CallbackServerContext* context,
                                          const v1::GetModelInfoRequest* request,
@@ -47,7 +50,7 @@ class FittingService final : public v1::ScapeFitter::CallbackService {
                                        v1::Metrics* response) override;
 
  private:
-  Daemon* d_;
+  DaemonState* d_;
 };
 
 }  // namespace scape::server

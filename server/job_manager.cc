@@ -58,7 +58,7 @@ void Job::NotifyAndUnlock(std::unique_lock<std::mutex>& lock) {
   for (auto& [w, a] : actions) w->Act(a);
 }
 
-JobManager::JobManager(const Engine* engine, StrandExecutor* fit_executor, FitSlots* slots,
+JobManager::JobManager(const ModelEngine* engine, StrandExecutor* fit_executor, FitSlots* slots,
                        int max_queued, int max_retained)
     : engine_(engine),
       fit_executor_(fit_executor),

@@ -72,8 +72,8 @@ struct Job {
 
 class JobManager {
  public:
-  JobManager(const Engine* engine, StrandExecutor* fit_executor, FitSlots* slots, int max_queued,
-             int max_retained);
+  JobManager(const ModelEngine* engine, StrandExecutor* fit_executor, FitSlots* slots,
+             int max_queued, int max_retained);
 
   // Queues the job (ResourceExhausted when max_queued jobs wait) and starts it when a slot is free.
   absl::StatusOr<std::shared_ptr<Job>> Submit(std::shared_ptr<Job> job);
@@ -102,7 +102,7 @@ class JobManager {
   void FinishTask(const std::shared_ptr<Job>& job);
   void EvictLocked();
 
-  const Engine* engine_;
+  const ModelEngine* engine_;
   StrandExecutor* fit_executor_;
   FitSlots* slots_;
   const int max_queued_, max_retained_;

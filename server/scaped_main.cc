@@ -1,6 +1,6 @@
 // scaped: the fitting daemon. Options come from flags and, with --config, from a TOML/INI file
 // whose keys are the flag names (flags given on the command line win). SIGTERM or SIGINT shuts it
-// down gracefully (ScapeServer::Shutdown with --shutdown-grace); a second signal cuts the grace
+// down gracefully (Daemon::Shutdown with --shutdown-grace); a second signal cuts the grace
 // short. Exit codes: 0 after a shutdown, 2 for bad options, 1 when it cannot start.
 
 #include <pthread.h>
@@ -16,7 +16,7 @@
 #include <spdlog/spdlog.h>
 #include <CLI/CLI.hpp>
 
-#include "server/server.h"
+#include "server/daemon.h"
 
 namespace {
 
@@ -157,7 +157,7 @@ int main(int argc, char** argv) {
   sigaddset(&signals, SIGINT);
   pthread_sigmask(SIG_BLOCK, &signals, nullptr);
 
-  auto server = scape::server::ScapeServer::Start(c);
+  auto server = scape::server::Daemon::Start(c);
   if (!server.ok()) {
     std::cerr << "scaped: error: " << server.status().message() << "\n";
     return server.status().code() == absl::StatusCode::kInvalidArgument ? 2 : 1;

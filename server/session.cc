@@ -23,18 +23,7 @@ std::string NewId(const char* prefix) {
   return absl::StrFormat("%s%016x", prefix, rng());
 }
 
-absl::StatusOr<std::vector<cv::Mat>> Engine::RenderBody(const BodyParams& params,
-                                                        const std::vector<Camera>& cameras) const {
-  BodyMesh body;
-  if (absl::Status s = synthesizer->Synthesize(params, &body); !s.ok()) return s;
-  std::vector<cv::Mat> masks;
-  if (absl::Status s = renderer->Render(body.vertices, model->template_mesh.faces, cameras, &masks);
-      !s.ok())
-    return s;
-  return masks;
-}
-
-absl::StatusOr<std::shared_ptr<Session>> Session::Create(const Engine* engine, std::string id,
+absl::StatusOr<std::shared_ptr<Session>> Session::Create(const ModelEngine* engine, std::string id,
                                                          std::string label, const CameraRig& rig,
                                                          const SequenceFitOptions& options,
                                                          ResultFields fields,

@@ -1,9 +1,9 @@
 #pragma once
 
-// Fitting sessions: a rig, fit options and one SequenceFitter (the tracking state), plus the
-// daemon-wide resources every session shares (Engine). Session::Fit is the one place a frame is
-// fitted, for streams, Fit calls and jobs alike; it runs on the session's strand of the fitting
-// executor, so a session's frames are fitted one at a time, in order.
+// Fitting sessions: a rig, fit options and one SequenceFitter (the tracking state), fitted with the
+// daemon's ModelEngine. Session::Fit is the one place a frame is fitted, for streams, Fit calls and
+// jobs alike; it runs on the session's strand of the fitting executor, so a session's frames are
+// fitted one at a time, in order.
 
 #include <atomic>
 #include <chrono>
@@ -17,11 +17,9 @@
 #include <spdlog/spdlog.h>
 
 #include "absl/status/statusor.h"
-#include "core/body/synthesizer.h"
 #include "core/fit/sequence_fitter.h"
-#include "core/raster/silhouette_renderer.h"
 #include "scape/v1/fitting_service.pb.h"
-#include "server/metrics.h"
+#include "server/model_engine.h"
 #include "server/request_validation.h"
 #include "server/strand_executor.h"
 
@@ -35,22 +33,6 @@ std::shared_ptr<spdlog::logger> Log();
 // A random id with a prefix ("s-" sessions, "j-" jobs): 16 hex digits.
 std::string NewId(const char* prefix);
 
-// What every fit of the daemon shares: the model, loaded once and read-only, its synthesizer (for
-// result meshes and Render) and the renderer.
-struct Engine {
-  std::shared_ptr<const ScapeModel> model;
-  std::string model_path;
-  std::shared_ptr<SilhouetteRenderer> renderer;
-  std::string renderer_name;
-  std::unique_ptr<Synthesizer> synthesizer;
-  SequenceFitOptions defaults;  // FitOptions fields a request leaves unset
-  Metrics* metrics = nullptr;
-
-  // Full-resolution silhouettes of a body in `cameras` (CV_8UC1, 255 = body).
-  absl::StatusOr<std::vector<cv::Mat>> RenderBody(const BodyParams& params,
-                                                  const std::vector<Camera>& cameras) const;
-};
-
 // What results carry besides the body (FitOptions.return_*).
 struct ResultFields {
   bool vertices = false, silhouettes = false, rest_joints = false;
@@ -62,7 +44,7 @@ struct ResultFields {
 class Session {
  public:
   // Builds the fitter; `start` (may be null) is the first frame's starting body.
-  static absl::StatusOr<std::shared_ptr<Session>> Create(const Engine* engine, std::string id,
+  static absl::StatusOr<std::shared_ptr<Session>> Create(const ModelEngine* engine, std::string id,
                                                          std::string label, const CameraRig& rig,
                                                          const SequenceFitOptions& options,
                                                          ResultFields fields,
@@ -98,7 +80,7 @@ class Session {
  private:
   Session() = default;
 
-  const Engine* engine_ = nullptr;
+  const ModelEngine* engine_ = nullptr;
   std::string id_, label_;
   CameraRig rig_;
   v1::FitOptions options_proto_;

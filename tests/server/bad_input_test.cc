@@ -113,7 +113,7 @@ class BadInputTest : public ::testing::Test {
     EXPECT_THAT(s.error_message(), HasSubstr(message));
   }
 
-  std::unique_ptr<server::ScapeServer> server_;
+  std::unique_ptr<server::Daemon> server_;
   std::unique_ptr<v1::ScapeFitter::Stub> stub_;
   CameraRig rig_ = SmallRing();
   std::vector<v1::Frame> good_;

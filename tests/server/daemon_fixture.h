@@ -17,13 +17,13 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "core/body/synthesizer.h"
-#include "core/databases/tube_model.h"
 #include "core/camera/rig_io.h"
+#include "core/databases/tube_model.h"
 #include "core/raster/cpu_rasterizer.h"
 #include "proto/service_convert.h"
 #include "scape/v1/fitting_service.grpc.pb.h"
 #include "server/daemon.h"
-#include "server/server.h"
+#include "server/fitting_service.h"
 
 namespace scape::testing {
 
@@ -120,8 +120,8 @@ inline server::ServerConfig TestConfig() {
   return c;
 }
 
-inline std::unique_ptr<server::ScapeServer> StartServer(const server::ServerConfig& config) {
-  auto s = server::ScapeServer::Start(config, TubeModelForServer());
+inline std::unique_ptr<server::Daemon> StartServer(const server::ServerConfig& config) {
+  auto s = server::Daemon::Start(config, TubeModelForServer());
   EXPECT_TRUE(s.ok()) << s.status();
   return s.ok() ? std::move(*s) : nullptr;
 }

@@ -76,7 +76,7 @@ class DaemonTest : public ::testing::Test {
     ASSERT_NE(server_, nullptr);
     stub_ = Stub(server_->port());
   }
-  std::unique_ptr<server::ScapeServer> server_;
+  std::unique_ptr<server::Daemon> server_;
   std::unique_ptr<v1::ScapeFitter::Stub> stub_;
   CameraRig rig_ = SmallRing();
 };

@@ -1,0 +1,16 @@
+#include "server/model_engine.h"
+
+namespace scape::server {
+
+absl::StatusOr<std::vector<cv::Mat>> ModelEngine::RenderBody(
+    const BodyParams& params, const std::vector<Camera>& cameras) const {
+  BodyMesh body;
+  if (absl::Status s = synthesizer->Synthesize(params, &body); !s.ok()) return s;
+  std::vector<cv::Mat> masks;
+  if (absl::Status s = renderer->Render(body.vertices, model->template_mesh.faces, cameras, &masks);
+      !s.ok())
+    return s;
+  return masks;
+}
+
+}  // namespace scape::server
