@@ -11,6 +11,7 @@
 #include "core/camera/rig_io.h"
 #include "core/capture/bvh.h"
 #include "core/capture/fit_json.h"
+#include "core/capture/fit_output.h"
 #include "core/geometry/mesh_io.h"
 #include "core/silhouette/silhouette.h"
 #include "core/util/file_io.h"
@@ -127,6 +128,7 @@ absl::StatusOr<std::unique_ptr<ResultWriter>> ResultWriter::Create(const OutputO
   w->options_ = options;
   w->sequence_ = sequence;
   w->evaluate_ = evaluate && sequence != nullptr && sequence->ground_truth.has_value();
+  w->model_path_ = info.model_path();
   if (options.NeedsTemplate(w->evaluate_)) {
     if (info.template_faces_size() != 3 * info.faces())
       return absl::InternalError("model info without the template's faces");
@@ -138,22 +140,20 @@ absl::StatusOr<std::unique_ptr<ResultWriter>> ResultWriter::Create(const OutputO
     SCAPE_ASSIGN_OR_RETURN(Skeleton sk, SkeletonFromProto(info));
     w->skeleton_ = std::move(sk);
   }
-  if (!options.out.empty()) {
-    std::error_code ec;
-    fs::create_directories(options.out, ec);
-    if (options.meshes) fs::create_directories(fs::path(options.out) / "meshes", ec);
-    if (ec)
-      return absl::InternalError(absl::StrCat(options.out, ": cannot create: ", ec.message()));
-    const std::string path = (fs::path(options.out) / "frames.jsonl").string();
-    w->jsonl_.open(path);
-    if (!w->jsonl_) return absl::InternalError(path + ": cannot write");
-  }
+  FitOutputOptions oo;
+  oo.folder = options.out;
+  oo.meshes = options.meshes;
+  oo.overlays = options.overlays;
+  oo.bvh = options.bvh;
+  oo.fps = options.fps;
+  oo.count_failures = true;
+  SCAPE_ASSIGN_OR_RETURN(w->output_, FitOutputWriter::Create(oo));
   return w;
 }
 
 absl::Status ResultWriter::Add(const v1::FrameResult& result) {
   if (result.has_error()) {
-    ++failed_;
+    output_->AddFailure();
     return absl::OkStatus();
   }
   SCAPE_ASSIGN_OR_RETURN(FrameFit fit, FrameFitFromProto(result));
@@ -166,6 +166,7 @@ absl::Status ResultWriter::Add(const v1::FrameResult& result) {
     m.faces = faces_;
     mesh = std::move(m);
   }
+  std::optional<FrameAccuracy> accuracy;
   if (evaluate_) {
     for (const FrameGroundTruth& g : sequence_->ground_truth->frames) {
       if (g.frame != fit.frame) continue;
@@ -174,47 +175,31 @@ absl::Status ResultWriter::Add(const v1::FrameResult& result) {
         auto t = ReadMesh((fs::path(sequence_->folder) / g.vertices_file).string());
         if (t.ok()) truth = std::move(t->vertices);
       }
-      const FrameAccuracy a =
-          CompareFrame(fit, mesh ? &*mesh : nullptr, g, truth ? &*truth : nullptr);
-      accuracy_.push_back(a);
-      accuracy_by_frame_[fit.frame] = a;
+      accuracy = CompareFrame(fit, mesh ? &*mesh : nullptr, g, truth ? &*truth : nullptr);
+      accuracy_by_frame_[fit.frame] = *accuracy;
       break;
     }
   }
-  if (!options_.out.empty()) {
-    jsonl_ << FrameFitToJson(fit) << "\n";
-    if (!jsonl_) return absl::InternalError(options_.out + "/frames.jsonl: cannot write");
-    if (options_.meshes && mesh)
-      SCAPE_RETURN_IF_ERROR(WriteMesh(
-          (fs::path(options_.out) / "meshes" / absl::StrFormat("%06d.ply", fit.frame)).string(),
-          *mesh));
-    if (options_.overlays && sequence_ != nullptr && result.silhouettes_size() > 0) {
-      const LocalFrame* local = nullptr;
-      for (const LocalFrame& f : sequence_->frames)
-        if (f.index == fit.frame) local = &f;
-      const fs::path dir = fs::path(options_.out) / "overlays" / absl::StrFormat("%06d", fit.frame);
-      std::error_code ec;
-      fs::create_directories(dir, ec);
-      for (const v1::Silhouette& s : result.silhouettes()) {
-        const int c = sequence_->rig.Find(s.camera());
-        if (c < 0 || local == nullptr || local->paths[c].empty()) continue;
-        const Camera& camera = sequence_->rig.cameras[c];
-        SCAPE_ASSIGN_OR_RETURN(cv::Mat observed, LoadSilhouette(local->paths[c], camera));
-        SCAPE_ASSIGN_OR_RETURN(cv::Mat fitted,
-                               DecodeSilhouette(s.png(), camera, "result silhouette " + s.camera(),
-                                                /*require_single_channel=*/true));
-        const std::string path = (dir / (s.camera() + ".png")).string();
-        if (!cv::imwrite(path, SilhouetteOverlay(fitted, observed)))
-          return absl::InternalError(path + ": cannot write");
-      }
+  std::vector<FitOverlay> overlays;
+  if (!options_.out.empty() && options_.overlays && sequence_ != nullptr &&
+      result.silhouettes_size() > 0) {
+    const LocalFrame* local = nullptr;
+    for (const LocalFrame& f : sequence_->frames)
+      if (f.index == fit.frame) local = &f;
+    for (const v1::Silhouette& s : result.silhouettes()) {
+      const int c = sequence_->rig.Find(s.camera());
+      if (c < 0 || local == nullptr || local->paths[c].empty()) continue;
+      const Camera& camera = sequence_->rig.cameras[c];
+      SCAPE_ASSIGN_OR_RETURN(cv::Mat observed, LoadSilhouette(local->paths[c], camera));
+      SCAPE_ASSIGN_OR_RETURN(cv::Mat fitted,
+                             DecodeSilhouette(s.png(), camera, "result silhouette " + s.camera(),
+                                              /*require_single_channel=*/true));
+      overlays.push_back({s.camera(), std::move(fitted), std::move(observed)});
     }
   }
+  SCAPE_RETURN_IF_ERROR(output_->Add(fit, mesh ? &*mesh : nullptr, overlays, accuracy));
   if (result.rest_joints_size() > 0)
     rest_joints_.assign(result.rest_joints().begin(), result.rest_joints().end());
-  seconds_ += fit.seconds;
-  evaluations_ += fit.evaluations;
-  motion_.push_back(fit.params);
-  fits_.push_back(std::move(fit));
   return absl::OkStatus();
 }
 
@@ -235,44 +220,19 @@ std::string ResultWriter::Describe(const v1::FrameResult& r) const {
   return line;
 }
 
-absl::StatusOr<json> ResultWriter::Finish() {
-  const double n = std::max<size_t>(1, fits_.size());
-  json j = {{"frames", fits_.size()},
-            {"failed_frames", failed_},
-            {"seconds_per_frame", seconds_ / n},
-            {"evaluations_per_frame", evaluations_ / n}};
-  double p = 0, r = 0;
-  for (const FrameFit& f : fits_) {
-    p += f.precision / n;
-    r += f.recall / n;
-  }
-  j["precision"] = p;
-  j["recall"] = r;
-  if (!fits_.empty()) {
-    json m = json::object();
-    for (const auto& [name, v] : fits_.back().measurements) m[name] = v;
-    j["measurements"] = m;
-  }
-  if (!accuracy_.empty()) j["accuracy"] = AccuracyToJson(Summarize(accuracy_));
-  if (!options_.out.empty()) {
-    jsonl_.flush();
-    if (!jsonl_) return absl::InternalError(options_.out + "/frames.jsonl: cannot write");
-    if (options_.bvh && skeleton_ && !motion_.empty()) {
-      Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> rest(skeleton_->NumJoints(), 3);
-      for (int k = 0; k < skeleton_->NumJoints(); ++k) {
-        rest.row(k) = skeleton_->joint(k).rest_position.transpose();
-        if (static_cast<int>(rest_joints_.size()) == skeleton_->NumJoints())
-          rest.row(k) << rest_joints_[k].x(), rest_joints_[k].y(), rest_joints_[k].z();
-      }
-      SCAPE_RETURN_IF_ERROR(WriteBvh((fs::path(options_.out) / "motion.bvh").string(), *skeleton_,
-                                     rest, motion_, 1.0 / options_.fps));
+absl::StatusOr<json> ResultWriter::Finish(const json& extra) {
+  Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> rest;
+  if (skeleton_) {
+    rest.resize(skeleton_->NumJoints(), 3);
+    for (int k = 0; k < skeleton_->NumJoints(); ++k) {
+      rest.row(k) = skeleton_->joint(k).rest_position.transpose();
+      if (static_cast<int>(rest_joints_.size()) == skeleton_->NumJoints())
+        rest.row(k) << rest_joints_[k].x(), rest_joints_[k].y(), rest_joints_[k].z();
     }
-    const std::string path = (fs::path(options_.out) / "summary.json").string();
-    std::ofstream f(path);
-    f << j.dump(2) << "\n";
-    if (!f) return absl::InternalError(path + ": cannot write");
   }
-  return j;
+  json e = {{"model", model_path_}};
+  for (const auto& [key, value] : extra.items()) e[key] = value;
+  return output_->Finish(skeleton_ ? &*skeleton_ : nullptr, rest, e);
 }
 
 absl::StatusOr<v1::BodyParams> ReadBodyJson(const std::string& path) {

@@ -1,18 +1,13 @@
 #pragma once
 
 // What scape-client reads from and writes to disk: sequences (a rig and frames/<frame:06d>/
-// <camera>.png, the capture layout of core/capture/capture.h, sent as the files' bytes, not decoded)
-// and results, in the layout `scape fit` writes so that both tools' outputs are interchangeable:
-//   OUT/frames.jsonl                   one FrameFitToJson line per frame
-//   (core/fit/sequence_fitter.h) OUT/meshes/<frame:06d>.ply         the fitted mesh (--meshes)
-//   OUT/motion.bvh                     the motion on the sequence's skeleton (--bvh)
-//   OUT/overlays/<frame:06d>/<cam>.png the fitted silhouette over the observed one (--overlays)
-//   OUT/summary.json                   frames, seconds and evaluations per frame, precision,
-//   recall,
-//                                      measurements, and accuracy against ground_truth.json
+// <camera>.png, the capture layout of core/capture/capture.h, sent as the files' bytes, not
+// decoded) and results, in the output folder `scape fit` writes (core/capture/fit_output.h:
+// frames.jsonl, meshes/, overlays/, motion.bvh, summary.json), so that both tools' outputs are
+// interchangeable.
 
 #include <cstdint>
-#include <fstream>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -23,8 +18,9 @@
 #include "absl/status/statusor.h"
 #include "core/body/skeleton.h"
 #include "core/camera/camera.h"
-#include "core/capture/capture.h"
 #include "core/capture/accuracy.h"
+#include "core/capture/capture.h"
+#include "core/capture/fit_output.h"
 #include "core/geometry/mesh.h"
 #include "scape/v1/fitting_service.pb.h"
 
@@ -68,6 +64,9 @@ struct OutputOptions {
   bool NeedsTemplate(bool evaluate) const { return meshes || evaluate; }
 };
 
+// The outputs of a fit's results: the client's side of core/capture/fit_output.h's writer (the
+// results' meshes, overlays of the returned silhouettes over the sequence's masks, accuracy
+// against the sequence's ground truth, the BVH on the model's skeleton).
 class ResultWriter {
  public:
   // `info` needs the template (include_template) when meshes are written or accuracy is computed;
@@ -80,11 +79,12 @@ class ResultWriter {
   absl::Status Add(const v1::FrameResult& result);
   // One line about a result (for live progress): precision, recall, cost, time, accuracy.
   std::string Describe(const v1::FrameResult& result) const;
-  // The BVH and summary.json; returns the summary.
-  absl::StatusOr<nlohmann::json> Finish();
+  // The BVH and summary.json (FitOutputWriter::Finish: the summary of `scape fit`, with
+  // failed_frames, the daemon's model file as model, and `extra`'s keys); returns the summary.
+  absl::StatusOr<nlohmann::json> Finish(const nlohmann::json& extra = nlohmann::json::object());
 
-  int frames() const { return static_cast<int>(fits_.size()); }
-  int failed() const { return failed_; }
+  int frames() const { return static_cast<int>(output_->frames().size()); }
+  int failed() const { return output_->failed(); }
 
  private:
   ResultWriter() = default;
@@ -92,17 +92,12 @@ class ResultWriter {
   OutputOptions options_;
   const LocalSequence* sequence_ = nullptr;
   bool evaluate_ = false;
+  std::string model_path_;
   Faces faces_;
   std::optional<Skeleton> skeleton_;
-  std::ofstream jsonl_;
-  std::vector<FrameFit> fits_;
-  std::vector<BodyParams> motion_;
-  std::vector<FrameAccuracy> accuracy_;
+  std::unique_ptr<FitOutputWriter> output_;
   std::map<int, FrameAccuracy> accuracy_by_frame_;
   std::vector<v1::NamedPoint> rest_joints_;
-  int failed_ = 0;
-  double seconds_ = 0;
-  int64_t evaluations_ = 0;
 };
 
 // A body from a JSON file: {"betas": [...], "body_pose": [...], "global_orient": [3], "transl":

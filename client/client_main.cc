@@ -243,10 +243,8 @@ int RunFit(ScapeClient& client, const InputFlags& in, const FitFlags& fit, const
     if (absl::Status s = (*writer)->Add(r); !s.ok()) return Fail(s);
     std::fprintf(stderr, "%s\n", (*writer)->Describe(r).c_str());
   }
-  auto summary = (*writer)->Finish();
+  auto summary = (*writer)->Finish({{"capture", in.input.capture}, {"out", out.out.out}});
   if (!summary.ok()) return Fail(summary.status());
-  (*summary)["capture"] = in.input.capture;
-  (*summary)["out"] = out.out.out;
   std::cout << summary->dump(2) << "\n";
   return (*writer)->failed() > 0 ? 1 : 0;
 }
@@ -281,11 +279,9 @@ int RunStream(ScapeClient& client, const InputFlags& in, const FitFlags& fit,
   progress.End();
   if (!stats.ok()) return Fail(stats.status());
   if (!write_error.ok()) return Fail(write_error);
-  auto summary = (*writer)->Finish();
+  auto summary = (*writer)->Finish({{"capture", in.input.capture}, {"out", out.out.out}});
   if (!summary.ok()) return Fail(summary.status());
   const double seconds = std::chrono::duration<double>(SteadyClock::now() - t0).count();
-  (*summary)["capture"] = in.input.capture;
-  (*summary)["out"] = out.out.out;
   (*summary)["wall_seconds"] = seconds;
   (*summary)["frames_per_second"] = seconds > 0 ? n / seconds : 0;
   (*summary)["servers"] = stats->servers;
@@ -365,7 +361,7 @@ int RunJobWatch(ScapeClient& client, const std::string& id, const InputFlags& in
   if (!write_error.ok()) return Fail(write_error);
   json summary = json::object();
   if (writer) {
-    auto sum = writer->Finish();
+    auto sum = writer->Finish({{"capture", in.input.capture}, {"out", out.out.out}});
     if (!sum.ok()) return Fail(sum.status());
     summary = *sum;
   }
@@ -390,7 +386,7 @@ int RunJobGet(ScapeClient& client, const std::string& id, bool results, const In
   if (!writer.ok()) return Fail(writer.status());
   for (const v1::FrameResult& r : job->results())
     if (absl::Status st = (*writer)->Add(r); !st.ok()) return Fail(st);
-  auto summary = (*writer)->Finish();
+  auto summary = (*writer)->Finish({{"capture", in.input.capture}, {"out", out.out.out}});
   if (!summary.ok()) return Fail(summary.status());
   job->clear_results();
   (*summary)["job"] = json::parse(ToJson(*job));

@@ -41,9 +41,9 @@
 #include "core/body/synthesizer.h"
 #include "core/camera/rig_io.h"
 #include "core/capture/accuracy.h"
-#include "core/capture/bvh.h"
 #include "core/capture/capture.h"
 #include "core/capture/fit_json.h"
+#include "core/capture/fit_output.h"
 #include "core/fit/hypothesis_evaluator.h"
 #include "core/fit/mesh_registration.h"
 #include "core/fit/sequence_fitter.h"
@@ -216,6 +216,7 @@ struct FitArgs {
 struct Fitted {
   std::vector<FrameFit> frames;
   std::vector<FrameAccuracy> accuracy;  // when the capture has ground truth
+  json summary;                         // FitSummaryJson with the caller's keys
 };
 
 // Accuracy of one fitted frame against the capture's truth for it (when there is one).
@@ -235,10 +236,12 @@ absl::StatusOr<std::optional<FrameAccuracy>> Compare(const Capture& cap, const F
   return std::optional<FrameAccuracy>();
 }
 
-// Fits every frame of a capture. Writes the outputs under `out` when it is not empty.
+// Fits every frame of a capture. Writes the output folder (core/capture/fit_output.h) under
+// `out` when it is not empty, summary.json with `extra`'s keys when `summary` is set.
 absl::StatusOr<Fitted> FitCapture(std::shared_ptr<const ScapeModel> model, const Capture& cap,
                                   const SearchArgs& search, const std::string& out,
-                                  const std::string& format, bool overlays) {
+                                  const std::string& format, bool overlays, bool summary = false,
+                                  const json& extra = json::object()) {
   SCAPE_ASSIGN_OR_RETURN(auto renderer, MakeRenderer(search.renderer, "--renderer"));
   SCAPE_ASSIGN_OR_RETURN(auto fitter,
                          SequenceFitter::Create(model, cap.rig, renderer, search.Options()));
@@ -246,14 +249,13 @@ absl::StatusOr<Fitted> FitCapture(std::shared_ptr<const ScapeModel> model, const
   if (format != "ply" && format != "obj")
     return absl::InvalidArgumentError(
         absl::StrCat("--format: expected ply or obj, got \"", format, "\""));
-  std::ofstream jsonl;
-  if (!out.empty()) {
-    std::error_code ec;
-    fs::create_directories(fs::path(out) / "meshes", ec);
-    if (ec) return absl::InternalError(absl::StrCat(out, ": cannot create: ", ec.message()));
-    jsonl.open((fs::path(out) / "frames.jsonl").string());
-    if (!jsonl) return absl::InternalError(out + "/frames.jsonl: cannot write");
-  }
+  FitOutputOptions oo;
+  oo.folder = out;
+  oo.mesh_format = format;
+  oo.overlays = overlays;
+  oo.fps = search.fps;
+  oo.summary = summary;
+  SCAPE_ASSIGN_OR_RETURN(std::unique_ptr<FitOutputWriter> writer, FitOutputWriter::Create(oo));
   if (!search.start.empty()) {
     SCAPE_ASSIGN_OR_RETURN(const std::string text, ReadFileBytes(search.start));
     const std::string first_line = text.substr(0, text.find('\n'));
@@ -263,8 +265,6 @@ absl::StatusOr<Fitted> FitCapture(std::shared_ptr<const ScapeModel> model, const
           absl::StrCat("--start ", search.start, ": ", start.status().message()));
     SCAPE_RETURN_IF_ERROR(fitter->SetStart(*start));
   }
-  Fitted result;
-  std::vector<BodyParams> motion;
   for (const CaptureFrame& frame : cap.frames) {
     if (search.cold_every_frame) fitter->Reset();
     FitControl control;
@@ -276,7 +276,6 @@ absl::StatusOr<Fitted> FitCapture(std::shared_ptr<const ScapeModel> model, const
                           absl::StrCat("frame ", frame.frame, ": ", fit.status().message()));
     SCAPE_ASSIGN_OR_RETURN(const TriMesh mesh, fitter->SynthesizeMesh(fit->params));
     SCAPE_ASSIGN_OR_RETURN(std::optional<FrameAccuracy> acc, Compare(cap, *fit, mesh));
-    if (acc) result.accuracy.push_back(*acc);
     std::string line =
         absl::StrFormat("frame %d: precision %.3f recall %.3f cost %.3f, %d evaluations, %.2f s%s",
                         fit->frame, fit->precision, fit->recall, fit->cost, fit->evaluations,
@@ -285,77 +284,30 @@ absl::StatusOr<Fitted> FitCapture(std::shared_ptr<const ScapeModel> model, const
     if (acc && acc->vertex_error_mm)
       line += absl::StrFormat(", vertex error %.1f mm", *acc->vertex_error_mm);
     spdlog::info("{}", line);
-    if (!out.empty()) {
-      jsonl << FrameFitToJson(*fit) << "\n";
-      SCAPE_RETURN_IF_ERROR(WriteMesh(
-          (fs::path(out) / "meshes" / absl::StrFormat("%06d.%s", fit->frame, format)).string(),
-          mesh));
-      if (overlays) {
-        SCAPE_ASSIGN_OR_RETURN(const std::vector<cv::Mat> rendered,
-                               fitter->RenderSilhouettes(fit->params));
-        const fs::path dir = fs::path(out) / "overlays" / absl::StrFormat("%06d", fit->frame);
-        std::error_code ec;
-        fs::create_directories(dir, ec);
-        for (int c = 0; c < cap.rig.NumCameras(); ++c) {
-          if (frame.masks[c].empty()) continue;
-          const cv::Mat o = SilhouetteOverlay(rendered[c], frame.masks[c], cv::Mat());
-          const std::string path = (dir / (cap.rig.cameras[c].name + ".png")).string();
-          if (!cv::imwrite(path, o)) return absl::InternalError(path + ": cannot write");
-        }
-      }
+    std::vector<FitOverlay> views;
+    if (!out.empty() && overlays) {
+      SCAPE_ASSIGN_OR_RETURN(const std::vector<cv::Mat> rendered,
+                             fitter->RenderSilhouettes(fit->params));
+      for (int c = 0; c < cap.rig.NumCameras(); ++c)
+        if (!frame.masks[c].empty())
+          views.push_back({cap.rig.cameras[c].name, rendered[c], frame.masks[c]});
     }
-    motion.push_back(fit->params);
-    result.frames.push_back(std::move(*fit));
+    SCAPE_RETURN_IF_ERROR(writer->Add(*fit, &mesh, views, acc));
   }
+  // The motion on the sequence's skeleton: rest joints of its shape.
+  BodyMesh rest_body;
   if (!out.empty()) {
-    if (!jsonl.flush()) return absl::InternalError(out + "/frames.jsonl: cannot write");
-    // The motion on the sequence's skeleton: rest joints of its shape.
     BodyParams rest;
     rest.body_pose = Eigen::VectorXd::Zero(model->skeleton.NumPoseDofs());
     rest.betas = fitter->shape();
     SCAPE_ASSIGN_OR_RETURN(auto synth, Synthesizer::Create(model));
-    BodyMesh rest_body;
     SCAPE_RETURN_IF_ERROR(synth->Synthesize(rest, &rest_body));
-    SCAPE_RETURN_IF_ERROR(WriteBvh((fs::path(out) / "motion.bvh").string(), model->skeleton,
-                                   rest_body.joints, motion, 1.0 / search.fps));
   }
+  Fitted result;
+  SCAPE_ASSIGN_OR_RETURN(result.summary, writer->Finish(&model->skeleton, rest_body.joints, extra));
+  result.frames = writer->frames();
+  result.accuracy = writer->accuracy();
   return result;
-}
-
-json FittedSummary(const Fitted& f) {
-  // All frames, and the tracked ones alone (the tracking speed, without the cold first frame).
-  double seconds = 0, evaluations = 0, tracked_seconds = 0, tracked_evaluations = 0;
-  int tracked = 0;
-  for (const FrameFit& x : f.frames) {
-    seconds += x.seconds;
-    evaluations += static_cast<double>(x.evaluations);
-    if (!x.tracked) continue;
-    ++tracked;
-    tracked_seconds += x.seconds;
-    tracked_evaluations += static_cast<double>(x.evaluations);
-  }
-  const double n = std::max<size_t>(1, f.frames.size());
-  const double nt = std::max(1, tracked);
-  json j = {{"frames", f.frames.size()},
-            {"seconds_per_frame", seconds / n},
-            {"evaluations_per_frame", evaluations / n},
-            {"tracked_frames", tracked},
-            {"seconds_per_tracked_frame", tracked_seconds / nt},
-            {"evaluations_per_tracked_frame", tracked_evaluations / nt}};
-  double p = 0, r = 0;
-  for (const FrameFit& x : f.frames) {
-    p += x.precision / n;
-    r += x.recall / n;
-  }
-  j["precision"] = p;
-  j["recall"] = r;
-  if (!f.frames.empty()) {
-    json m = json::object();
-    for (const auto& [name, v] : f.frames.back().measurements) m[name] = v;
-    j["measurements"] = m;
-  }
-  if (!f.accuracy.empty()) j["accuracy"] = AccuracyToJson(Summarize(f.accuracy));
-  return j;
 }
 
 absl::StatusOr<json> RunFit(const FitArgs& a) {
@@ -363,14 +315,10 @@ absl::StatusOr<json> RunFit(const FitArgs& a) {
   auto model = std::make_shared<const ScapeModel>(std::move(m));
   SCAPE_ASSIGN_OR_RETURN(const Capture cap, ReadCapture(a.capture, /*load_masks=*/true));
   if (cap.frames.empty()) return absl::InvalidArgumentError(absl::StrCat(a.capture, ": no frames"));
-  SCAPE_ASSIGN_OR_RETURN(const Fitted f,
-                         FitCapture(model, cap, a.search, a.out, a.format, a.overlays));
-  json summary = FittedSummary(f);
-  summary["capture"] = a.capture;
-  summary["model"] = a.model;
-  summary["out"] = a.out;
-  SCAPE_RETURN_IF_ERROR(WriteJsonFile((fs::path(a.out) / "summary.json").string(), summary));
-  return summary;
+  const json extra = {{"capture", a.capture}, {"model", a.model}, {"out", a.out}};
+  SCAPE_ASSIGN_OR_RETURN(Fitted f, FitCapture(model, cap, a.search, a.out, a.format, a.overlays,
+                                              /*summary=*/true, extra));
+  return std::move(f.summary);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -453,18 +401,14 @@ struct RegisterArgs {
   int supersample = SearchArgs().supersample;
 };
 
-struct Registered {
-  Fitted fitted;
-  json per_frame = json::array();  // registration figures per frame
-};
-
 // Registers the model to each truth mesh of the capture, then scores the registered body against
 // the frame's silhouettes with the fitter's cost: beside a fit's frames.jsonl, a lower cost here
 // means the search missed the better body, a higher one that the cost prefers the fit's. Writes
-// out/frames.jsonl.
-absl::StatusOr<Registered> RegisterCapture(std::shared_ptr<const ScapeModel> model,
-                                           const Capture& cap, const RegisterArgs& a,
-                                           const std::string& out) {
+// out/frames.jsonl and, when `summary` is set, out/summary.json (with `extra`'s keys). Returns
+// the summary: FitSummaryJson with the registration's betas and figures per frame (per_frame).
+absl::StatusOr<json> RegisterCapture(std::shared_ptr<const ScapeModel> model, const Capture& cap,
+                                     const RegisterArgs& a, const std::string& out,
+                                     bool summary = false, const json& extra = json::object()) {
   if (!cap.ground_truth)
     return absl::FailedPreconditionError(
         absl::StrCat(cap.folder, ": no ground_truth.json with truth meshes to register to"));
@@ -481,14 +425,13 @@ absl::StatusOr<Registered> RegisterCapture(std::shared_ptr<const ScapeModel> mod
   ro.iterations = a.iterations;
   WorkerPool pool(a.threads);
 
-  std::error_code ec;
-  fs::create_directories(out, ec);
-  if (ec) return absl::InternalError(absl::StrCat(out, ": cannot create: ", ec.message()));
-  std::ofstream jsonl((fs::path(out) / "frames.jsonl").string());
-  if (!jsonl) return absl::InternalError(out + "/frames.jsonl: cannot write");
-  Registered result;
-  Fitted& all = result.fitted;
-  json& frames = result.per_frame;
+  FitOutputOptions oo;
+  oo.folder = out;
+  oo.meshes = false;
+  oo.bvh = false;
+  oo.summary = summary;
+  SCAPE_ASSIGN_OR_RETURN(std::unique_ptr<FitOutputWriter> writer, FitOutputWriter::Create(oo));
+  json frames = json::array();  // registration figures per frame
   for (const CaptureFrame& frame : cap.frames) {
     const FrameGroundTruth* g = nullptr;
     for (const FrameGroundTruth& t : cap.ground_truth->frames)
@@ -550,37 +493,26 @@ absl::StatusOr<Registered> RegisterCapture(std::shared_ptr<const ScapeModel> mod
     if (acc) {
       if (acc->mpjpe_mm) line += absl::StrFormat(", MPJPE %.1f mm", *acc->mpjpe_mm);
       j["accuracy"] = FrameAccuracyToJson(*acc);
-      all.accuracy.push_back(*acc);
     }
     spdlog::info("{}", line);
     frames.push_back(j);
-    jsonl << FrameFitToJson(fit) << "\n";
-    all.frames.push_back(std::move(fit));
+    SCAPE_RETURN_IF_ERROR(writer->Add(fit, nullptr, {}, acc));
   }
-  if (all.frames.empty())
+  if (writer->frames().empty())
     return absl::FailedPreconditionError(
         absl::StrCat(cap.folder, ": no frame has a truth mesh to register to"));
-  if (!jsonl.flush()) return absl::InternalError(out + "/frames.jsonl: cannot write");
-  return result;
-}
-
-json RegisteredSummary(const Registered& r, int betas) {
-  json summary = FittedSummary(r.fitted);
-  summary["betas"] = betas;
-  summary["per_frame"] = r.per_frame;
-  return summary;
+  json e = extra;
+  e["betas"] = a.betas;
+  e["per_frame"] = frames;
+  return writer->Finish(nullptr, {}, e);
 }
 
 absl::StatusOr<json> RunRegister(const RegisterArgs& a) {
   SCAPE_ASSIGN_OR_RETURN(ScapeModel m, LoadModel(a.model));
   auto model = std::make_shared<const ScapeModel>(std::move(m));
   SCAPE_ASSIGN_OR_RETURN(const Capture cap, ReadCapture(a.capture, /*load_masks=*/true));
-  SCAPE_ASSIGN_OR_RETURN(const Registered r, RegisterCapture(model, cap, a, a.out));
-  json summary = RegisteredSummary(r, a.betas);
-  summary["capture"] = a.capture;
-  summary["model"] = a.model;
-  SCAPE_RETURN_IF_ERROR(WriteJsonFile((fs::path(a.out) / "summary.json").string(), summary));
-  return summary;
+  return RegisterCapture(model, cap, a, a.out, /*summary=*/true,
+                         {{"capture", a.capture}, {"model", a.model}});
 }
 
 struct ImportArgs {
@@ -775,9 +707,9 @@ absl::StatusOr<json> RunBenchFit(const BenchFitArgs& a) {
         ra.cost_a = s.search.cost_a;
         ra.supersample = s.search.supersample;
         SCAPE_ASSIGN_OR_RETURN(
-            const Registered reg,
+            const json reg,
             RegisterCapture(model, cap, ra, (fs::path(dir) / "registered").string()));
-        add_row("registered", RegisteredSummary(reg, ra.betas));
+        add_row("registered", reg);
       }
       for (const Condition& c : conditions) {
         // Each subject is its own sequence: fit them separately.
@@ -792,7 +724,7 @@ absl::StatusOr<json> RunBenchFit(const BenchFitArgs& a) {
           all.frames.insert(all.frames.end(), f.frames.begin(), f.frames.end());
           all.accuracy.insert(all.accuracy.end(), f.accuracy.begin(), f.accuracy.end());
         }
-        add_row(c.name, FittedSummary(all));
+        add_row(c.name, FitSummaryJson(all.frames, all.accuracy));
       }
     }
   }

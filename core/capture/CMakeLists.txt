@@ -2,6 +2,6 @@
 # JSON.
 scape_add_library(NAME scape_capture
   SRCS accuracy.cc bvh.cc capture.cc
-       fit_json.cc
+       fit_json.cc fit_output.cc
   PUBLIC_LINK_LIBS scape_fit scape_measure scape_synth scape_camera nlohmann_json::nlohmann_json
   PRIVATE_LINK_LIBS scape_silhouette opencv_imgcodecs opencv_imgproc)
