@@ -1,16 +1,26 @@
 # server: `scaped`, the fitting daemon — the service, sessions, jobs, executors, metrics — as a
 # library (scape_server, which tests start in-process) and a thin main. Depends on everything below.
 add_library(scape_server
+  call_admission.cc
+  call_log.cc
   config.cc
   daemon.cc
   daemon_state.cc
+  fit_reactor.cc
+  fit_setup.cc
   fitting_service.cc
+  info_handlers.cc
+  job_handlers.cc
   job_manager.cc
   metrics.cc
   model_engine.cc
   request_validation.cc
   session.cc
-  strand_executor.cc)
+  session_handlers.cc
+  strand_executor.cc
+  stream_fit_flow.cc
+  stream_fit_reactor.cc
+  watch_job_reactor.cc)
 target_include_directories(scape_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_definitions(scape_server PRIVATE SCAPE_VERSION="${PROJECT_VERSION}")
 target_link_libraries(scape_server

@@ -1,0 +1,66 @@
+#include "server/fit_setup.h"
+
+#include <algorithm>
+#include <chrono>
+
+#include "absl/strings/str_cat.h"
+#include "proto/service_convert.h"
+
+namespace scape::server {
+
+absl::StatusOr<FitSetup> ParseFitSetup(const DaemonState* state, bool has_rig, const v1::Rig& rig,
+                                       const v1::FitOptions& options, const v1::BodyParams& start) {
+  FitSetup out;
+  if (!has_rig) return absl::InvalidArgumentError("rig: missing");
+  auto r = RigFromProto(rig, "rig", state->config.max_cameras, state->config.max_image_side);
+  if (!r.ok()) return r.status();
+  out.rig = std::move(*r);
+  SequenceFitOptions defaults = state->engine.defaults;
+  auto o = FitOptionsFromProto(options, defaults, state->config.MaxFitThreads(),
+                               state->engine.model->NumBetas(), "options");
+  if (!o.ok()) return o.status();
+  out.options = std::move(*o);
+  out.fields = ResultFields::From(options);
+  if (HasBody(start)) {
+    auto b = BodyParamsFromProto(start, *state->engine.model, "start");
+    if (!b.ok()) return b.status();
+    out.start = std::move(*b);
+  }
+  return out;
+}
+
+absl::Status CheckFrameCount(const DaemonState* state, int n) {
+  if (n == 0) return absl::InvalidArgumentError("frames: no frames");
+  if (n > state->config.max_frames_per_request)
+    return absl::InvalidArgumentError(absl::StrCat(
+        "frames: ", n, " frames, at most ", state->config.max_frames_per_request, " per call"));
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::vector<DecodedFrame>> DecodeFrames(
+    const DaemonState* state, const google::protobuf::RepeatedPtrField<v1::Frame>& frames,
+    const CameraRig& rig) {
+  std::vector<DecodedFrame> out;
+  out.reserve(frames.size());
+  for (int i = 0; i < frames.size(); ++i) {
+    const std::string field = absl::StrCat("frames[", i, "]");
+    auto f = DecodeFrame(frames[i], rig, field, state->config.max_image_bytes);
+    if (!f.ok()) return f.status();
+    if (!out.empty() && f->index <= out.back().index)
+      return absl::InvalidArgumentError(absl::StrCat(field, ".index: ", f->index,
+                                                     " is not after the previous frame's index ",
+                                                     out.back().index));
+    out.push_back(std::move(*f));
+  }
+  return out;
+}
+
+double DeadlineBudget(const grpc::CallbackServerContext* context) {
+  const auto deadline = context->deadline();
+  if (deadline == std::chrono::system_clock::time_point::max()) return 0;
+  const double left =
+      std::chrono::duration<double>(deadline - std::chrono::system_clock::now()).count();
+  return left > 1e6 ? 0 : std::max(left, 1e-3);
+}
+
+}  // namespace scape::server

@@ -1,0 +1,113 @@
+#include "server/session_handlers.h"
+
+#include <memory>
+
+#include <opencv2/core.hpp>
+
+#include "absl/strings/str_cat.h"
+#include "proto/service_convert.h"
+#include "server/call_admission.h"
+#include "server/call_log.h"
+#include "server/fit_setup.h"
+#include "server/grpc_status.h"
+#include "server/request_validation.h"
+#include "server/session.h"
+
+namespace scape::server {
+
+using grpc::Status;
+using grpc::StatusCode;
+
+grpc::ServerUnaryReactor* HandleCreateSession(DaemonState* state,
+                                              grpc::CallbackServerContext* context,
+                                              const v1::CreateSessionRequest* request,
+                                              v1::Session* response) {
+  auto log = std::make_shared<CallLog>(state, "CreateSession", context);
+  if (Status s = Admit(state, context, true); !s.ok()) return Reply(context, *log, s);
+  auto setup = ParseFitSetup(state, request->has_rig(), request->rig(), request->options(),
+                             request->start());
+  absl::Status st = setup.status();
+  if (st.ok()) st = CheckLabel(request->label(), "label");
+  if (st.ok()) st = state->sessions.Reserve();
+  if (!st.ok()) return Reply(context, *log, ToGrpcStatus(st));
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  auto shared = std::make_shared<FitSetup>(std::move(*setup));
+  const bool posted =
+      state->prep_executor->NewStrand()->Post([state, request, response, reactor, log, shared] {
+        auto session = Session::Create(&state->engine, NewId("s-"), request->label(), shared->rig,
+                                       shared->options, shared->fields,
+                                       shared->start ? &*shared->start : nullptr);
+        if (!session.ok()) {
+          state->sessions.Unreserve();
+          reactor->Finish(log->Done(ToGrpcStatus(session.status())));
+          return;
+        }
+        std::shared_ptr<Session> s = std::move(*session);
+        s->strand = state->fit_executor->NewStrand();
+        state->sessions.Insert(s);
+        response->set_session_id(s->id());
+        *response->mutable_options() = s->options();
+        response->set_idle_timeout_s(state->sessions.idle_timeout_s());
+        response->set_label(s->label());
+        for (const Camera& c : s->rig().cameras) response->add_cameras(c.name);
+        reactor->Finish(log->Done(
+            Status::OK, absl::StrCat("session=", s->id(), " cameras=", s->rig().NumCameras())));
+      });
+  if (!posted) {
+    state->sessions.Unreserve();
+    reactor->Finish(log->Done(ShuttingDown()));
+  }
+  return reactor;
+}
+
+grpc::ServerUnaryReactor* HandleCloseSession(DaemonState* state,
+                                             grpc::CallbackServerContext* context,
+                                             const v1::CloseSessionRequest* request,
+                                             v1::CloseSessionResponse* response) {
+  CallLog log(state, "CloseSession", context);
+  if (Status s = Admit(state, context, false); !s.ok()) return Reply(context, log, s);
+  if (absl::Status st = CheckId(request->session_id(), "session_id"); !st.ok())
+    return Reply(context, log, ToGrpcStatus(st));
+  auto session = state->sessions.Close(request->session_id());
+  if (!session.ok()) return Reply(context, log, ToGrpcStatus(session.status()));
+  response->set_frames_fitted((*session)->frames_fitted());
+  return Reply(context, log, Status::OK, absl::StrCat("session=", request->session_id()));
+}
+
+grpc::ServerUnaryReactor* HandleRender(DaemonState* state, grpc::CallbackServerContext* context,
+                                       const v1::RenderRequest* request,
+                                       v1::RenderResponse* response) {
+  auto log = std::make_shared<CallLog>(state, "Render", context);
+  if (Status s = Admit(state, context, true); !s.ok()) return Reply(context, *log, s);
+  if (absl::Status st = CheckId(request->session_id(), "session_id"); !st.ok())
+    return Reply(context, *log, ToGrpcStatus(st));
+  auto session = state->sessions.Find(request->session_id());
+  if (!session.ok()) return Reply(context, *log, ToGrpcStatus(session.status()));
+  auto body = BodyParamsFromProto(request->body(), *state->engine.model, "body");
+  if (!body.ok()) return Reply(context, *log, ToGrpcStatus(body.status()));
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  std::shared_ptr<Session> s = *session;
+  auto params = std::make_shared<BodyParams>(std::move(*body));
+  const bool posted =
+      state->prep_executor->NewStrand()->Post([state, response, reactor, log, s, params] {
+        auto masks = state->engine.RenderBody(*params, s->rig().cameras);
+        if (!masks.ok()) {
+          reactor->Finish(log->Done(ToGrpcStatus(masks.status())));
+          return;
+        }
+        for (int c = 0; c < s->rig().NumCameras(); ++c) {
+          const Camera& cam = s->rig().cameras[c];
+          v1::Silhouette* v = response->add_views();
+          v->set_camera(cam.name);
+          v->set_width(cam.width);
+          v->set_height(cam.height);
+          v->set_png(EncodePng((*masks)[c]));
+          v->set_foreground_pixels(cv::countNonZero((*masks)[c]));
+        }
+        reactor->Finish(log->Done(Status::OK, absl::StrCat("session=", s->id())));
+      });
+  if (!posted) reactor->Finish(log->Done(ShuttingDown()));
+  return reactor;
+}
+
+}  // namespace scape::server
