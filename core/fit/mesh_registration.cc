@@ -75,6 +75,9 @@ absl::StatusOr<MeshRegistration> RegisterToMesh(const Synthesizer& synthesizer,
   constexpr double kStep = 1e-6;  // forward-difference step: metres, radians, σ
   Eigen::MatrixXd jacobian(3 * nv, d);
   std::vector<absl::Status> column_status(threads);
+  // Levenberg–Marquardt written out rather than Ceres's: parameters held at a bound leave the
+  // step here (an active set), where Ceres projects full steps onto the bounds, which converges
+  // more slowly and less far for a body at its joint limits.
   double lambda = 1e-3;
   for (int it = 0; it < options.iterations; ++it) {
     // Jacobian columns, spread over the threads (each its own synthesis scratch).

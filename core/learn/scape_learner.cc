@@ -129,7 +129,9 @@ std::vector<std::vector<int>> PartVertices(const Database& db) {
   return out;
 }
 
-// Kabsch: rotation R and translation t with R·x + t ≈ y over the listed vertices.
+// Kabsch: rotation R and translation t with R·x + t ≈ y over the listed vertices. Eigen::umeyama
+// computes the same rotation but not bit for bit, which would change every model learned from
+// meshes without ground-truth poses.
 void Align(const Vertices& x, const Vertices& y, const std::vector<int>& vs, Eigen::Matrix3d* r,
            Eigen::Vector3d* t) {
   Eigen::Vector3d cx = Eigen::Vector3d::Zero(), cy = Eigen::Vector3d::Zero();

@@ -45,7 +45,8 @@ double BandGirth(const TriMesh& mesh, const std::vector<bool>& trunk, double lo,
 
 // Sets joint `u`'s DOFs in `body_pose` (clamped to their limits when `within_limits`) so that its
 // local rotation turns `dir` onto `target`: damped Gauss-Newton from the current angles, which
-// keeps the smallest rotation among the solutions (any twist about the target axis is one).
+// keeps the smallest rotation among the solutions (any twist about the target axis is one). A
+// general solver (Ceres) gives the same angles but its set-up costs more than this 3-residual solve.
 void AlignArm(const Skeleton& skeleton, int u, const Eigen::Vector3d& dir,
               const Eigen::Vector3d& target, bool within_limits, Eigen::VectorXd* body_pose) {
   const Joint& joint = skeleton.joint(u);
