@@ -10,3 +10,8 @@ add_dependencies(scaped_process_test scaped)
 scape_script_test(NAME scape_client_cli LABEL integration
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/client_cli_test.sh $<TARGET_FILE:scape> $<TARGET_FILE:scaped>
           $<TARGET_FILE:scape-client>)
+# The daemon's parts on their own, without gRPC calls: the strand executor, fit admission, the
+# stream's flow and the job manager (real jobs on a tube model).
+scape_test(NAME server_unit_test LABEL unit
+  SRCS strand_executor_test.cc fit_slots_test.cc stream_fit_flow_test.cc job_manager_test.cc
+  LINK scape_server scape_databases)
