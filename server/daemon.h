@@ -23,8 +23,8 @@ namespace scape::server {
 struct DaemonState;
 class FittingService;
 
-// The fit options a request's unset FitOptions fields take: those of `scape fit` (cold 250
-// particles × 12 layers, tracked 120 × 6 starting at half resolution) with `threads` per frame.
+// The fit options a request's unset FitOptions fields take: SequenceFitOptions' defaults (those
+// `scape fit` uses too) with `threads` evaluating threads per frame.
 SequenceFitOptions DefaultFitOptions(int threads);
 
 // The running daemon: owns the gRPC server, the fitting service, the daemon state and the reaper

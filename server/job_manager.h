@@ -38,6 +38,8 @@ class JobWatcher {
   virtual void Act(Action action) = 0;
 };
 
+// One batch job: what was submitted, the strand's working state, and under `mu` its state,
+// results and progress as GetJob and WatchJob report them.
 struct Job {
   // Set at submission, then read-only.
   std::string id, label;
@@ -70,8 +72,12 @@ struct Job {
   void NotifyAndUnlock(std::unique_lock<std::mutex>& lock);
 };
 
+// The jobs of one daemon: the queue waiting for fit slots, the jobs running on the fitting
+// executor (one strand each) and the jobs kept after they ended. Thread-safe.
 class JobManager {
  public:
+  // `engine`, `fit_executor` and `slots` outlive the manager; `max_queued` (>= 0) jobs may wait
+  // while every slot is held, `max_retained` (>= 1) finished jobs are kept.
   JobManager(const ModelEngine* engine, StrandExecutor* fit_executor, FitSlots* slots,
              int max_queued, int max_retained);
 
@@ -90,9 +96,11 @@ class JobManager {
   // Shutdown: stops starting jobs and cancels the queued ones; CancelRunning cancels the rest.
   void StopAccepting(const std::string& why);
   void CancelRunning();
-  // Waits until no job runs, at most until `deadline`; true when none runs.
+  // Waits until no job runs, at most until `deadline`; true when none runs (the last job gives
+  // its fit slot back just after it stops counting as running).
   bool WaitIdle(SteadyClock::time_point deadline);
 
+  // Jobs waiting for a slot, and jobs running.
   int queued() const;
   int running() const;
 

@@ -15,14 +15,17 @@
 
 namespace scape::server {
 
+// Samples each percentile is computed over: the most recent ones of the series.
 inline constexpr int kRecentSamples = 4096;
 
-// A ring of recent samples with percentiles.
+// A ring of the kRecentSamples most recent samples with percentiles. Not thread-safe.
 class RecentSamples {
  public:
+  // Adds `value`, replacing the oldest once the ring is full.
   void Add(double value);
   // The q-quantile (q in [0, 1], nearest rank) of the samples held; 0 when there are none.
   double Quantile(double q) const;
+  // The mean of the samples held; 0 when there are none.
   double Mean() const;
 
  private:
@@ -30,14 +33,18 @@ class RecentSamples {
   size_t next_ = 0;
 };
 
+// The counters of one daemon (GetMetrics).
 class Metrics {
  public:
+  // Counters at zero; uptime counts from now.
   Metrics();
 
   // One finished request of `method` with its gRPC status code (0 = OK) and wall seconds.
   void RecordRequest(const std::string& method, int code, double seconds);
-  // One finished frame fit.
+  // One finished frame fit: its seconds and evaluations, whether it stopped early (cancelled or
+  // out of time) and whether it failed.
   void RecordFrame(double fit_seconds, int64_t evaluations, bool stopped, bool failed);
+  // One call refused for capacity (RESOURCE_EXHAUSTED).
   void RecordRejected();
 
   // The counters as a message; the gauges (sessions, streams, queues) are the caller's to fill.

@@ -1,8 +1,8 @@
 #pragma once
 
-// Checks and decodes the frames of requests (issue 6 §3). Errors are InvalidArgument naming the
-// field by its path in the request, e.g. `frames[3].views["cam02"]: PNG is 3-channel, a
-// single-channel mask is needed`.
+// Checks and decodes the frames of requests. Errors are InvalidArgument naming the field by its
+// path in the request, e.g. `frames[3].views["cam02"]: PNG is 3-channel, a single-channel mask is
+// needed`.
 
 #include <cstdint>
 #include <string>

@@ -36,11 +36,15 @@ std::string NewId(const char* prefix);
 // What results carry besides the body (FitOptions.return_*).
 struct ResultFields {
   bool vertices = false, silhouettes = false, rest_joints = false;
+  // The return_* fields of a request's options.
   static ResultFields From(const v1::FitOptions& options) {
     return {options.return_vertices(), options.return_silhouettes(), options.return_rest_joints()};
   }
 };
 
+// One fitting session: a rig, the options in force and the fitter whose state tracks the body
+// from frame to frame. Made by CreateSession (kept by SessionManager) or privately by a Fit call or
+// a job.
 class Session {
  public:
   // Builds the fitter; `start` (may be null) is the first frame's starting body.
@@ -97,13 +101,17 @@ class Session {
 // The sessions made by CreateSession, by id.
 class SessionManager {
  public:
+  // At most `max_sessions` open at once; a session idle longer than `idle_timeout_s` seconds is
+  // closed by RemoveIdle.
   SessionManager(int max_sessions, double idle_timeout_s)
       : max_sessions_(max_sessions), idle_timeout_s_(idle_timeout_s) {}
 
   // Holds a place for a session being created: ResourceExhausted when max_sessions are open or
   // being created. Every successful Reserve is followed by Insert or Unreserve.
   absl::Status Reserve();
+  // Gives back a place reserved for a session that could not be made.
   void Unreserve();
+  // Adds a session made in a reserved place.
   void Insert(std::shared_ptr<Session> session);
 
   // NotFound naming the id; touches the session.
@@ -113,6 +121,7 @@ class SessionManager {
   // Removes and returns the sessions idle for longer than the timeout.
   std::vector<std::shared_ptr<Session>> RemoveIdle(SteadyClock::time_point now);
 
+  // Sessions open now.
   int size() const;
   double idle_timeout_s() const { return idle_timeout_s_; }
   int max_sessions() const { return max_sessions_; }

@@ -1,4 +1,4 @@
-// Issue 6 §3: every request field is checked; each bad input gets its status code and a message
+// Every request field is checked: each bad input gets its status code and a message
 // naming the field, and the daemon keeps serving (and never drops a result it accepted).
 
 #include <cmath>

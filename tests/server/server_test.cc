@@ -1,4 +1,4 @@
-// The daemon against real gRPC calls on an ephemeral loopback port (issue 6 §6): recovery through
+// The daemon against real gRPC calls on an ephemeral loopback port: recovery through
 // StreamFit, cancellation and deadlines, concurrent streams, capacity, jobs, Render, metrics,
 // health and reflection, idle sessions, shutdown during a stream.
 
