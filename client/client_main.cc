@@ -35,6 +35,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "client/client_io.h"
+#include "client/fit_flags.h"
 #include "client/scape_client.h"
 #include "core/util/file_io.h"
 #include "proto/service_convert.h"
@@ -46,79 +47,42 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 using SteadyClock = std::chrono::steady_clock;
 
-struct FitFlags {
-  CLI::Option *particles = nullptr, *layers = nullptr, *track_particles = nullptr,
-              *track_layers = nullptr, *threads = nullptr, *betas = nullptr, *seed = nullptr,
-              *time_budget = nullptr, *shape_frames = nullptr, *shape_rounds = nullptr,
-              *motion_prior = nullptr, *refine = nullptr, *track_refine = nullptr,
-              *supersample = nullptr, *cold_restarts = nullptr, *motion_prediction = nullptr;
-  uint32_t particles_v = 0, layers_v = 0, track_particles_v = 0, track_layers_v = 0, threads_v = 0,
-           betas_v = 0, shape_frames_v = 0, shape_rounds_v = 0, refine_v = 0, track_refine_v = 0,
-           supersample_v = 0, cold_restarts_v = 0;
-  uint64_t seed_v = 0;
-  double time_budget_v = 0, motion_prior_v = 0, motion_prediction_v = 0;
-  bool plain = false, no_jumps = false;
-
-  void Add(CLI::App* c) {
-    particles = c->add_option("--particles", particles_v, "particles per layer, cold frames");
-    layers = c->add_option("--layers", layers_v, "annealing layers, cold frames");
-    track_particles = c->add_option("--track-particles", track_particles_v,
-                                    "particles per layer, tracked frames");
-    track_layers =
-        c->add_option("--track-layers", track_layers_v, "annealing layers, tracked frames");
-    threads = c->add_option("--threads", threads_v, "evaluating threads per frame");
-    betas = c->add_option("--betas", betas_v, "shape coefficients searched");
-    seed = c->add_option("--seed", seed_v, "search seed");
-    time_budget = c->add_option("--time-budget", time_budget_v, "seconds per frame (0: none)");
-    shape_frames =
-        c->add_option("--shape-frames", shape_frames_v, "frames whose shapes make the sequence's");
-    shape_rounds = c->add_option("--shape-rounds", shape_rounds_v,
-                                 "rounds of the shape fitted to those frames at once (0: their "
-                                 "mean shape)");
-    motion_prior = c->add_option("--motion-prior", motion_prior_v,
-                                 "radians: a tracked frame's joint angles held near the previous "
-                                 "frame's (0: no such prior)");
-    motion_prediction = c->add_option("--motion-prediction", motion_prediction_v,
-                                      "a tracked frame starts from the previous body moved on by "
-                                      "this fraction of its last change, [0, 1] (0: the previous "
-                                      "body)");
-    supersample = c->add_option("--supersample", supersample_v,
-                                "full resolution renders hypotheses at this multiple of the "
-                                "camera's size: 1, 2 or 4");
-    cold_restarts = c->add_option("--cold-restarts", cold_restarts_v,
-                                  "whole fits of a cold frame, each with its own seeds; the "
-                                  "lowest cost wins");
-    refine = c->add_option("--refine-sweeps", refine_v, "local refinement sweeps, cold frames");
-    track_refine = c->add_option("--track-refine-sweeps", track_refine_v,
-                                 "local refinement sweeps, tracked frames");
-    c->add_flag("--plain", plain, "search every parameter from the first layer");
-    c->add_flag("--no-jumps", no_jumps,
-                "no kinematic jumps (arms or legs swapped, root untwisted, cold frames turned)");
-  }
-  // Only the flags given are set: the daemon's defaults fill the rest.
-  v1::FitOptions Options() const {
-    v1::FitOptions o;
-    if (particles->count()) o.mutable_cold()->set_particles(particles_v);
-    if (layers->count()) o.mutable_cold()->set_layers(layers_v);
-    if (track_particles->count()) o.mutable_track()->set_particles(track_particles_v);
-    if (track_layers->count()) o.mutable_track()->set_layers(track_layers_v);
-    if (threads->count()) o.set_threads(threads_v);
-    if (betas->count()) o.set_betas(betas_v);
-    if (seed->count()) o.set_seed(seed_v);
-    if (time_budget->count()) o.set_frame_time_budget_s(time_budget_v);
-    if (shape_frames->count()) o.set_shape_frames(shape_frames_v);
-    if (shape_rounds->count()) o.set_shape_rounds(shape_rounds_v);
-    if (motion_prior->count()) o.set_motion_prior_stddev(motion_prior_v);
-    if (motion_prediction->count()) o.set_motion_prediction(motion_prediction_v);
-    if (supersample->count()) o.set_supersample(supersample_v);
-    if (cold_restarts->count()) o.set_cold_restarts(cold_restarts_v);
-    if (refine->count()) o.mutable_cold()->set_refine_sweeps(refine_v);
-    if (track_refine->count()) o.mutable_track()->set_refine_sweeps(track_refine_v);
-    if (plain) o.set_hierarchical(false);
-    if (no_jumps) o.set_kinematic_jumps(false);
-    return o;
-  }
-};
+// The fit flags given on the command line as a request's options (only those: the daemon's
+// defaults fill the rest). InvalidArgument naming the flag for a negative count.
+absl::StatusOr<v1::FitOptions> RequestOptions(const FitFlags& f) {
+  v1::FitOptions o;
+  absl::Status bad;
+  // The value of a flag that was given; records a negative one.
+  const auto count = [&](const char* flag, int value) -> bool {
+    if (!f.Given(flag)) return false;
+    if (value < 0 && bad.ok())
+      bad = absl::InvalidArgumentError(absl::StrCat(flag, ": must be >= 0, got ", value));
+    return value >= 0;
+  };
+  if (count("--particles", f.particles)) o.mutable_cold()->set_particles(f.particles);
+  if (count("--layers", f.layers)) o.mutable_cold()->set_layers(f.layers);
+  if (count("--track-particles", f.track_particles))
+    o.mutable_track()->set_particles(f.track_particles);
+  if (count("--track-layers", f.track_layers)) o.mutable_track()->set_layers(f.track_layers);
+  if (count("--threads", f.threads)) o.set_threads(f.threads);
+  if (count("--betas", f.betas)) o.set_betas(f.betas);
+  if (f.Given("--seed")) o.set_seed(f.seed);
+  if (f.Given("--time-budget")) o.set_frame_time_budget_s(f.time_budget_s);
+  if (count("--shape-frames", f.shape_frames)) o.set_shape_frames(f.shape_frames);
+  if (count("--shape-rounds", f.shape_rounds)) o.set_shape_rounds(f.shape_rounds);
+  if (f.Given("--motion-prior")) o.set_motion_prior_stddev(f.motion_prior);
+  if (f.Given("--motion-prediction")) o.set_motion_prediction(f.motion_prediction);
+  if (count("--supersample", f.supersample)) o.set_supersample(f.supersample);
+  if (count("--cold-restarts", f.cold_restarts)) o.set_cold_restarts(f.cold_restarts);
+  if (count("--refine-sweeps", f.refine_sweeps))
+    o.mutable_cold()->set_refine_sweeps(f.refine_sweeps);
+  if (count("--track-refine-sweeps", f.track_refine_sweeps))
+    o.mutable_track()->set_refine_sweeps(f.track_refine_sweeps);
+  if (f.plain) o.set_hierarchical(false);
+  if (f.no_jumps) o.set_kinematic_jumps(false);
+  if (!bad.ok()) return bad;
+  return o;
+}
 
 struct InputFlags {
   SequenceInput input;
@@ -224,13 +188,15 @@ absl::StatusOr<std::unique_ptr<ResultWriter>> MakeWriter(ScapeClient& client,
 }
 
 int RunFit(ScapeClient& client, const InputFlags& in, const FitFlags& fit, const OutputFlags& out) {
+  auto options = RequestOptions(fit);
+  if (!options.ok()) return Fail(options.status());
   auto seq = LoadSequence(in.input);
   if (!seq.ok()) return Fail(Local(seq.status()));
   auto writer = MakeWriter(client, out, &*seq);
   if (!writer.ok()) return Fail(writer.status());
   v1::FitRequest request;
   RigToProto(seq->rig, request.mutable_rig());
-  *request.mutable_options() = fit.Options();
+  *request.mutable_options() = std::move(*options);
   out.out.Request(request.mutable_options(), !out.no_evaluate && seq->ground_truth.has_value());
   for (int i = 0; i < static_cast<int>(seq->frames.size()); ++i) {
     auto frame = ReadFrame(*seq, i, in.fps);
@@ -251,13 +217,15 @@ int RunFit(ScapeClient& client, const InputFlags& in, const FitFlags& fit, const
 
 int RunStream(ScapeClient& client, const InputFlags& in, const FitFlags& fit,
               const OutputFlags& out, bool progress_bar) {
+  auto requested = RequestOptions(fit);
+  if (!requested.ok()) return Fail(requested.status());
   auto seq = LoadSequence(in.input);
   if (!seq.ok()) return Fail(Local(seq.status()));
   auto writer = MakeWriter(client, out, &*seq);
   if (!writer.ok()) return Fail(writer.status());
   v1::Rig rig;
   RigToProto(seq->rig, &rig);
-  v1::FitOptions options = fit.Options();
+  v1::FitOptions options = std::move(*requested);
   out.out.Request(&options, !out.no_evaluate && seq->ground_truth.has_value());
   const int64_t n = static_cast<int64_t>(seq->frames.size());
   Progress progress(n, progress_bar);
@@ -292,11 +260,13 @@ int RunStream(ScapeClient& client, const InputFlags& in, const FitFlags& fit,
 
 int RunJobSubmit(ScapeClient& client, const InputFlags& in, const FitFlags& fit,
                  const std::string& label, const OutputFlags& out) {
+  auto options = RequestOptions(fit);
+  if (!options.ok()) return Fail(options.status());
   auto seq = LoadSequence(in.input);
   if (!seq.ok()) return Fail(Local(seq.status()));
   v1::SubmitJobRequest request;
   RigToProto(seq->rig, request.mutable_rig());
-  *request.mutable_options() = fit.Options();
+  *request.mutable_options() = std::move(*options);
   out.out.Request(request.mutable_options(), !out.no_evaluate && seq->ground_truth.has_value());
   request.set_label(label);
   for (int i = 0; i < static_cast<int>(seq->frames.size()); ++i) {
@@ -467,7 +437,7 @@ int Main(int argc, char** argv) {
   FitFlags fit_opts;
   OutputFlags fit_out;
   fit_in.Add(fit, true);
-  fit_opts.Add(fit);
+  fit_opts.Add(fit, FitFlagSet::kService);
   fit_out.Add(fit);
 
   CLI::App* stream = app.add_subcommand("stream", "fit a sequence through StreamFit");
@@ -476,7 +446,7 @@ int Main(int argc, char** argv) {
   OutputFlags stream_out;
   bool no_progress = false;
   stream_in.Add(stream, true);
-  stream_opts.Add(stream);
+  stream_opts.Add(stream, FitFlagSet::kService);
   stream_out.Add(stream);
   stream->add_flag("--no-progress", no_progress, "no progress bar");
 
@@ -488,7 +458,7 @@ int Main(int argc, char** argv) {
   OutputFlags submit_out;
   std::string label;
   submit_in.Add(submit, true);
-  submit_opts.Add(submit);
+  submit_opts.Add(submit, FitFlagSet::kService);
   submit->add_option("--label", label, "free text");
   // The results a job keeps on the daemon carry meshes and silhouettes only when asked for.
   submit->add_flag("--meshes", submit_out.out.meshes, "results carry meshes (for job watch/get)");

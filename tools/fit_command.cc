@@ -38,6 +38,7 @@
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_replace.h"
 #include "absl/strings/str_split.h"
+#include "client/fit_flags.h"
 #include "core/body/synthesizer.h"
 #include "core/camera/rig_io.h"
 #include "core/capture/accuracy.h"
@@ -79,94 +80,16 @@ absl::Status WriteJsonFile(const std::string& path, const json& j) {
   return absl::OkStatus();
 }
 
-// The search options every fitting command shares.
-struct SearchArgs {
-  int particles = SequenceFitOptions().cold.search.particles;
-  int layers = SequenceFitOptions().cold.search.layers;
-  int track_particles = SequenceFitOptions().track.search.particles;
-  int track_layers = SequenceFitOptions().track.search.layers;
-  double fps = 30;  // frame rate: timestamp_s = frame / fps
-  int threads = 2;
-  int betas = BodyFitOptions().betas;
-  int refine_sweeps = SequenceFitOptions().cold.refine_sweeps;
-  int track_refine_sweeps = SequenceFitOptions().track.refine_sweeps;
-  int shape_frames = SequenceFitOptions().shape_frames;
-  int shape_rounds = SequenceFitOptions().shape_rounds;
-  double motion_prior = SequenceFitOptions().motion_prior_stddev;
-  double motion_prediction = SequenceFitOptions().motion_prediction;
-  int cold_jump_rounds = SequenceFitOptions().cold_jump_rounds;
-  int cold_restarts = SequenceFitOptions().cold_restarts;
-  int headings = BodyFitOptions().headings;
-  int heading_branches = BodyFitOptions().heading_branches;
-  double prior_weight = BodyFitOptions().prior_weight;
-  bool plain = false;  // no hierarchical partition
-  bool no_jumps = false;
-  uint64_t seed = 1;
-  double time_budget_s = 0;
+// The search options every fitting command shares: the fit flags (client/fit_flags.h) and the
+// tool's own.
+struct SearchArgs : FitFlags {
+  double fps = 30;                // frame rate: timestamp_s = frame / fps
   bool cold_every_frame = false;  // no tracking: every frame from the silhouettes alone
   std::string renderer = "cpu";
   std::string start;  // a JSON line (frames.jsonl) the first frame starts from
-  double cost_a = SequenceFitOptions().evaluator.cost.a;
-  int supersample = SequenceFitOptions().evaluator.supersample;
 
   void Add(CLI::App* c) {
-    c->add_option("--cost-a", cost_a,
-                  "weight of the body-outside-silhouette term of the cost, (0, 1)")
-        ->capture_default_str();
-    c->add_option("--supersample", supersample,
-                  "full resolution renders hypotheses at this multiple of the camera's size: 1, "
-                  "2 or 4")
-        ->capture_default_str();
-    c->add_option("--particles", particles, "particles per layer, cold frames")
-        ->capture_default_str();
-    c->add_option("--layers", layers, "annealing layers, cold frames")->capture_default_str();
-    c->add_option("--track-particles", track_particles, "particles per layer, tracked frames")
-        ->capture_default_str();
-    c->add_option("--track-layers", track_layers, "annealing layers, tracked frames")
-        ->capture_default_str();
-    c->add_option("--threads", threads, "evaluating threads")->capture_default_str();
-    c->add_option("--betas", betas, "shape coefficients searched")->capture_default_str();
-    c->add_option("--refine-sweeps", refine_sweeps,
-                  "local refinement sweeps per step, cold frames (0: none)")
-        ->capture_default_str();
-    c->add_option("--track-refine-sweeps", track_refine_sweeps,
-                  "local refinement sweeps per step, tracked frames (0: none)")
-        ->capture_default_str();
-    c->add_option("--jump-rounds", cold_jump_rounds,
-                  "rounds of kinematic jumps on a cold frame, each after one that lowered the cost")
-        ->capture_default_str();
-    c->add_option("--cold-restarts", cold_restarts,
-                  "whole fits of a cold frame, each with its own seeds; the lowest cost wins")
-        ->capture_default_str();
-    c->add_option("--shape-frames", shape_frames, "frames whose shapes make the sequence's shape")
-        ->capture_default_str();
-    c->add_option("--shape-rounds", shape_rounds,
-                  "rounds of the shape fitted to those frames at once, shape then poses (0: the "
-                  "mean of the frames' own shapes)")
-        ->capture_default_str();
-    c->add_option("--motion-prior", motion_prior,
-                  "standard deviation (radians) of a tracked frame's joint angles about its "
-                  "start's, the previous frame's or their prediction (0: no such prior)")
-        ->capture_default_str();
-    c->add_option("--motion-prediction", motion_prediction,
-                  "a tracked frame after a tracked one starts from the previous body moved on by "
-                  "this fraction of its change from the frame before (position, root rotation, "
-                  "joint angles), in [0, 1] (0: the previous body)")
-        ->capture_default_str();
-    c->add_option("--headings", headings, "heading hypotheses of a cold start")
-        ->capture_default_str();
-    c->add_option("--heading-branches", heading_branches,
-                  "heading hypotheses kept after the first stage")
-        ->capture_default_str();
-    c->add_option("--prior-weight", prior_weight, "weight of the pose and shape prior")
-        ->capture_default_str();
-    c->add_flag("--plain", plain, "search every parameter from the first layer (not hierarchical)");
-    c->add_flag("--no-jumps", no_jumps,
-                "no kinematic jumps (each frame's body with arms or legs swapped and turned about "
-                "the up axis; on cold frames also with the root untwisted and turned by pi)");
-    c->add_option("--seed", seed, "search seed")->capture_default_str();
-    c->add_option("--time-budget", time_budget_s, "seconds per frame (0: none)")
-        ->capture_default_str();
+    FitFlags::Add(c, FitFlagSet::kAll);
     c->add_flag("--cold", cold_every_frame, "fit every frame from its silhouettes alone");
     c->add_option("--renderer", renderer, "cpu or osmesa")->capture_default_str();
     c->add_option("--fps", fps, "frame rate of the capture (timestamps and the BVH), > 0")
@@ -174,35 +97,6 @@ struct SearchArgs {
     c->add_option("--start", start,
                   "a body to start the first frame from: a JSON file with betas, body_pose, "
                   "global_orient and transl (e.g. one line of a frames.jsonl)");
-  }
-
-  SequenceFitOptions Options() const {
-    SequenceFitOptions o;
-    o.cold.search.particles = particles;
-    o.cold.search.layers = layers;
-    o.track.search.particles = track_particles;
-    o.track.search.layers = track_layers;
-    for (BodyFitOptions* b : {&o.cold, &o.track}) {
-      b->search.threads = threads;
-      b->search.seed = seed;
-      b->betas = betas;
-      b->hierarchical = !plain;
-      b->headings = headings;
-      b->heading_branches = heading_branches;
-      b->prior_weight = prior_weight;
-    }
-    o.cold.refine_sweeps = refine_sweeps;
-    o.track.refine_sweeps = track_refine_sweeps;
-    o.shape_frames = shape_frames;
-    o.shape_rounds = shape_rounds;
-    o.motion_prior_stddev = motion_prior;
-    o.motion_prediction = motion_prediction;
-    o.cold_jump_rounds = cold_jump_rounds;
-    o.cold_restarts = cold_restarts;
-    o.kinematic_jumps = !no_jumps;
-    o.evaluator.cost.a = cost_a;
-    o.evaluator.supersample = supersample;
-    return o;
   }
 };
 

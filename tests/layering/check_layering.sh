@@ -64,6 +64,7 @@ target_of() {
     server/scaped_main.cc) echo scaped ;;
     server/*) echo scape_server ;;
     client/client_main.cc) echo scape-client ;;
+    client/fit_flags*) echo scape_fit_flags ;;
     client/*) echo scape_client ;;
     tools/*) echo scape ;;
   esac
