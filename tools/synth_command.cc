@@ -1,4 +1,4 @@
-// `scape synth`: synthetic silhouette captures (issue 4), in the capture folder format of
+// `scape synth`: synthetic silhouette captures, in the capture folder format of
 // core/capture/capture.h, and `scape synth overlay`: a body over any capture (seed Fig. 5 colours).
 //
 //   scape synth --out DIR  <source>  [<rig>]  [<noise>]  [--overlays]
@@ -58,13 +58,6 @@ using JointList = std::vector<std::pair<std::string, Eigen::Vector3d>>;
 // Generated subjects start from this offset of --seed, so they differ from the subjects of the
 // learning databases (which use the seed itself).
 constexpr uint64_t kSubjectSeedOffset = 0x5CA9E5EEDull;
-
-int Fail(const absl::Status& status) {
-  std::fprintf(stderr, "scape: error: %s\n", std::string(status.message()).c_str());
-  const bool bad_input = status.code() == absl::StatusCode::kInvalidArgument ||
-                         status.code() == absl::StatusCode::kNotFound;
-  return bad_input ? 2 : 1;
-}
 
 double Seconds(Clock::time_point a, Clock::time_point b) {
   return std::chrono::duration<double>(b - a).count();
@@ -655,7 +648,8 @@ Command AddSynthCommand(CLI::App& app) {
 
   c.run = [args, oargs, o] {
     auto out = *o ? RunOverlay(*oargs) : RunSynth(*args);
-    if (!out.ok()) return Fail(out.status());
+    if (!out.ok())
+      return Fail(out.status(), {absl::StatusCode::kInvalidArgument, absl::StatusCode::kNotFound});
     std::cout << out->dump(2) << "\n";
     return 0;
   };

@@ -1,0 +1,97 @@
+#include "tools/learning.h"
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+
+#include <spdlog/spdlog.h>
+
+#include "absl/time/clock.h"
+#include "absl/time/time.h"
+#include "core/util/status_macros.h"
+#include "proto/model_io.h"
+
+namespace scape::tools {
+namespace {
+
+using nlohmann::json;
+
+json ReportJson(const LearnReport& r, const std::string& model_path) {
+  json steps = json::object();
+  for (const auto& [name, s] : r.step_seconds) steps[name] = s;
+  json by_k = json::array();
+  for (size_t k = 0; k < r.shape_error_by_components_mm.size(); ++k)
+    by_k.push_back({{"components", k + 1},
+                    {"vertex_error_mm", r.shape_error_by_components_mm[k]},
+                    {"heldout_coefficient_rms", k < r.heldout_shape_coefficient_rms.size()
+                                                    ? json(r.heldout_shape_coefficient_rms[k])
+                                                    : json(nullptr)}});
+  json per_pose = json::array();
+  for (const auto& e : r.heldout_pose_errors) {
+    per_pose.push_back({{"pose", e.pose},
+                        {"scape_mm", e.scape_mm},
+                        {"rigid_mm", e.rigid_mm},
+                        {"skinning_mm", e.skinning_mm < 0 ? json(nullptr) : json(e.skinning_mm)}});
+  }
+  return json{
+      {"model", model_path},
+      {"components", r.components},
+      {"explained_variance", r.explained_variance},
+      {"heldout_pose_vertex_error_mm", r.heldout_pose_vertex_error_mm},
+      {"baseline_pose_vertex_error_mm", r.baseline_pose_vertex_error_mm},
+      {"skinning_pose_vertex_error_mm",
+       r.skinning_pose_vertex_error_mm < 0 ? json(nullptr) : json(r.skinning_pose_vertex_error_mm)},
+      {"max_pose_vertex_error_mm", r.max_pose_vertex_error_mm},
+      {"heldout_pose_errors", per_pose},
+      {"heldout_shape_vertex_error_mm", r.heldout_shape_vertex_error_mm},
+      {"shape_error_by_components", by_k},
+      {"pose_meshes", {{"train", r.pose_meshes_train}, {"heldout", r.pose_meshes_heldout}}},
+      {"shape_meshes", {{"train", r.shape_meshes_train}, {"heldout", r.shape_meshes_heldout}}},
+      {"rotation_source", r.rotation_source},
+      {"seconds", r.seconds},
+      {"step_seconds", steps}};
+}
+
+}  // namespace
+
+absl::StatusOr<json> RunLearn(const DatabaseSource& source, const LearnOptions& options,
+                              const std::string& model_path) {
+  const auto t0 = std::chrono::steady_clock::now();
+  auto db = source.Load();
+  if (!db.ok()) return db.status();
+  const double load_seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  spdlog::info("learn: database '{}' ready: {} vertices, {} pose and {} shape meshes ({:.1f} s)",
+               db->name, db->template_mesh.NumVertices(), db->MeshesOf(DatabaseSet::kPose).size(),
+               db->MeshesOf(DatabaseSet::kShape).size(), load_seconds);
+  std::string last_step;
+  int last_percent = -1;
+  const bool tty = isatty(fileno(stderr));
+  const auto progress = [&](const std::string& step, double f) {
+    const int percent = static_cast<int>(100 * f);
+    if (step == last_step && percent / 10 == last_percent / 10 && percent != 100) return;
+    last_step = step;
+    last_percent = percent;
+    if (tty) {
+      std::fprintf(stderr, "\r  %s: %3d%%%s", step.c_str(), percent, percent == 100 ? "\n" : "");
+      std::fflush(stderr);
+    } else if (percent == 100) {
+      std::fprintf(stderr, "  %s: done\n", step.c_str());
+    }
+  };
+  LearnReport report;
+  auto model = LearnScapeModel(*db, options, &report, progress);
+  if (!model.ok()) return model.status();
+  model->metadata["date"] =
+      absl::FormatTime("%Y-%m-%dT%H:%M:%SZ", absl::Now(), absl::UTCTimeZone());
+  SCAPE_RETURN_IF_ERROR(SaveModel(*model, model_path));
+  json out = ReportJson(report, model_path);
+  out["database"] = db->name;
+  out["database_seconds"] = load_seconds;
+  out["vertices"] = model->NumVertices();
+  out["faces"] = model->NumFaces();
+  return out;
+}
+
+}  // namespace scape::tools
