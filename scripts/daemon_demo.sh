@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The daemon's part of the main job (issue 6 §5): start scaped with the default model on a free
+# The daemon's part of the main job: start scaped with the default model on a free
 # loopback port, wait until it serves, stream a synthetic capture through scape-client, print the
 # accuracy against the capture's ground truth (MPJPE, vertex error when the truth is in the
 # model's correspondence, silhouette precision/recall), write overlays, meshes and a BVH, and stop

@@ -1,6 +1,6 @@
 #pragma once
 
-// Accuracy of fitted frames against a synthetic capture's ground truth (issue 5 §6; seed:
+// Accuracy of fitted frames against a synthetic capture's ground truth (seed:
 // scape-shape-and-pose-from-images §6, which reports silhouette precision/recall and height). The
 // joint error is over the joints both sides name (MPJPE, world metres → millimetres); the vertex
 // error needs the truth's body in the model's template correspondence (same vertex count) and is
