@@ -10,28 +10,78 @@ trap 'rm -rf "$dir"' EXIT
 "$scape" learn --source procedural --poses 12 --subjects 10 --out "$dir/m.scape" > /dev/null 2>&1
 "$scape" synth --model "$dir/m.scape" --motion walk --frames 2 --ring 4 --width 160 --height 120 \
   --out "$dir/cap" > /dev/null
-"$scape" --log-level debug fit --model "$dir/m.scape" --capture "$dir/cap" --out "$dir/fit" \
-  --particles 40 --layers 6 --track-particles 30 --track-layers 3 --betas 2 --refine-sweeps 1 \
-  --cold-restarts 1 --overlays --format obj > "$dir/fit.json"
-grep -q 'frame 0: cold restart 1 of 1: cost' "$dir/fit.json"
-# The cold frame's 4 heading hypotheses, each with the legs held and with the stride searched in
-# the first stage, all go through the limb stage before they are ranked.
-test "$(grep -c 'frame 0: a heading branch at .* ends the limb stage' "$dir/fit.json")" -eq 8
-test "$(grep -c 'frame 0: a heading branch at .* rad (stride) ends the limb stage' \
-  "$dir/fit.json")" -eq 4
-# Its jumps include the 5 cold heading turns (±0.25, ±0.5 and π rad); the tracked frame's are its
-# 3 limb swaps (arms, legs, both; no root untwisting) and the 2 tracked turns.
-grep -q 'frame 0: jump round 1 tries .* jumps, 5 of them heading turns' "$dir/fit.json"
-grep -q 'frame 1: jump round 1 tries 5 jumps, 2 of them heading turns' "$dir/fit.json"
-# A second round of jumps follows on the cold frame exactly when its first round lowered the cost;
-# a tracked frame has one round.
-python3 - "$dir/fit.json" <<'PY'
-import re, sys
-log = open(sys.argv[1]).read()
-lowered = re.search(r"frame 0: kinematic jump \d+ of \d+ \(round 1\) lowers", log) is not None
-assert lowered == ("frame 0: jump round 2 tries" in log), \
-    "cold frame: a round 2 must follow exactly when round 1 lowered the cost"
-assert "frame 1: jump round 2" not in log, "a tracked frame tried a second round"
+search=(--particles 40 --layers 6 --track-particles 30 --track-layers 3 --betas 2 --refine-sweeps 1)
+"$scape" --log-level warn fit --model "$dir/m.scape" --capture "$dir/cap" --out "$dir/fit" \
+  "${search[@]}" --cold-restarts 1 --overlays --format obj > "$dir/fit.json"
+# What it prints is the summary it writes.
+python3 - "$dir/fit.json" "$dir/fit/summary.json" "$dir/cap" "$dir/fit" <<'PY'
+import json, sys
+printed, written = json.load(open(sys.argv[1])), json.load(open(sys.argv[2]))
+assert printed == written, (printed, written)
+assert written["capture"] == sys.argv[3] and written["out"] == sys.argv[4], written
+assert written["frames"] == 2 and "failed_frames" not in written, written
+PY
+
+# The search is deterministic for a seed: the same fit again writes the same frames, timings
+# aside; another --seed searches other particles.
+strip_times() {
+  python3 -c '
+import json, sys
+for line in open(sys.argv[1]):
+    f = json.loads(line)
+    f.pop("seconds")
+    print(json.dumps(f, sort_keys=True))' "$1"
+}
+"$scape" --log-level warn fit --model "$dir/m.scape" --capture "$dir/cap" --out "$dir/again" \
+  "${search[@]}" --cold-restarts 1 --format obj > /dev/null
+[ "$(strip_times "$dir/fit/frames.jsonl")" = "$(strip_times "$dir/again/frames.jsonl")" ] \
+  || { echo "the same fit twice differs"; exit 1; }
+cmp -s "$dir/fit/meshes/000001.obj" "$dir/again/meshes/000001.obj" \
+  || { echo "the same fit twice wrote different meshes"; exit 1; }
+cmp -s "$dir/fit/motion.bvh" "$dir/again/motion.bvh" || { echo "different BVHs"; exit 1; }
+
+# The cold frame alone (frame 0), fitted with more or less of the search: each part of it costs
+# evaluations, and without kinematic jumps or with fewer headings the frame costs fewer.
+mkdir -p "$dir/cap0/frames"
+cp "$dir/cap/rig.json" "$dir/cap0/"
+cp -r "$dir/cap/frames/000000" "$dir/cap0/frames/"
+cold_fit() {  # cold_fit NAME FLAGS...: fits cap0 into $dir/cold_NAME
+  local name=$1; shift
+  "$scape" --log-level warn fit --model "$dir/m.scape" --capture "$dir/cap0" \
+    --out "$dir/cold_$name" "${search[@]}" --format obj "$@" > /dev/null
+}
+cold_fit base --cold-restarts 1
+cold_fit restarts --cold-restarts 2
+cold_fit no_jumps --cold-restarts 1 --no-jumps
+cold_fit one_round --cold-restarts 1 --jump-rounds 1
+cold_fit headings --cold-restarts 1 --headings 2 --heading-branches 1
+python3 - "$dir" <<'PY'
+import json, sys
+d = sys.argv[1]
+def frame(name):
+    lines = open(d + "/cold_" + name + "/frames.jsonl").read().splitlines()
+    assert len(lines) == 1, (name, lines)
+    return json.loads(lines[0])
+base = frame("base")
+assert not base["tracked"], base
+# A second whole fit of the cold frame (its own seeds) searches as much again; the lower cost
+# of the two wins.
+restarts = frame("restarts")
+assert restarts["evaluations"] > 1.5 * base["evaluations"], (restarts, base)
+assert restarts["cost"] <= base["cost"] + 1e-12, (restarts["cost"], base["cost"])
+# Jumps are tried after the search and kept only where they lower the cost.
+no_jumps = frame("no_jumps")
+assert no_jumps["evaluations"] < base["evaluations"], (no_jumps, base)
+assert base["cost"] <= no_jumps["cost"] + 1e-12, (base["cost"], no_jumps["cost"])
+# One round of jumps tries no more than two.
+one_round = frame("one_round")
+assert one_round["evaluations"] <= base["evaluations"], (one_round, base)
+assert base["cost"] <= one_round["cost"] + 1e-12, (base["cost"], one_round["cost"])
+# Fewer heading hypotheses through the first stages, fewer evaluations.
+headings = frame("headings")
+assert headings["evaluations"] < base["evaluations"], (headings, base)
+for f in (base, restarts, no_jumps, one_round, headings):
+    assert 0 < f["precision"] <= 1 and 0 < f["recall"] <= 1 and f["cost"] > 0, f
 PY
 test "$(wc -l < "$dir/fit/frames.jsonl")" -eq 2
 for key in '"betas"' '"body_pose"' '"global_orient"' '"transl"' '"joints"' '"measurements"' \
