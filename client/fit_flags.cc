@@ -1,5 +1,7 @@
 #include "client/fit_flags.h"
 
+#include <algorithm>
+
 namespace scape {
 
 void FitFlags::Add(CLI::App* c, FitFlagSet set) {
@@ -16,13 +18,18 @@ void FitFlags::Add(CLI::App* c, FitFlagSet set) {
   option("--particles", particles, "particles per layer, cold frames");
   option("--layers", layers, "annealing layers, cold frames");
   option("--track-particles", track_particles, "particles per layer, tracked frames");
-  option("--track-layers", track_layers, "annealing layers, tracked frames");
+  option("--track-layers", track_layers,
+         "annealing layers, tracked frames (0: no particle search, only the local fits)");
   option("--threads", threads, "evaluating threads");
   option("--betas", betas, "shape coefficients searched");
   option("--refine-sweeps", refine_sweeps,
          "local refinement sweeps per step, cold frames (0: none)");
   option("--track-refine-sweeps", track_refine_sweeps,
          "local refinement sweeps per step, tracked frames (0: none)");
+  option("--outline-iterations", outline_iterations,
+         "Levenberg-Marquardt iterations of the fit on the outlines, cold frames (0: none)");
+  option("--track-outline-iterations", track_outline_iterations,
+         "Levenberg-Marquardt iterations of the fit on the outlines, tracked frames (0: none)");
   if (all)
     option("--jump-rounds", cold_jump_rounds,
            "rounds of kinematic jumps on a cold frame, each after one that lowered the cost");
@@ -65,7 +72,10 @@ SequenceFitOptions FitFlags::Options() const {
   o.cold.search.particles = particles;
   o.cold.search.layers = layers;
   o.track.search.particles = track_particles;
-  o.track.search.layers = track_layers;
+  if (track_layers > 0) o.track.search.layers = track_layers;
+  o.track.refine_only = track_layers == 0;
+  o.cold.contour.iterations = outline_iterations;
+  o.track.contour.iterations = track_outline_iterations;
   for (BodyFitOptions* b : {&o.cold, &o.track}) {
     b->search.threads = threads;
     b->search.seed = seed;

@@ -36,7 +36,11 @@ struct FitFlags {
   int particles = SequenceFitOptions().cold.search.particles;
   int layers = SequenceFitOptions().cold.search.layers;
   int track_particles = SequenceFitOptions().track.search.particles;
-  int track_layers = SequenceFitOptions().track.search.layers;
+  // 0: no particle search on tracked frames (refine_only), the default.
+  int track_layers =
+      SequenceFitOptions().track.refine_only ? 0 : SequenceFitOptions().track.search.layers;
+  int outline_iterations = SequenceFitOptions().cold.contour.iterations;
+  int track_outline_iterations = SequenceFitOptions().track.contour.iterations;
   int threads = 2;
   int betas = BodyFitOptions().betas;
   int refine_sweeps = SequenceFitOptions().cold.refine_sweeps;

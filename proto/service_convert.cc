@@ -178,6 +178,7 @@ absl::StatusOr<SequenceFitOptions> FitOptionsFromProto(const v1::FitOptions& o,
       if (s.layers() > static_cast<uint32_t>(kMaxLayers))
         return Bad(f + ".layers", absl::StrCat(s.layers(), " is not in 1..", kMaxLayers));
       dst->layers = static_cast<int>(s.layers());
+      kind->refine_only = false;  // layers given: the particle search runs
     }
     if (s.has_refine_sweeps()) {
       if (s.refine_sweeps() > static_cast<uint32_t>(kMaxRefineSweeps))
@@ -269,7 +270,8 @@ void FitOptionsToProto(const SequenceFitOptions& o, v1::FitOptions* out) {
   out->mutable_cold()->set_layers(o.cold.search.layers);
   out->mutable_cold()->set_refine_sweeps(o.cold.refine_sweeps);
   out->mutable_track()->set_particles(o.track.search.particles);
-  out->mutable_track()->set_layers(o.track.search.layers);
+  // Layers 0 on the wire: the default, which is no particle search on tracked frames.
+  out->mutable_track()->set_layers(o.track.refine_only ? 0 : o.track.search.layers);
   out->mutable_track()->set_refine_sweeps(o.track.refine_sweeps);
   out->set_threads(o.cold.search.threads);
   out->set_betas(o.cold.betas);

@@ -50,7 +50,7 @@ scape_test(NAME databases_test LABEL unit
 scape_test(NAME learn_test LABEL unit SRCS learn/scape_learner_test.cc LINK scape_learn)
 scape_test(NAME fit_test LABEL unit
   SRCS fit/hypothesis_evaluator_test.cc fit/annealed_search_test.cc fit/body_fitter_test.cc
-       fit/mesh_registration_test.cc fit/kinematic_jumps_test.cc
+       fit/contour_fit_test.cc fit/mesh_registration_test.cc fit/kinematic_jumps_test.cc
   LINK scape_fit scape_databases)
 scape_test(NAME sequence_test LABEL integration SRCS fit/sequence_fitter_test.cc
   LINK scape_fit scape_capture scape_databases)

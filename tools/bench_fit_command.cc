@@ -110,6 +110,7 @@ absl::StatusOr<json> RunBenchFit(const BenchFitArgs& a) {
         SearchArgs plain = cold, norefine = cold, nojumps = track;
         plain.plain = true;
         norefine.refine_sweeps = norefine.track_refine_sweeps = 0;
+        norefine.outline_iterations = norefine.track_outline_iterations = 0;
         nojumps.no_jumps = true;
         conditions.push_back({"cold_plain", plain});
         conditions.push_back({"cold_no_refine", norefine});
@@ -136,7 +137,8 @@ absl::StatusOr<json> RunBenchFit(const BenchFitArgs& a) {
                   {"betas", s.search.betas},
                   {"frames", summary["frames"]}};
         for (const char* k : {"seconds_per_frame", "evaluations_per_frame", "tracked_frames",
-                              "seconds_per_tracked_frame", "evaluations_per_tracked_frame"})
+                              "seconds_per_tracked_frame", "evaluations_per_tracked_frame",
+                              "cold_frames", "seconds_per_cold_frame", "evaluations_per_cold_frame"})
           r[k] = summary[k];
         for (const auto& [k, v] : summary["accuracy"].items()) r[k] = v;
         std::cout << absl::StrFormat(
@@ -147,6 +149,11 @@ absl::StatusOr<json> RunBenchFit(const BenchFitArgs& a) {
                          r.value("precision", 0.0), r.value("recall", 0.0),
                          r["seconds_per_frame"].get<double>(),
                          r["evaluations_per_frame"].get<double>())
+                  << absl::StrFormat("%-9s %-6s %-15s %.2f s per cold frame, %.2f s per tracked "
+                                     "frame, %d flips\n",
+                                     "", "", "", r["seconds_per_cold_frame"].get<double>(),
+                                     r["seconds_per_tracked_frame"].get<double>(),
+                                     r.value("flips", 0))
                   << (r["tracked_frames"].get<int>() > 0
                           ? absl::StrFormat("%-9s %-6s %-15s %d tracked frames: %.2f s and %.0f "
                                             "evaluations each\n",

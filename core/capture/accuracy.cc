@@ -2,8 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 
 #include <nlohmann/json.hpp>
+
+#include "core/body/rotation.h"
 
 namespace scape {
 
@@ -32,14 +35,26 @@ FrameAccuracy CompareFrame(const FrameFit& fit, const TriMesh* fitted,
     for (const auto& [name, v] : fit.measurements)
       if (name == "height") a.height_error_mm = 1000.0 * std::abs(v - *truth.height_m);
   }
+  if (truth.params) {
+    const auto forward = [](const Eigen::Vector3d& orient) {
+      const Eigen::Vector3d f = AxisAngleToMatrix(orient) * Eigen::Vector3d::UnitY();
+      return Eigen::Vector2d(f.x(), f.y());
+    };
+    const Eigen::Vector2d a2 = forward(fit.params.global_orient);
+    const Eigen::Vector2d b2 = forward(truth.params->global_orient);
+    if (a2.norm() > 1e-6 && b2.norm() > 1e-6) {
+      const double turn = std::atan2(a2.x() * b2.y() - a2.y() * b2.x(), a2.dot(b2));
+      a.heading_error_deg = std::abs(turn) * 180.0 / std::numbers::pi;
+    }
+  }
   return a;
 }
 
 SequenceAccuracy Summarize(const std::vector<FrameAccuracy>& frames) {
   SequenceAccuracy s;
   s.frames = static_cast<int>(frames.size());
-  double mpjpe = 0, vertex = 0, height = 0;
-  int n_mpjpe = 0, n_vertex = 0, n_height = 0;
+  double mpjpe = 0, vertex = 0, height = 0, heading = 0;
+  int n_mpjpe = 0, n_vertex = 0, n_height = 0, n_heading = 0;
   std::vector<int> n_joint;  // frames per entry of s.joint_error_mm
   for (const FrameAccuracy& f : frames) {
     for (const auto& [name, e] : f.joint_error_mm) {
@@ -66,7 +81,13 @@ SequenceAccuracy Summarize(const std::vector<FrameAccuracy>& frames) {
       height += *f.height_error_mm;
       ++n_height;
     }
+    if (f.heading_error_deg) {
+      heading += *f.heading_error_deg;
+      ++n_heading;
+      s.flips += *f.heading_error_deg > 90.0;
+    }
   }
+  if (n_heading > 0) s.heading_error_deg = heading / n_heading;
   if (n_mpjpe > 0) s.mpjpe_mm = mpjpe / n_mpjpe;
   if (n_vertex > 0) s.vertex_error_mm = vertex / n_vertex;
   if (n_height > 0) s.height_error_mm = height / n_height;
@@ -82,6 +103,7 @@ void AddErrors(const Accuracy& a, nlohmann::json* j) {
   if (a.mpjpe_mm) (*j)["mpjpe_mm"] = *a.mpjpe_mm;
   if (a.vertex_error_mm) (*j)["vertex_error_mm"] = *a.vertex_error_mm;
   if (a.height_error_mm) (*j)["height_error_mm"] = *a.height_error_mm;
+  if (a.heading_error_deg) (*j)["heading_error_deg"] = *a.heading_error_deg;
   if (!a.joint_error_mm.empty()) {
     nlohmann::json joints = nlohmann::json::object();
     for (const auto& [name, e] : a.joint_error_mm) joints[name] = e;
@@ -94,6 +116,7 @@ void AddErrors(const Accuracy& a, nlohmann::json* j) {
 nlohmann::json AccuracyToJson(const SequenceAccuracy& s) {
   nlohmann::json j = {{"frames", s.frames}, {"precision", s.precision}, {"recall", s.recall}};
   AddErrors(s, &j);
+  if (s.heading_error_deg) j["flips"] = s.flips;
   return j;
 }
 

@@ -28,6 +28,9 @@ struct FrameAccuracy {
   std::vector<std::pair<std::string, double>> joint_error_mm;
   std::optional<double> vertex_error_mm;  // when the truth's body is in correspondence
   std::optional<double> height_error_mm;  // |fitted "height" − truth height_m|, when both known
+  // The turn about +Z (the models' up) between the fitted and the true root's forward (+Y)
+  // directions, degrees in [0, 180], when the truth's pose is known.
+  std::optional<double> heading_error_deg;
   double precision = 0, recall = 0;       // the fit's own means over its views
 };
 
@@ -39,6 +42,8 @@ FrameAccuracy CompareFrame(const FrameFit& fit, const TriMesh* fitted,
 struct SequenceAccuracy {
   int frames = 0;
   std::optional<double> mpjpe_mm, vertex_error_mm, height_error_mm;  // means where known
+  std::optional<double> heading_error_deg;                           // mean where known
+  int flips = 0;  // frames whose heading is off by more than 90° (a body fitted from its back)
   double precision = 0, recall = 0;                                  // means over the frames
   // Per joint, the mean error over the frames that compared it, in the order first seen.
   std::vector<std::pair<std::string, double>> joint_error_mm;

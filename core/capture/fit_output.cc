@@ -35,12 +35,17 @@ json FitSummaryJson(const std::vector<FrameFit>& frames,
   }
   const double n = std::max<size_t>(1, frames.size());
   const double nt = std::max(1, tracked);
+  const int cold = static_cast<int>(frames.size()) - tracked;
+  const double nc = std::max(1, cold);
   json j = {{"frames", frames.size()},
             {"seconds_per_frame", seconds / n},
             {"evaluations_per_frame", evaluations / n},
             {"tracked_frames", tracked},
             {"seconds_per_tracked_frame", tracked_seconds / nt},
-            {"evaluations_per_tracked_frame", tracked_evaluations / nt}};
+            {"evaluations_per_tracked_frame", tracked_evaluations / nt},
+            {"cold_frames", cold},
+            {"seconds_per_cold_frame", (seconds - tracked_seconds) / nc},
+            {"evaluations_per_cold_frame", (evaluations - tracked_evaluations) / nc}};
   double p = 0, r = 0;
   for (const FrameFit& x : frames) {
     p += x.precision / n;

@@ -32,7 +32,8 @@ namespace scape {
 // The summary of a sequence's fitted frames (`frames` in order, `accuracy` those that have ground
 // truth): frames, seconds_per_frame, evaluations_per_frame, tracked_frames,
 // seconds_per_tracked_frame, evaluations_per_tracked_frame (the tracked frames alone: tracking
-// speed without the cold first frame), precision and recall (means over the frames), measurements
+// speed without the cold first frame), cold_frames, seconds_per_cold_frame,
+// evaluations_per_cold_frame (the others: fitted from the silhouettes alone), precision and recall (means over the frames), measurements
 // (the last frame's {name: value}, when there is a frame) and accuracy (AccuracyToJson, when
 // there is ground truth).
 nlohmann::json FitSummaryJson(const std::vector<FrameFit>& frames,

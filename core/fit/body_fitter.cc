@@ -22,42 +22,9 @@
 
 namespace scape {
 
-Eigen::VectorXd ParameterLayout::ToVector(const BodyParams& p) const {
-  Eigen::VectorXd x = Eigen::VectorXd::Zero(Size());
-  x.segment<3>(0) = p.transl;
-  x.segment<3>(3) = p.global_orient;
-  if (p.body_pose.size() == num_dofs) x.segment(6, num_dofs) = p.body_pose;
-  for (int b = 0; b < std::min<int>(num_betas, static_cast<int>(p.betas.size())); ++b)
-    x[6 + num_dofs + b] = p.betas[b];
-  return x;
-}
-
-BodyParams ParameterLayout::FromVector(const Eigen::VectorXd& x) const {
-  BodyParams p;
-  p.transl = x.segment<3>(0);
-  p.global_orient = x.segment<3>(3);
-  p.body_pose = x.segment(6, num_dofs);
-  p.betas = x.segment(6 + num_dofs, num_betas);
-  return p;
-}
-
-void ParameterLayout::Bounds(const Skeleton& skeleton, Eigen::VectorXd* lower,
-                             Eigen::VectorXd* upper) const {
-  *lower = Eigen::VectorXd::Constant(Size(), -std::numeric_limits<double>::infinity());
-  *upper = -*lower;
-  for (int j = 1; j < skeleton.NumJoints(); ++j) {
-    for (size_t k = 0; k < skeleton.joint(j).dofs.size(); ++k) {
-      const int i = 6 + skeleton.DofOffset(j) + static_cast<int>(k);
-      (*lower)[i] = skeleton.joint(j).dofs[k].min_angle;
-      (*upper)[i] = skeleton.joint(j).dofs[k].max_angle;
-    }
-  }
-  lower->tail(num_betas).setConstant(-3);
-  upper->tail(num_betas).setConstant(3);
-}
-
 absl::Status BodyFitOptions::Validate() const {
   SCAPE_RETURN_IF_ERROR(search.Validate());
+  SCAPE_RETURN_IF_ERROR(contour.Validate());
   if (headings < 1 || heading_branches < 1)
     return absl::InvalidArgumentError("BodyFitOptions: headings and heading_branches must be >= 1");
   if (betas < 0) return absl::InvalidArgumentError("BodyFitOptions.betas must be >= 0");
@@ -344,6 +311,9 @@ class BodySearch {
   // Moves to the best branch at full detail (the others become the alternatives), or to the
   // start when that costs less; sets search_cost and objective there.
   void ChooseBranch(const std::vector<Branch>& branches, const BodyParams* start);
+  // The fit on the outlines from there (BodyFitOptions.contour), kept when it lowers the
+  // objective.
+  absl::Status FitOutlines();
   // The local refinement from there (BodyFitOptions.refine_sweeps).
   absl::Status Refine();
   // The result at the answer, with its full-detail cost and per-view scores.
@@ -364,6 +334,8 @@ class BodySearch {
   double ObjectiveAt(const Eigen::VectorXd& x);
   // The negative log prior of a search vector (BodyFitOptions' priors), before prior_weight.
   double NegLogPrior(const Eigen::VectorXd& x) const;
+  // The same as independent quadratics (up to a constant).
+  DiagonalPrior PriorQuadratics() const;
   void ReportProgress(const char* stage, double best_cost, int64_t evaluations) const;
 
   const HypothesisEvaluator& evaluator_;
@@ -385,6 +357,10 @@ class BodySearch {
   int layers_done_ = 0;
   std::atomic<bool> failed_{false};
   BodyFitResult result_;
+  // The last ObjectiveAt: its search vector, image cost and per-view scores (Finish reuses them).
+  Eigen::VectorXd last_x_;
+  double last_cost_ = 0;
+  std::vector<SilhouetteScore> last_per_view_;
 };
 
 double BodySearch::NegLogPrior(const Eigen::VectorXd& x) const {
@@ -396,6 +372,25 @@ double BodySearch::NegLogPrior(const Eigen::VectorXd& x) const {
              0.5 * (x.segment(6 + nd, nb) - beta_mean_).squaredNorm() / b2;
   if (options_.motion_prior_mean.size() != 0)
     p += 0.5 * (x.segment(6, nd) - options_.motion_prior_mean).squaredNorm() / m2;
+  return p;
+}
+
+DiagonalPrior BodySearch::PriorQuadratics() const {
+  const int d = layout_.Size(), nd = layout_.num_dofs, nb = layout_.num_betas;
+  DiagonalPrior p;
+  p.hessian = Eigen::VectorXd::Zero(d);
+  p.centre = Eigen::VectorXd::Zero(d);
+  const double s2 = options_.pose_prior_stddev * options_.pose_prior_stddev;
+  const double b2 = options_.beta_prior_stddev * options_.beta_prior_stddev;
+  const double m2 = options_.motion_prior_stddev * options_.motion_prior_stddev;
+  const bool motion = options_.motion_prior_mean.size() != 0;
+  for (int i = 0; i < nd; ++i) {
+    // 1/s²·θ² + 1/m²·(θ − m)² = (1/s² + 1/m²)·(θ − c)² + const, c = (m/m²) / (1/s² + 1/m²).
+    p.hessian[6 + i] = 1 / s2 + (motion ? 1 / m2 : 0.0);
+    p.centre[6 + i] = motion ? options_.motion_prior_mean[i] / m2 / p.hessian[6 + i] : 0.0;
+  }
+  p.hessian.segment(6 + nd, nb).setConstant(1 / b2);
+  p.centre.segment(6 + nd, nb) = beta_mean_;
   return p;
 }
 
@@ -413,11 +408,13 @@ SearchCost BodySearch::CostOf(const EvaluationLevel& level, const std::vector<in
 }
 
 double BodySearch::ObjectiveAt(const Eigen::VectorXd& x) {
-  auto c = evaluator_.Evaluate(layout_.FromVector(x), {0, false});
+  auto c = evaluator_.Evaluate(layout_.FromVector(x), {0, false}, &last_per_view_);
   if (!c.ok()) {
     failed_ = true;
     return 1e9;
   }
+  last_x_ = x;
+  last_cost_ = *c;
   return *c + options_.prior_weight * NegLogPrior(x);
 }
 
@@ -622,6 +619,33 @@ void BodySearch::ChooseBranch(const std::vector<Branch>& branches, const BodyPar
   result_.objective = result_.search_cost;
 }
 
+absl::Status BodySearch::FitOutlines() {
+  if (options_.contour.iterations <= 0 || result_.stopped) return absl::OkStatus();
+  SCAPE_ASSIGN_OR_RETURN(
+      const ContourFitResult fit,
+      FitContours(evaluator_, layout_, current_, partition_.Dims(Free::kAll), lower_, upper_,
+                  PriorQuadratics(), options_.prior_weight, options_.contour,
+                  [this] { return OutOfTime(control_, budget_, t0_); }, team_));
+  const double objective = ObjectiveAt(fit.x);
+  if (failed_) return absl::InternalError("fit: an evaluation failed");
+  result_.contour_evaluations = fit.syntheses + 1;
+  result_.evaluations += result_.contour_evaluations;
+  result_.stopped = fit.stopped;
+  CoreLog().debug("frame {}: outline fit: {} iterations ({} accepted), {} syntheses, energy "
+                  "{:.6f} -> {:.6f}, objective {:.6f} -> {:.6f}, at {:.3f} s",
+                  control_.frame, fit.iterations, fit.accepted, fit.syntheses, fit.start_energy,
+                  fit.energy, result_.objective, objective, Seconds(t0_));
+  if (objective < result_.objective) {
+    current_ = fit.x;
+    result_.objective = objective;
+    result_.outline_energy = fit.energy;
+  } else {
+    result_.outline_energy = fit.start_energy;
+  }
+  if (control_.progress) ReportProgress("outline", result_.objective, result_.evaluations);
+  return absl::OkStatus();
+}
+
 absl::Status BodySearch::Refine() {
   if (options_.refine_sweeps <= 0 || result_.stopped) return absl::OkStatus();
   const int d = layout_.Size(), nd = layout_.num_dofs, nb = layout_.num_betas;
@@ -635,7 +659,7 @@ absl::Status BodySearch::Refine() {
   std::vector<int> all_dims(d);
   for (int i = 0; i < d; ++i) all_dims[i] = i;
   RefineResult rr = PatternSearch(
-      CostOf({0, false}, all_dims), current_, result_.search_cost, partition_.Dims(Free::kAll),
+      CostOf({0, false}, all_dims), current_, result_.objective, partition_.Dims(Free::kAll),
       steps, lower_, upper_, options_.refine_sweeps, 4, options_.search.threads,
       options_.refine_give_up_above, [this] { return OutOfTime(control_, budget_, t0_); }, team_);
   if (failed_) return absl::InternalError("fit: an evaluation failed");
@@ -650,8 +674,13 @@ absl::Status BodySearch::Refine() {
 
 absl::StatusOr<BodyFitResult> BodySearch::Finish() {
   result_.params = layout_.FromVector(current_);
-  SCAPE_ASSIGN_OR_RETURN(result_.cost,
-                         evaluator_.Evaluate(result_.params, {0, false}, &result_.per_view));
+  if (last_x_.size() == current_.size() && last_x_ == current_) {
+    result_.cost = last_cost_;
+    result_.per_view = last_per_view_;
+  } else {
+    SCAPE_ASSIGN_OR_RETURN(result_.cost,
+                           evaluator_.Evaluate(result_.params, {0, false}, &result_.per_view));
+  }
   result_.seconds = Seconds(t0_);
   return std::move(result_);
 }
@@ -710,6 +739,7 @@ absl::StatusOr<BodyFitResult> FitBody(const HypothesisEvaluator& evaluator,
   std::vector<Branch> branches = {search.StartBranch(start, centre)};
   if (!options.refine_only) SCAPE_RETURN_IF_ERROR(search.SearchStages(start == nullptr, &branches));
   search.ChooseBranch(branches, start);
+  SCAPE_RETURN_IF_ERROR(search.FitOutlines());
   SCAPE_RETURN_IF_ERROR(search.Refine());
   return search.Finish();
 }

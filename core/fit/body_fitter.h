@@ -30,27 +30,12 @@
 #include "core/body/human_skeleton.h"
 #include "core/body/skeleton.h"
 #include "core/fit/annealed_search.h"
+#include "core/fit/contour_fit.h"
 #include "core/fit/hypothesis_evaluator.h"
+#include "core/fit/parameter_layout.h"
 #include "core/util/fork_join_team.h"
 
 namespace scape {
-
-// The search vector: [transl (3, metres), global_orient (3, axis-angle), body_pose (#DOF,
-// radians), betas (K, units of σ)].
-struct ParameterLayout {
-  // The heading: global_orient's z component, the turn about the up axis of a +Z-up model.
-  static constexpr int kHeading = 5;
-
-  int num_dofs = 0;   // #DOF
-  int num_betas = 0;  // K
-  int Size() const { return 6 + num_dofs + num_betas; }
-  // The search vector of a body; a body_pose of another size leaves the angles 0, missing betas 0.
-  Eigen::VectorXd ToVector(const BodyParams& p) const;
-  // The body of a search vector of Size() entries.
-  BodyParams FromVector(const Eigen::VectorXd& x) const;
-  // The fitter's space: the skeleton's joint limits and betas within ±3σ; the root unbounded.
-  void Bounds(const Skeleton& skeleton, Eigen::VectorXd* lower, Eigen::VectorXd* upper) const;
-};
 
 // How one frame is fitted.
 struct BodyFitOptions {
@@ -81,6 +66,13 @@ struct BodyFitOptions {
   // plain mode). Both >= 1; chosen on `scape bench fit --quick`.
   int headings = 4;
   int heading_branches = 2;
+  // The local fit on the outlines (core/fit/contour_fit.h) from the search's answer, before the
+  // pattern search; kept when it lowers the objective. contour.iterations = 0: none.
+  ContourFitOptions contour = [] {
+    ContourFitOptions c;
+    c.iterations = 0;
+    return c;
+  }();
   // Sweeps of the local refinement over every searched parameter at each of its step sizes (>= 0;
   // 0: none). Steps start at refine_step_scale (> 0) · (1 cm, 0.05 rad, 0.1 σ) and halve 3 times.
   int refine_sweeps = 1;
@@ -137,8 +129,11 @@ struct BodyFitResult {
   std::vector<SilhouetteScore> per_view;  // observed views, full detail
   int64_t evaluations = 0;
   int64_t refine_evaluations = 0;  // of those, spent by the local refinement
+  int64_t contour_evaluations = 0;  // of those, spent by the fit on the outlines (its syntheses)
   double search_cost = 0;          // full-detail objective (cost + prior) before the refinement
   double objective = 0;            // the objective at the answer: `cost` plus the prior
+  // The outline fit's energy at its answer (core/fit/contour_fit.h); +inf when it did not run.
+  double outline_energy = std::numeric_limits<double>::infinity();
   // A cold start's other surviving heading branches (e.g. the body turned by π, which casts
   // nearly the same silhouettes), best first, before refinement; empty otherwise.
   std::vector<BodyParams> alternatives;

@@ -68,6 +68,7 @@ absl::StatusOr<std::unique_ptr<HypothesisEvaluator>> HypothesisEvaluator::Create
   SynthesizerOptions so;
   so.precision = options.precision;
   SCAPE_ASSIGN_OR_RETURN(e->synthesizer_, Synthesizer::Create(model, so));
+  e->edges_ = EdgesWithFaces(model->template_mesh.faces);
   if (options.low_detail_faces > 0) {
     const int faces = std::min(options.low_detail_faces, model->NumFaces());
     SCAPE_ASSIGN_OR_RETURN(e->low_detail_, MakeLevelOfDetail(model->template_mesh, faces));
@@ -95,6 +96,12 @@ absl::Status HypothesisEvaluator::SetObservations(const std::vector<cv::Mat>& ma
     return absl::InvalidArgumentError("observations: every view is missing");
   cameras_.assign(options_.levels, {});
   observed_.assign(options_.levels, {});
+  outline_cameras_.clear();
+  outlines_.clear();
+  for (int v : observed_views_) {
+    outline_cameras_.push_back(rig_.cameras[v]);
+    outlines_.push_back(ObservedOutline::FromMask(masks[v]));
+  }
   for (int l = 0; l < options_.levels; ++l) {
     const double scale = l == 0 ? options_.supersample : std::ldexp(1.0, -l);
     for (int v : observed_views_) {

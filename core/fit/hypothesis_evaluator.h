@@ -20,6 +20,7 @@
 #include "core/silhouette/silhouette.h"
 #include "core/raster/silhouette_renderer.h"
 #include "core/geometry/level_of_detail.h"
+#include "core/geometry/mesh_ops.h"
 
 namespace scape {
 
@@ -87,6 +88,13 @@ class HypothesisEvaluator {
   const LevelOfDetail* low_detail() const { return low_detail_ ? &*low_detail_ : nullptr; }
   // Cameras of the observed views at a level (at level 0, of `supersample` times the size).
   const std::vector<Camera>& Cameras(int level) const { return cameras_[level]; }
+  // The observed views' cameras at their own resolution and their outlines there (the contour
+  // fit's observations).
+  const std::vector<Camera>& OutlineCameras() const { return outline_cameras_; }
+  const std::vector<ObservedOutline>& Outlines() const { return outlines_; }
+  SilhouetteRenderer* renderer() const { return renderer_.get(); }
+  // The model template's edges with their faces (for the contour generator).
+  const std::vector<EdgeFaces>& edges() const { return edges_; }
   int NumLevels() const { return options_.levels; }
 
  private:
@@ -99,9 +107,12 @@ class HypothesisEvaluator {
   std::unique_ptr<Synthesizer> synthesizer_;
   std::shared_ptr<SilhouetteRenderer> renderer_;
   std::optional<LevelOfDetail> low_detail_;
+  std::vector<EdgeFaces> edges_;
   std::vector<int> observed_views_;                        // rig indices with an observation
   std::vector<std::vector<Camera>> cameras_;               // [level][observed view]
   std::vector<std::vector<ObservedSilhouette>> observed_;  // [level][observed view]
+  std::vector<Camera> outline_cameras_;                    // [observed view]
+  std::vector<ObservedOutline> outlines_;                  // [observed view]
   uint64_t id_ = 0;                                        // scratch owner key
 };
 

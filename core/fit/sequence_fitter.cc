@@ -292,8 +292,10 @@ absl::StatusOr<BodyFitResult> SequenceFitter::TryJumps(const FrameContext& ctx, 
   // held it; a tracked frame only refines its jumps (its steps carry a jump into its new mode).
   const bool tracked = ctx.tracked;
   BodyFitOptions t = Reseeded(options_.track, restart);
-  t.refine_only = tracked;
-  t.refine_sweeps = std::max(1, (tracked ? options_.track : options_.cold).refine_sweeps);
+  t.refine_only = tracked || options_.track.refine_only;
+  // Every jump gets a local fit: the outlines' when the options have it, else at least a sweep.
+  t.refine_sweeps = (tracked ? options_.track : options_.cold).refine_sweeps;
+  if (t.refine_sweeps < 1 && t.contour.iterations <= 0) t.refine_sweeps = 1;
   if (ctx.shape_settled) {
     t.fix_betas = true;
   } else {
@@ -318,17 +320,47 @@ absl::StatusOr<BodyFitResult> SequenceFitter::TryJumps(const FrameContext& ctx, 
     for (BodyParams& j : HeadingTurns(model_->up, fit.params, turns)) jumps.push_back(std::move(j));
     CoreLog().debug("frame {}: jump round {} tries {} jumps, {} of them heading turns", ctx.frame,
                     round + 1, jumps.size(), turns.size());
-    for (size_t i = 0; i < jumps.size() && !stopped; ++i) {
-      t.refine_give_up_above = options_.jump_give_up_ratio * fit.objective;
-      SCAPE_ASSIGN_OR_RETURN(BodyFitResult refined, FitBody(*evaluator_, anatomy_, t, &jumps[i],
-                                                            Eigen::Vector3d::Zero(), ctx.Left()));
+    // Jumps that are only refined run on one thread of the team each, all at once, given up
+    // against the answer the round started from; searched ones run one after the other with the
+    // team's threads, each given up against the best answer so far.
+    const auto take = [&](size_t i, BodyFitResult refined) {
       evaluations += refined.evaluations;
-      stopped = refined.stopped;
+      stopped = stopped || refined.stopped;
       if (refined.cost < fit.cost) {
         CoreLog().debug(
             "frame {}: kinematic jump {} of {} (round {}) lowers the cost from {:.5f} to {:.5f}",
             ctx.frame, i + 1, jumps.size(), round + 1, fit.cost, refined.cost);
         fit = std::move(refined);
+      }
+    };
+    if (t.refine_only) {
+      BodyFitOptions one = t;
+      one.search.threads = 1;
+      one.refine_give_up_above = options_.jump_give_up_ratio * fit.objective;
+      one.contour.give_up_above = options_.jump_give_up_ratio * fit.outline_energy;
+      FitControl control = ctx.Left();
+      control.team = nullptr;
+      control.progress = nullptr;
+      std::vector<absl::StatusOr<BodyFitResult>> refined(jumps.size(),
+                                                         absl::UnknownError("not run"));
+      ForkJoinTeam* team = ctx.base.team;
+      const int workers = std::min<int>(team->size(), static_cast<int>(jumps.size()));
+      team->Run(workers, [&](int w) {
+        for (size_t i = w; i < jumps.size(); i += workers)
+          refined[i] = FitBody(*evaluator_, anatomy_, one, &jumps[i], Eigen::Vector3d::Zero(),
+                               control);
+      });
+      for (size_t i = 0; i < jumps.size(); ++i) {
+        if (!refined[i].ok()) return refined[i].status();
+        take(i, std::move(*refined[i]));
+      }
+    } else {
+      for (size_t i = 0; i < jumps.size() && !stopped; ++i) {
+        t.refine_give_up_above = options_.jump_give_up_ratio * fit.objective;
+        t.contour.give_up_above = options_.jump_give_up_ratio * fit.outline_energy;
+        SCAPE_ASSIGN_OR_RETURN(BodyFitResult refined, FitBody(*evaluator_, anatomy_, t, &jumps[i],
+                                                              Eigen::Vector3d::Zero(), ctx.Left()));
+        take(i, std::move(refined));
       }
     }
     if (!(fit.cost < round_cost)) break;

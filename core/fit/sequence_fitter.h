@@ -39,23 +39,30 @@ namespace scape {
 // How a sequence is fitted; the defaults `scape fit` and `scaped` share, chosen on the captures of
 // `scape bench fit --quick`.
 struct SequenceFitOptions {
-  // The search of a frame without a start (cold: 250 particles × 12 layers, refinements of up to
-  // 3 sweeps per step size for its own search, its polish and its jumps).
+  // The search of a frame without a start (cold): a short annealed search (24 particles × 4
+  // layers) whose answer the fit on the outlines (24 iterations) carries the rest of the way; no
+  // pattern search. Its polish and its jumps are fitted on the outlines as tracked frames are.
   BodyFitOptions cold = [] {
     BodyFitOptions o;
-    o.search.particles = 250;
-    o.search.layers = 12;
-    o.refine_sweeps = 3;
+    o.search.particles = 24;
+    o.search.layers = 4;
+    o.refine_sweeps = 0;
+    o.contour.iterations = 24;
     return o;
   }();
-  // The search of a tracked frame (120 particles × 6 layers, the first half at ½ resolution and
-  // none at ¼ since it starts near the answer; refinements of 1 sweep per step size).
+  // A tracked frame: no particle search (refine_only), the fit on the outlines (12 iterations)
+  // from its start, no pattern search. With refine_only off (`--track-layers N`), an annealed
+  // search of 120 particles × 6 layers comes first, the first half at ½ resolution and none at ¼
+  // since it starts near the answer.
   BodyFitOptions track = [] {
     BodyFitOptions o;
     o.search.particles = 120;
     o.search.layers = 6;
     o.coarse_fraction = 0.0;
     o.medium_fraction = 0.5;
+    o.refine_only = true;
+    o.refine_sweeps = 0;
+    o.contour.iterations = 12;
     return o;
   }();
   // Frames whose searched betas make up the sequence's shape, >= 1; later frames fix betas to it.
@@ -84,7 +91,7 @@ struct SequenceFitOptions {
   // every search's seed moved by k · 1000003, and the lowest cost wins: the search lands in a
   // different mode for each seed, and with the supersampled cost (`evaluator`) the lower cost is
   // the better body.
-  int cold_restarts = 3;
+  int cold_restarts = 2;
   // Kinematic jumps (core/fit/kinematic_jumps.h): after each frame's search, its body (and on a
   // cold frame each polished runner-up heading branch) with the root turned back to its children
   // (cold frames only: a tracked frame inherits its root's twist from the frame before), with the

@@ -28,6 +28,31 @@ Eigen::Matrix<int, Eigen::Dynamic, 2, Eigen::RowMajor> UniqueEdges(const Faces& 
   return out;
 }
 
+std::vector<EdgeFaces> EdgesWithFaces(const Faces& faces) {
+  // Half-edges sorted by their undirected key pair up the faces on either side.
+  struct Half {
+    int a, b, f;
+  };
+  std::vector<Half> halves;
+  halves.reserve(3 * static_cast<size_t>(faces.rows()));
+  for (int f = 0; f < static_cast<int>(faces.rows()); ++f)
+    for (int e = 0; e < 3; ++e) {
+      const int a = faces(f, e), b = faces(f, (e + 1) % 3);
+      halves.push_back({std::min(a, b), std::max(a, b), f});
+    }
+  std::sort(halves.begin(), halves.end(), [](const Half& x, const Half& y) {
+    return x.a != y.a ? x.a < y.a : x.b != y.b ? x.b < y.b : x.f < y.f;
+  });
+  std::vector<EdgeFaces> edges;
+  for (size_t i = 0; i < halves.size();) {
+    size_t j = i + 1;
+    while (j < halves.size() && halves[j].a == halves[i].a && halves[j].b == halves[i].b) ++j;
+    edges.push_back({halves[i].a, halves[i].b, halves[i].f, j - i >= 2 ? halves[i + 1].f : -1});
+    i = j;
+  }
+  return edges;
+}
+
 std::vector<std::vector<int>> VertexAdjacency(const Faces& faces, int num_vertices) {
   std::vector<std::vector<int>> adj(num_vertices);
   const auto edges = UniqueEdges(faces);

@@ -14,6 +14,15 @@ namespace scape {
 Eigen::Matrix<int, Eigen::Dynamic, 2, Eigen::RowMajor> UniqueEdges(const Faces& faces);
 
 // For each of the `num_vertices` vertices, its neighbours along edges, sorted ascending.
+// An undirected edge with the faces on either side of it (f1 = −1 on a boundary edge; on a
+// non-manifold edge, the first two faces).
+struct EdgeFaces {
+  int v0 = 0, v1 = 0;  // v0 < v1
+  int f0 = 0, f1 = -1;
+};
+// Every edge of the mesh once, ordered by (v0, v1).
+std::vector<EdgeFaces> EdgesWithFaces(const Faces& faces);
+
 std::vector<std::vector<int>> VertexAdjacency(const Faces& faces, int num_vertices);
 
 // Per-face unit normals (#F by 3), counter-clockwise winding points outward. Degenerate faces get

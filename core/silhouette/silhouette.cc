@@ -164,6 +164,65 @@ ObservedSilhouette ObservedSilhouette::FromMask(cv::Mat mask) {
   return o;
 }
 
+ObservedOutline ObservedOutline::FromMask(const cv::Mat& mask) {
+  ObservedOutline o;
+  if (cv::countNonZero(mask) == 0) {
+    o.sdf.create(mask.size(), CV_32F);
+    o.sdf.setTo(std::hypot(mask.cols, mask.rows));
+    return o;
+  }
+  // Distance from each background pixel to the foreground and from each foreground pixel to the
+  // background; the outline lies half a pixel inside either.
+  cv::Mat outside, inside, background;
+  cv::bitwise_not(mask, background);
+  cv::distanceTransform(background, outside, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+  cv::distanceTransform(mask, inside, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+  o.sdf.create(mask.size(), CV_32F);
+  for (int r = 0; r < mask.rows; ++r) {
+    const uint8_t* m = mask.ptr<uint8_t>(r);
+    const float* out = outside.ptr<float>(r);
+    const float* in = inside.ptr<float>(r);
+    float* s = o.sdf.ptr<float>(r);
+    for (int c = 0; c < mask.cols; ++c) s[c] = m[c] ? 0.5f - in[c] : out[c] - 0.5f;
+  }
+  // Midpoints of foreground–background pairs, to the right and below each pixel.
+  auto add = [&](float u, float v, float nu, float nv) {
+    Eigen::Vector2f g;
+    SampleSdf(o.sdf, u, v, &g);
+    const float n = g.norm();
+    o.points.emplace_back(u, v);
+    o.normals.push_back(n > 1e-3f ? Eigen::Vector2f(g / n) : Eigen::Vector2f(nu, nv));
+  };
+  for (int r = 0; r < mask.rows; ++r) {
+    const uint8_t* m = mask.ptr<uint8_t>(r);
+    const uint8_t* below = r + 1 < mask.rows ? mask.ptr<uint8_t>(r + 1) : nullptr;
+    for (int c = 0; c < mask.cols; ++c) {
+      const bool fg = m[c] != 0;
+      if (c + 1 < mask.cols && fg != (m[c + 1] != 0))
+        add(c + 0.5f, static_cast<float>(r), fg ? 1.f : -1.f, 0.f);
+      if (below != nullptr && fg != (below[c] != 0))
+        add(static_cast<float>(c), r + 0.5f, 0.f, fg ? 1.f : -1.f);
+    }
+  }
+  return o;
+}
+
+float SampleSdf(const cv::Mat& sdf, float u, float v, Eigen::Vector2f* gradient) {
+  const float uc = std::clamp(u, 0.f, static_cast<float>(sdf.cols - 1));
+  const float vc = std::clamp(v, 0.f, static_cast<float>(sdf.rows - 1));
+  const int c0 = std::min(static_cast<int>(uc), sdf.cols - 2 < 0 ? 0 : sdf.cols - 2);
+  const int r0 = std::min(static_cast<int>(vc), sdf.rows - 2 < 0 ? 0 : sdf.rows - 2);
+  const int c1 = std::min(c0 + 1, sdf.cols - 1), r1 = std::min(r0 + 1, sdf.rows - 1);
+  const float fu = uc - c0, fv = vc - r0;
+  const float s00 = sdf.at<float>(r0, c0), s01 = sdf.at<float>(r0, c1);
+  const float s10 = sdf.at<float>(r1, c0), s11 = sdf.at<float>(r1, c1);
+  const float top = s00 + fu * (s01 - s00), bottom = s10 + fu * (s11 - s10);
+  if (gradient != nullptr) {
+    *gradient = Eigen::Vector2f((1 - fv) * (s01 - s00) + fv * (s11 - s10), bottom - top);
+  }
+  return top + fv * (bottom - top);
+}
+
 absl::Status SilhouetteCostOptions::Validate() const {
   if (!(a > 0 && a < 1))
     return absl::InvalidArgumentError("SilhouetteCostOptions.a must be in (0, 1)");

@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Core>
 #include <opencv2/core.hpp>
 
 #include "absl/status/status.h"
@@ -61,6 +62,25 @@ struct ObservedSilhouette {
   cv::Rect bounds;  // bounding box of the foreground (empty when there is none)
   static ObservedSilhouette FromMask(cv::Mat mask);
 };
+
+// The outline of an observed silhouette, for the contour terms of the local optimization
+// (core/fit/contour_fit.h). The outline runs between the centres of a foreground pixel and a
+// 4-neighbouring background pixel, where a rendered body's outline falls when its projected
+// contour separates the two pixel centres.
+struct ObservedOutline {
+  // CV_32F, the mask's size: signed distance to the outline, pixels; > 0 outside the foreground,
+  // < 0 inside (±0.5 at the pixels next to it). Without a foreground, the image diagonal.
+  cv::Mat sdf;
+  // The outline's points (pixels): the midpoint of every foreground–background 4-neighbour pair,
+  // about one per pixel of outline length; and their normals (unit, out of the foreground).
+  std::vector<Eigen::Vector2f> points;
+  std::vector<Eigen::Vector2f> normals;
+  static ObservedOutline FromMask(const cv::Mat& mask);
+};
+
+// The signed distance at (u, v) (pixels; bilinear between pixel centres, clamped to the image),
+// with its gradient (per pixel) in `gradient` when non-null.
+float SampleSdf(const cv::Mat& sdf, float u, float v, Eigen::Vector2f* gradient = nullptr);
 
 // Per-view agreement of a hypothesis with the image.
 struct SilhouetteScore {

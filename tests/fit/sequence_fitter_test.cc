@@ -5,6 +5,8 @@
 #include <cmath>
 #include <thread>
 
+#include <numbers>
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -421,6 +423,32 @@ TEST(FitAccuracy, ComparesJointsVerticesAndHeight) {
   EXPECT_NEAR(f.at("vertex_error_mm").get<double>(), 2.0, 1e-9);
   EXPECT_NEAR(f.at("joint_error_mm").at("pelvis").get<double>(), 10.0, 1e-9);
   EXPECT_FALSE(FrameAccuracyToJson(FrameAccuracy{}).contains("joint_error_mm"));
+  // No truth pose: no heading error, no flips key.
+  EXPECT_FALSE(a.heading_error_deg);
+  EXPECT_FALSE(j.contains("flips"));
+}
+
+TEST(Accuracy, HeadingErrorIsTheTurnAboutUpAndFlipsCountTheFramesPastNinetyDegrees) {
+  FrameFit fit;
+  fit.params.global_orient = Eigen::Vector3d(0, 0, 0.3);
+  FrameGroundTruth truth;
+  truth.params = BodyParams();
+  truth.params->global_orient = Eigen::Vector3d(0, 0, -0.2);
+  const FrameAccuracy near = CompareFrame(fit, nullptr, truth, nullptr);
+  ASSERT_TRUE(near.heading_error_deg);
+  EXPECT_NEAR(*near.heading_error_deg, 0.5 * 180 / std::numbers::pi, 1e-9);
+  // A lean does not count as a turn; a body seen from its back does, whichever way round.
+  FrameGroundTruth upright = truth;
+  upright.params->global_orient.setZero();
+  fit.params.global_orient = Eigen::Vector3d(0.3, 0, 0);  // leaning forward
+  EXPECT_NEAR(*CompareFrame(fit, nullptr, upright, nullptr).heading_error_deg, 0.0, 1e-9);
+  fit.params.global_orient = Eigen::Vector3d(0, 0, -0.2 + 2.9);
+  const FrameAccuracy back = CompareFrame(fit, nullptr, truth, nullptr);
+  EXPECT_NEAR(*back.heading_error_deg, 2.9 * 180 / std::numbers::pi, 1e-9);
+  const SequenceAccuracy s = Summarize({near, back, near});
+  EXPECT_EQ(s.flips, 1);
+  EXPECT_NEAR(*s.heading_error_deg, (2 * 0.5 + 2.9) / 3 * 180 / std::numbers::pi, 1e-9);
+  EXPECT_EQ(AccuracyToJson(s).at("flips").get<int>(), 1);
 }
 
 TEST(PredictMotion, MovesTheBodyOnByAFractionOfItsLastChangeInsideTheLimits) {

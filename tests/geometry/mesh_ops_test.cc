@@ -33,6 +33,29 @@ TEST(MeshOps, CubeAreaVolumeAndManifold) {
   EXPECT_EQ(UniqueEdges(cube.faces).rows(), 18);
 }
 
+TEST(MeshOps, EdgesWithFacesPairTheFacesOnEitherSide) {
+  TriMesh cube = Cube();
+  const std::vector<EdgeFaces> edges = EdgesWithFaces(cube.faces);
+  ASSERT_EQ(edges.size(), 18u);
+  for (const EdgeFaces& e : edges) {
+    EXPECT_LT(e.v0, e.v1);
+    ASSERT_GE(e.f1, 0) << "a closed mesh has two faces on every edge";
+    EXPECT_NE(e.f0, e.f1);
+    for (const int f : {e.f0, e.f1}) {
+      int hits = 0;
+      for (int k = 0; k < 3; ++k) hits += cube.faces(f, k) == e.v0 || cube.faces(f, k) == e.v1;
+      EXPECT_EQ(hits, 2) << "face " << f << " holds edge " << e.v0 << "-" << e.v1;
+    }
+  }
+  // An open mesh: the two triangles of one side share one edge; the other four are boundary.
+  const Faces side = cube.faces.topRows(2);
+  const std::vector<EdgeFaces> open = EdgesWithFaces(side);
+  ASSERT_EQ(open.size(), 5u);
+  int boundary = 0;
+  for (const EdgeFaces& e : open) boundary += e.f1 < 0;
+  EXPECT_EQ(boundary, 4);
+}
+
 TEST(MeshOps, VertexNormalsPointOutward) {
   const TriMesh cube = Cube();
   const Vertices n = VertexNormals(cube);

@@ -87,6 +87,35 @@ TEST(Silhouette, ChamferDistanceIsEuclideanAndZeroInside) {
   EXPECT_FLOAT_EQ(empty.at<float>(5, 5), 50.0f);
 }
 
+TEST(Silhouette, OutlineIsHalfAPixelOutsideTheForegroundWithOutwardNormals) {
+  cv::Mat m = cv::Mat::zeros(40, 50, CV_8UC1);
+  m(cv::Rect(10, 12, 20, 8)).setTo(255);  // columns 10..29, rows 12..19
+  const ObservedOutline o = ObservedOutline::FromMask(m);
+  ASSERT_EQ(o.sdf.type(), CV_32F);
+  EXPECT_FLOAT_EQ(o.sdf.at<float>(12, 10), -0.5f);  // a corner pixel inside
+  EXPECT_FLOAT_EQ(o.sdf.at<float>(15, 9), 0.5f);    // next to the left side, outside
+  EXPECT_FLOAT_EQ(o.sdf.at<float>(15, 5), 4.5f);
+  EXPECT_FLOAT_EQ(o.sdf.at<float>(15, 12), -2.5f);
+  // One point per pixel of perimeter, each where the signed distance is 0, normal outward.
+  ASSERT_EQ(o.points.size(), 2u * (20 + 8));
+  ASSERT_EQ(o.normals.size(), o.points.size());
+  const Eigen::Vector2f centre(19.5f, 15.5f);
+  for (size_t i = 0; i < o.points.size(); ++i) {
+    EXPECT_NEAR(SampleSdf(o.sdf, o.points[i].x(), o.points[i].y()), 0.0f, 1e-5f);
+    EXPECT_NEAR(o.normals[i].norm(), 1.0f, 1e-5f);
+    EXPECT_GT(o.normals[i].dot(o.points[i] - centre), 0.0f) << i;
+  }
+  // The gradient of the bilinear field: 1 per pixel across the left side.
+  Eigen::Vector2f g;
+  EXPECT_NEAR(SampleSdf(o.sdf, 7.25f, 15.0f, &g), 2.25f, 1e-5f);
+  EXPECT_NEAR(g.x(), -1.0f, 1e-5f);
+  EXPECT_NEAR(g.y(), 0.0f, 1e-5f);
+  // No foreground: the image diagonal everywhere and no outline.
+  const ObservedOutline empty = ObservedOutline::FromMask(cv::Mat::zeros(40, 50, CV_8UC1));
+  EXPECT_TRUE(empty.points.empty());
+  EXPECT_NEAR(empty.sdf.at<float>(3, 3), std::hypot(50.0f, 40.0f), 1e-3f);
+}
+
 TEST(Silhouette, LoadsThresholdsAndChecksTheCameraSize) {
   testing::TempDir dir;
   cv::Mat rgb(40, 50, CV_8UC3, cv::Scalar(0, 0, 0));
