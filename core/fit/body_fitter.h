@@ -104,7 +104,7 @@ struct BodyFitOptions {
 // What a fit reports while it runs (from the calling thread, after each layer or sweep).
 struct FitProgress {
   int frame = 0;
-  std::string stage;        // "coarse", "medium", "fine", "refine"
+  std::string stage;        // "coarse", "medium", "fine", "outline", "refine"
   int layer = 0;            // layers done in this fit so far
   int layers = 0;           // layers the fit runs in all
   double best_cost = 0;     // lowest cost of the last layer (at its level)

@@ -80,11 +80,12 @@ TEST_F(SequenceFitterTest, TracksFramesWithOneSharedShape) {
     EXPECT_EQ(fit->joints.size(), static_cast<size_t>(scene_.model->skeleton.NumJoints()));
     fits.push_back(*fit);
   }
-  // Progress was reported for every frame, layer by layer, and ends with the refinement.
+  // Progress was reported for every frame, layer by layer, and ends with the fit on the outlines
+  // (a tracked frame's only stage by default).
   ASSERT_FALSE(progress.empty());
   EXPECT_EQ(progress.front().frame, 10);
   EXPECT_EQ(progress.back().frame, 13);
-  EXPECT_EQ(progress.back().stage, "refine");
+  EXPECT_EQ(progress.back().stage, "outline");
   // After the shape frames the shape is held: frames 2 and 3 share their betas exactly.
   EXPECT_EQ(fits[2].params.betas, fits[3].params.betas);
   EXPECT_EQ(fits[3].params.betas, fitter->shape());

@@ -118,8 +118,7 @@ TEST_F(DaemonTest, SessionOptionsReportTheMotionModel) {
 }
 
 TEST_F(DaemonTest, SessionOptionsReportEachKindOfFramesRefinement) {
-  // Unset: the defaults (a cold frame sweeps 3 times per step, a tracked one once); each kind can
-  // be set on its own.
+  // Unset: the defaults (SequenceFitOptions'); each kind can be set on its own.
   v1::FitOptions o = FastOptions();
   o.mutable_cold()->clear_refine_sweeps();
   o.mutable_track()->clear_refine_sweeps();
@@ -129,8 +128,11 @@ TEST_F(DaemonTest, SessionOptionsReportEachKindOfFramesRefinement) {
     v1::Session session;
     const grpc::Status s = stub_->CreateSession(&context, SessionRequest(rig_, o), &session);
     ASSERT_TRUE(s.ok()) << s.error_message();
-    EXPECT_EQ(session.options().cold().refine_sweeps(), cold >= 0 ? 2u : 3u);
-    EXPECT_EQ(session.options().track().refine_sweeps(), 1u);
+    const SequenceFitOptions defaults;
+    EXPECT_EQ(session.options().cold().refine_sweeps(),
+              cold >= 0 ? 2u : static_cast<uint32_t>(defaults.cold.refine_sweeps));
+    EXPECT_EQ(session.options().track().refine_sweeps(),
+              static_cast<uint32_t>(defaults.track.refine_sweeps));
   }
 }
 
