@@ -104,6 +104,11 @@ frames = [json.loads(l) for l in open(sys.argv[1].replace("summary.json", "frame
 assert s["tracked_frames"] == 1 and frames[1]["tracked"] and not frames[0]["tracked"], s
 assert s["evaluations_per_tracked_frame"] == frames[1]["evaluations"], s
 assert abs(s["seconds_per_tracked_frame"] - frames[1]["seconds"]) < 1e-9, s
+# The others were fitted cold: here frame 0 alone.
+assert s["cold_frames"] == 1 and s["evaluations_per_cold_frame"] == frames[0]["evaluations"], s
+assert abs(s["seconds_per_cold_frame"] - frames[0]["seconds"]) < 1e-9, s
+# The capture's truth knows each frame's pose: the heading error and the flips are reported.
+assert 0 <= s["accuracy"]["heading_error_deg"] <= 180 and s["accuracy"]["flips"] in (0, 1, 2), s
 PY
 
 # Evaluating the JSON lines again gives the same accuracy; rescored against the silhouettes, each
