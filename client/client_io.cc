@@ -156,7 +156,7 @@ absl::Status ResultWriter::Add(const v1::FrameResult& result) {
     output_->AddFailure();
     return absl::OkStatus();
   }
-  SCAPE_ASSIGN_OR_RETURN(FrameFit fit, FrameFitFromProto(result));
+  SCAPE_ASSIGN_OR_RETURN(FrameFitResult fit, FrameFitFromProto(result));
   std::optional<TriMesh> mesh;
   if (result.vertices_size() > 0 && faces_.rows() > 0) {
     TriMesh m;

@@ -290,7 +290,7 @@ void FitOptionsToProto(const SequenceFitOptions& o, v1::FitOptions* out) {
   out->set_cold_restarts(o.cold_restarts);
 }
 
-void FrameFitToProto(const FrameFit& fit, v1::FrameResult* out) {
+void FrameFitToProto(const FrameFitResult& fit, v1::FrameResult* out) {
   out->set_index(fit.frame);
   out->set_timestamp_s(fit.timestamp_s);
   BodyParamsToProto(fit.params, out->mutable_params());
@@ -322,8 +322,8 @@ void FrameFitToProto(const FrameFit& fit, v1::FrameResult* out) {
   out->set_stopped(fit.stopped);
 }
 
-absl::StatusOr<FrameFit> FrameFitFromProto(const v1::FrameResult& r) {
-  FrameFit fit;
+absl::StatusOr<FrameFitResult> FrameFitFromProto(const v1::FrameResult& r) {
+  FrameFitResult fit;
   if (r.index() < 0 || r.index() > INT32_MAX)
     return Bad("result.index", absl::StrCat(r.index(), " is out of range"));
   fit.frame = static_cast<int>(r.index());

@@ -55,10 +55,10 @@ absl::StatusOr<SequenceFitOptions> FitOptionsFromProto(const v1::FitOptions& opt
 void FitOptionsToProto(const SequenceFitOptions& options, v1::FitOptions* out);
 
 // One frame's fit as a result message (without vertices and silhouettes).
-void FrameFitToProto(const FrameFit& fit, v1::FrameResult* out);
-// A result message back into a FrameFit (for FrameFitToJson on the client): checks the sizes of
-// the body's fields.
-absl::StatusOr<FrameFit> FrameFitFromProto(const v1::FrameResult& result);
+void FrameFitToProto(const FrameFitResult& fit, v1::FrameResult* out);
+// A result message back into a FrameFitResult (for FrameFitToJson on the client): checks the
+// sizes of the body's fields.
+absl::StatusOr<FrameFitResult> FrameFitFromProto(const v1::FrameResult& result);
 
 // The model's skeleton, DOFs, shape size and (optionally) template mesh.
 void ModelInfoToProto(const ScapeModel& model, bool include_template, v1::ModelInfo* out);

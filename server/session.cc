@@ -51,7 +51,7 @@ v1::FrameResult Session::Fit(const DecodedFrame& frame, const FitControl& contro
                              double queue_seconds, const std::string& what) {
   v1::FrameResult r;
   const auto t0 = SteadyClock::now();
-  absl::StatusOr<FrameFit> fit =
+  absl::StatusOr<FrameFitResult> fit =
       fitter_->FitFrame(frame.index, frame.timestamp_s, frame.masks, control);
   const double seconds = std::chrono::duration<double>(SteadyClock::now() - t0).count();
   if (!fit.ok()) {

@@ -42,7 +42,7 @@ void SearchArgs::Add(CLI::App* c) {
                 "global_orient and transl (e.g. one line of a frames.jsonl)");
 }
 
-absl::StatusOr<std::optional<FrameAccuracy>> Compare(const Capture& cap, const FrameFit& fit,
+absl::StatusOr<std::optional<FrameAccuracy>> Compare(const Capture& cap, const FrameFitResult& fit,
                                                      const TriMesh& mesh) {
   if (!cap.ground_truth) return std::optional<FrameAccuracy>();
   for (const FrameGroundTruth& g : cap.ground_truth->frames) {
@@ -183,7 +183,7 @@ absl::StatusOr<json> RegisterCapture(std::shared_ptr<const ScapeModel> model, co
     if (!reg.ok())
       return absl::Status(reg.status().code(), absl::StrCat(path, ": ", reg.status().message()));
     SCAPE_RETURN_IF_ERROR(evaluator->SetObservations(frame.masks));
-    FrameFit fit;
+    FrameFitResult fit;
     fit.frame = frame.frame;
     fit.params = reg->params;
     SCAPE_ASSIGN_OR_RETURN(fit.cost, evaluator->Evaluate(fit.params, {}, &fit.per_view));

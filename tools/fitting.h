@@ -42,14 +42,14 @@ struct SearchArgs : FitFlags {
 
 // A sequence's fitted frames.
 struct Fitted {
-  std::vector<FrameFit> frames;
+  std::vector<FrameFitResult> frames;
   std::vector<FrameAccuracy> accuracy;  // when the capture has ground truth
   nlohmann::json summary;               // FitSummaryJson with the caller's keys
 };
 
 // Accuracy of one fitted frame (its mesh: `mesh`) against the capture's truth for it (none
 // without one); the truth mesh is read from the capture folder.
-absl::StatusOr<std::optional<FrameAccuracy>> Compare(const Capture& cap, const FrameFit& fit,
+absl::StatusOr<std::optional<FrameAccuracy>> Compare(const Capture& cap, const FrameFitResult& fit,
                                                      const TriMesh& mesh);
 
 // Fits every frame of a capture, a line of figures per frame on the log. Writes the output folder

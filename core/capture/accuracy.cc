@@ -10,7 +10,7 @@
 
 namespace scape {
 
-FrameAccuracy CompareFrame(const FrameFit& fit, const TriMesh* fitted,
+FrameAccuracy CompareFrame(const FrameFitResult& fit, const TriMesh* fitted,
                            const FrameGroundTruth& truth, const Vertices* truth_vertices) {
   FrameAccuracy a;
   a.frame = fit.frame;

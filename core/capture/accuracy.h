@@ -36,7 +36,7 @@ struct FrameAccuracy {
 
 // `fitted` is the fitted body's mesh (or null: no vertex error); `truth_vertices` the truth's
 // body (or null).
-FrameAccuracy CompareFrame(const FrameFit& fit, const TriMesh* fitted,
+FrameAccuracy CompareFrame(const FrameFitResult& fit, const TriMesh* fitted,
                            const FrameGroundTruth& truth, const Vertices* truth_vertices);
 
 struct SequenceAccuracy {

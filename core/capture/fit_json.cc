@@ -59,7 +59,7 @@ template absl::StatusOr<BodyParams> BodyParamsFromJsonObject<json>(const json&, 
 template absl::StatusOr<BodyParams> BodyParamsFromJsonObject<nlohmann::ordered_json>(
     const nlohmann::ordered_json&, const std::string&, BodyJsonFields);
 
-std::string FrameFitToJson(const FrameFit& fit) {
+std::string FrameFitToJson(const FrameFitResult& fit) {
   json j;
   j["frame"] = fit.frame;
   j["timestamp_s"] = fit.timestamp_s;
@@ -96,12 +96,12 @@ absl::StatusOr<BodyParams> BodyParamsFromJson(const std::string& text) {
   return body;
 }
 
-absl::StatusOr<FrameFit> FrameFitFromJson(const std::string& text) {
+absl::StatusOr<FrameFitResult> FrameFitFromJson(const std::string& text) {
   constexpr char kWhat[] = "frame fit JSON";
   const json j = json::parse(text, nullptr, /*allow_exceptions=*/false);
   if (j.is_discarded() || !j.is_object())
     return absl::InvalidArgumentError(absl::StrCat(kWhat, ": not a JSON object"));
-  FrameFit f;
+  FrameFitResult f;
   const auto number = [&](const char* key, double* out) -> absl::Status {
     if (!j.contains(key) || !j[key].is_number())
       return absl::InvalidArgumentError(absl::StrCat(kWhat, ": ", key, ": expected a number"));

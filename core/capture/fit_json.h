@@ -1,9 +1,9 @@
 #pragma once
 
-// The JSON of fit results and bodies: one FrameFit per line of a frames.jsonl (what `scape fit`,
-// `scape register` and scape-client write and `scape evaluate` reads), and the four body fields
-// (betas, body_pose, global_orient, transl) that start bodies, ground truths and parameter files
-// share. Errors name the JSON path of the bad field.
+// The JSON of fit results and bodies: one FrameFitResult per line of a frames.jsonl (what
+// `scape fit`, `scape register` and scape-client write and `scape evaluate` reads), and the four
+// body fields (betas, body_pose, global_orient, transl) that start bodies, ground truths and
+// parameter files share. Errors name the JSON path of the bad field.
 
 #include <string>
 
@@ -40,10 +40,10 @@ absl::StatusOr<BodyParams> BodyParamsFromJsonObject(const Json& object, const st
 // body_pose, cost, evaluations, frame, global_orient, joints {name: [x, y, z]} (world, metres),
 // measurements {name: value}, precision, recall, seconds, stopped, timestamp_s, tracked, transl,
 // views [{camera, cost, precision, recall}].
-std::string FrameFitToJson(const FrameFit& fit);
+std::string FrameFitToJson(const FrameFitResult& fit);
 // A FrameFitToJson line back; InvalidArgument "frame fit JSON: <member>: ..." when a member is
 // missing or malformed (joints, measurements and views may be absent).
-absl::StatusOr<FrameFit> FrameFitFromJson(const std::string& json);
+absl::StatusOr<FrameFitResult> FrameFitFromJson(const std::string& json);
 // Only the body of such a line: betas, body_pose, global_orient and transl, all four required
 // (other members are ignored), e.g. a start body; errors start "body JSON: ".
 absl::StatusOr<BodyParams> BodyParamsFromJson(const std::string& json);

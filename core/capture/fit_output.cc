@@ -21,11 +21,11 @@ using nlohmann::json;
 
 }  // namespace
 
-json FitSummaryJson(const std::vector<FrameFit>& frames,
+json FitSummaryJson(const std::vector<FrameFitResult>& frames,
                     const std::vector<FrameAccuracy>& accuracy) {
   double seconds = 0, evaluations = 0, tracked_seconds = 0, tracked_evaluations = 0;
   int tracked = 0;
-  for (const FrameFit& x : frames) {
+  for (const FrameFitResult& x : frames) {
     seconds += x.seconds;
     evaluations += static_cast<double>(x.evaluations);
     if (!x.tracked) continue;
@@ -47,7 +47,7 @@ json FitSummaryJson(const std::vector<FrameFit>& frames,
             {"seconds_per_cold_frame", (seconds - tracked_seconds) / nc},
             {"evaluations_per_cold_frame", (evaluations - tracked_evaluations) / nc}};
   double p = 0, r = 0;
-  for (const FrameFit& x : frames) {
+  for (const FrameFitResult& x : frames) {
     p += x.precision / n;
     r += x.recall / n;
   }
@@ -88,7 +88,7 @@ std::string FitOutputWriter::Path(const std::string& name) const {
   return (fs::path(options_.folder) / name).string();
 }
 
-absl::Status FitOutputWriter::Add(const FrameFit& fit, const TriMesh* mesh,
+absl::Status FitOutputWriter::Add(const FrameFitResult& fit, const TriMesh* mesh,
                                   const std::vector<FitOverlay>& overlays,
                                   const std::optional<FrameAccuracy>& accuracy) {
   if (!options_.folder.empty()) {
@@ -127,7 +127,7 @@ absl::StatusOr<json> FitOutputWriter::Finish(
   if (options_.bvh && skeleton != nullptr && !frames_.empty()) {
     std::vector<BodyParams> motion;
     motion.reserve(frames_.size());
-    for (const FrameFit& f : frames_) motion.push_back(f.params);
+    for (const FrameFitResult& f : frames_) motion.push_back(f.params);
     SCAPE_RETURN_IF_ERROR(
         WriteBvh(Path("motion.bvh"), *skeleton, rest_joints, motion, 1.0 / options_.fps));
   }

@@ -36,7 +36,7 @@ namespace scape {
 // evaluations_per_cold_frame (the others: fitted from the silhouettes alone), precision and recall (means over the frames), measurements
 // (the last frame's {name: value}, when there is a frame) and accuracy (AccuracyToJson, when
 // there is ground truth).
-nlohmann::json FitSummaryJson(const std::vector<FrameFit>& frames,
+nlohmann::json FitSummaryJson(const std::vector<FrameFitResult>& frames,
                               const std::vector<FrameAccuracy>& accuracy);
 
 // What a FitOutputWriter writes.
@@ -68,7 +68,7 @@ class FitOutputWriter {
 
   // One fitted frame, in sequence order: its line, its mesh (when `mesh` is not null and meshes
   // are written), its overlays (when they are written) and its accuracy (for the summary).
-  absl::Status Add(const FrameFit& fit, const TriMesh* mesh,
+  absl::Status Add(const FrameFitResult& fit, const TriMesh* mesh,
                    const std::vector<FitOverlay>& overlays,
                    const std::optional<FrameAccuracy>& accuracy);
   // A frame that could not be fitted (written nowhere; counted with count_failures).
@@ -84,7 +84,7 @@ class FitOutputWriter {
       const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>& rest_joints,
       const nlohmann::json& extra = nlohmann::json::object());
 
-  const std::vector<FrameFit>& frames() const { return frames_; }
+  const std::vector<FrameFitResult>& frames() const { return frames_; }
   const std::vector<FrameAccuracy>& accuracy() const { return accuracy_; }
   int failed() const { return failed_; }
 
@@ -94,7 +94,7 @@ class FitOutputWriter {
 
   FitOutputOptions options_;
   std::ofstream jsonl_;
-  std::vector<FrameFit> frames_;
+  std::vector<FrameFitResult> frames_;
   std::vector<FrameAccuracy> accuracy_;
   int failed_ = 0;
 };

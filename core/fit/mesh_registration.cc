@@ -24,10 +24,11 @@ absl::Status MeshRegistrationOptions::Validate() const {
   return absl::OkStatus();
 }
 
-absl::StatusOr<MeshRegistration> RegisterToMesh(const Synthesizer& synthesizer,
-                                                const Vertices& target, const BodyParams& start,
-                                                const MeshRegistrationOptions& options,
-                                                ForkJoinTeam* pool) {
+absl::StatusOr<MeshRegistrationResult> RegisterToMesh(const Synthesizer& synthesizer,
+                                                      const Vertices& target,
+                                                      const BodyParams& start,
+                                                      const MeshRegistrationOptions& options,
+                                                      ForkJoinTeam* pool) {
   SCAPE_RETURN_IF_ERROR(options.Validate());
   const ScapeModel& model = synthesizer.model();
   const Skeleton& skel = model.skeleton;
@@ -54,7 +55,7 @@ absl::StatusOr<MeshRegistration> RegisterToMesh(const Synthesizer& synthesizer,
                          TeamFor(pool, options.threads, &own, "RegisterToMesh"));
   const int threads = std::min(options.threads, d);
 
-  MeshRegistration out;
+  MeshRegistrationResult out;
   const Eigen::Map<const Eigen::VectorXd> t(target.data(), 3 * nv);
   // Residuals of a body (synthesized vertices minus the target's, flattened row by row).
   auto residual = [&](const Eigen::VectorXd& x, Eigen::VectorXd* r) -> absl::Status {

@@ -25,7 +25,7 @@ struct MeshRegistrationOptions {
   absl::Status Validate() const;
 };
 
-struct MeshRegistration {
+struct MeshRegistrationResult {
   BodyParams params;  // betas has `options.betas` entries
   double rms_m = 0;   // root mean square vertex distance at the answer
   double mean_m = 0;  // mean vertex distance at the answer
@@ -38,9 +38,10 @@ struct MeshRegistration {
 // `start` (its pose must have the skeleton's DOF count; its betas may be shorter than
 // options.betas). Runs the Jacobian on `pool` when given (>= options.threads threads). Errors:
 // bad options, a target of another size or with non-finite entries, a bad start.
-absl::StatusOr<MeshRegistration> RegisterToMesh(const Synthesizer& synthesizer,
-                                                const Vertices& target, const BodyParams& start,
-                                                const MeshRegistrationOptions& options,
-                                                ForkJoinTeam* pool = nullptr);
+absl::StatusOr<MeshRegistrationResult> RegisterToMesh(const Synthesizer& synthesizer,
+                                                      const Vertices& target,
+                                                      const BodyParams& start,
+                                                      const MeshRegistrationOptions& options,
+                                                      ForkJoinTeam* pool = nullptr);
 
 }  // namespace scape

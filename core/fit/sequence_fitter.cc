@@ -148,9 +148,9 @@ BodyFitOptions Reseeded(BodyFitOptions o, int restart) {
 
 }  // namespace
 
-absl::StatusOr<FrameFit> SequenceFitter::FitFrame(int frame, double timestamp_s,
-                                                  const std::vector<cv::Mat>& masks,
-                                                  const FitControl& control) {
+absl::StatusOr<FrameFitResult> SequenceFitter::FitFrame(int frame, double timestamp_s,
+                                                        const std::vector<cv::Mat>& masks,
+                                                        const FitControl& control) {
   FrameContext ctx;
   ctx.t0 = std::chrono::steady_clock::now();
   if (static_cast<int>(masks.size()) != rig_.NumCameras())
@@ -432,9 +432,10 @@ absl::Status SequenceFitter::FitBatchShape(const FrameContext& ctx, BodyFitResul
   return absl::OkStatus();
 }
 
-absl::StatusOr<FrameFit> SequenceFitter::MakeFrameFit(const FrameContext& ctx, double timestamp_s,
-                                                      const BodyFitResult& fit) {
-  FrameFit out;
+absl::StatusOr<FrameFitResult> SequenceFitter::MakeFrameFit(const FrameContext& ctx,
+                                                            double timestamp_s,
+                                                            const BodyFitResult& fit) {
+  FrameFitResult out;
   out.frame = ctx.frame;
   out.timestamp_s = timestamp_s;
   out.params = fit.params;

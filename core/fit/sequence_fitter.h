@@ -132,7 +132,7 @@ struct SequenceFitOptions {
 };
 
 // The result of one frame. Joints and measurements are in the model's names and world metres.
-struct FrameFit {
+struct FrameFitResult {
   int frame = 0;
   double timestamp_s = 0;
   BodyParams params;
@@ -162,9 +162,9 @@ class SequenceFitter {
   // search.time_budget_s (the tighter) bound the whole frame: its search, polish, jumps and shape
   // fit share it. Errors: bad masks (naming the camera), fewer than one observed view with a
   // foreground, cancellation before any body was evaluated.
-  absl::StatusOr<FrameFit> FitFrame(int frame, double timestamp_s,
-                                    const std::vector<cv::Mat>& masks,
-                                    const FitControl& control = {});
+  absl::StatusOr<FrameFitResult> FitFrame(int frame, double timestamp_s,
+                                          const std::vector<cv::Mat>& masks,
+                                          const FitControl& control = {});
 
   // The next frame starts from this body (a given body, e.g. from a previous run) instead of the
   // previous frame's fit; its betas become the sequence's shape when it has them.
@@ -219,8 +219,8 @@ class SequenceFitter {
   // its body from the batch.
   absl::Status FitBatchShape(const FrameContext& ctx, BodyFitResult* fit);
   // The frame's result: the answer, its joints and the measurements of the sequence's shape.
-  absl::StatusOr<FrameFit> MakeFrameFit(const FrameContext& ctx, double timestamp_s,
-                                        const BodyFitResult& fit);
+  absl::StatusOr<FrameFitResult> MakeFrameFit(const FrameContext& ctx, double timestamp_s,
+                                              const BodyFitResult& fit);
   // The measurements of `shape`, measured again only when it changed.
   const std::vector<std::pair<std::string, double>>& MeasurementsOf(int frame,
                                                                     const Eigen::VectorXd& shape);

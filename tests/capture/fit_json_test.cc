@@ -10,7 +10,7 @@ namespace {
 using ::testing::HasSubstr;
 
 TEST(FrameFitJson, RoundTripsAndNamesBadFields) {
-  FrameFit f;
+  FrameFitResult f;
   f.frame = 7;
   f.timestamp_s = 0.25;
   f.params.transl = Eigen::Vector3d(1, 2, 3);
@@ -52,7 +52,7 @@ TEST(FrameFitJson, RoundTripsAndNamesBadFields) {
 }
 
 TEST(FrameFitJson, WritesOneLineWithSortedKeys) {
-  FrameFit f;
+  FrameFitResult f;
   f.params.body_pose = Eigen::VectorXd::Zero(2);
   const std::string line = FrameFitToJson(f);
   EXPECT_EQ(line.find('\n'), std::string::npos);

@@ -48,7 +48,7 @@ class MeshRegistrationTest : public ::testing::Test {
 TEST_F(MeshRegistrationTest, RecoversTheBodyOfAMeshTheModelMade) {
   MeshRegistrationOptions o;
   o.betas = 3;
-  const MeshRegistration r = RegisterToMesh(*synth_, Body(truth_), rest_, o).value();
+  const MeshRegistrationResult r = RegisterToMesh(*synth_, Body(truth_), rest_, o).value();
   EXPECT_GT(r.start_rms_m, 0.05);
   EXPECT_LT(r.rms_m, 1e-6);
   EXPECT_LE(r.mean_m, r.rms_m);
@@ -67,7 +67,7 @@ TEST_F(MeshRegistrationTest, FewerBetasLeaveAFloorThatMoreOfThemLower) {
   for (int k = 0; k <= 3; ++k) {
     MeshRegistrationOptions o;
     o.betas = k;
-    const MeshRegistration r = RegisterToMesh(*synth_, target, rest_, o).value();
+    const MeshRegistrationResult r = RegisterToMesh(*synth_, target, rest_, o).value();
     EXPECT_EQ(r.params.betas.size(), k);
     EXPECT_LT(r.rms_m, r.start_rms_m);
     EXPECT_LT(r.rms_m, last) << k << " betas";
@@ -90,7 +90,7 @@ TEST_F(MeshRegistrationTest, StaysInsideTheFittersSpace) {
   far.betas[0] = 4.0;
   MeshRegistrationOptions o;
   o.betas = 3;
-  const MeshRegistration r = RegisterToMesh(*synth_, Body(far), rest_, o).value();
+  const MeshRegistrationResult r = RegisterToMesh(*synth_, Body(far), rest_, o).value();
   EXPECT_LE(r.params.body_pose[0], limit);
   EXPECT_NEAR(r.params.body_pose[0], limit, 0.05);
   EXPECT_LE(r.params.betas[0], 3.0);
@@ -105,8 +105,8 @@ TEST_F(MeshRegistrationTest, GivesTheSameAnswerOnAnyNumberOfThreads) {
   two.threads = 2;
   ForkJoinTeam pool(3);
   const Vertices target = Body(truth_);
-  const MeshRegistration a = RegisterToMesh(*synth_, target, rest_, one).value();
-  const MeshRegistration b = RegisterToMesh(*synth_, target, rest_, two, &pool).value();
+  const MeshRegistrationResult a = RegisterToMesh(*synth_, target, rest_, one).value();
+  const MeshRegistrationResult b = RegisterToMesh(*synth_, target, rest_, two, &pool).value();
   EXPECT_EQ(a.params.transl, b.params.transl);
   EXPECT_EQ(a.params.body_pose, b.params.body_pose);
   EXPECT_EQ(a.params.betas, b.params.betas);

@@ -61,7 +61,7 @@ class SequenceFitterTest : public ::testing::Test {
 
 TEST_F(SequenceFitterTest, TracksFramesWithOneSharedShape) {
   auto fitter = SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, options_).value();
-  std::vector<FrameFit> fits;
+  std::vector<FrameFitResult> fits;
   std::vector<FitProgress> progress;
   for (int f = 0; f < 4; ++f) {
     BodyParams p = scene_.truth;
@@ -203,7 +203,7 @@ TEST_F(SequenceFitterTest, ABatchShapeIsFittedToTheShapeFramesAndCarriedByTheLas
   o.shape_rounds = 2;
   o.motion_prior_stddev = 0.1;
   auto fitter = SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, o).value();
-  std::vector<FrameFit> fits;
+  std::vector<FrameFitResult> fits;
   for (int f = 0; f < 3; ++f) {
     BodyParams p = scene_.truth;
     p.body_pose[0] += 0.15 * f;
@@ -254,7 +254,7 @@ TEST_F(SequenceFitterTest, ColdRestartsKeepTheLowestCostOfWholeFitsWithTheirOwnS
   // Restart k is the whole cold fit with every search's seed moved by k * 1000003: fitted alone
   // with those seeds, each restart gives its own answer, and two restarts keep the cheaper one
   // and count both's evaluations.
-  std::vector<FrameFit> alone;
+  std::vector<FrameFitResult> alone;
   for (const uint64_t seed : {uint64_t{1}, uint64_t{1} + 1000003}) {
     SequenceFitOptions o = options_;
     o.cold.search.seed = o.track.search.seed = seed;
@@ -264,7 +264,7 @@ TEST_F(SequenceFitterTest, ColdRestartsKeepTheLowestCostOfWholeFitsWithTheirOwnS
     alone.push_back(*fit);
   }
   ASSERT_NE(alone[0].cost, alone[1].cost) << "the seeds should land apart";
-  const FrameFit& cheaper = alone[0].cost < alone[1].cost ? alone[0] : alone[1];
+  const FrameFitResult& cheaper = alone[0].cost < alone[1].cost ? alone[0] : alone[1];
   SequenceFitOptions o = options_;
   o.cold_restarts = 2;
   auto fitter = SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, o).value();
@@ -311,7 +311,7 @@ TEST_F(SequenceFitterTest, ATrackedFrameAfterATrackedOneStartsFromTheMotionsPred
       return fitter->SynthesizeMesh(p).value().vertices.colwise().mean().transpose();
     };
     EXPECT_FALSE(fitter->NextStart().has_value());  // cold
-    std::vector<FrameFit> fits;
+    std::vector<FrameFitResult> fits;
     for (int f = 0; f < 3; ++f) {
       auto fit = fitter->FitFrame(f, 0.04 * f, MasksOf(truth(f)));
       ASSERT_TRUE(fit.ok()) << fit.status();
@@ -372,7 +372,7 @@ TEST_F(SequenceFitterTest, RendersAndSynthesizesBodies) {
 }
 
 TEST(FitAccuracy, ComparesJointsVerticesAndHeight) {
-  FrameFit fit;
+  FrameFitResult fit;
   fit.frame = 3;
   fit.joints = {{"pelvis", Eigen::Vector3d(0, 0, 1)}, {"head", Eigen::Vector3d(0, 0, 1.6)}};
   fit.measurements = {{"height", 1.70}};
@@ -430,7 +430,7 @@ TEST(FitAccuracy, ComparesJointsVerticesAndHeight) {
 }
 
 TEST(Accuracy, HeadingErrorIsTheTurnAboutUpAndFlipsCountTheFramesPastNinetyDegrees) {
-  FrameFit fit;
+  FrameFitResult fit;
   fit.params.global_orient = Eigen::Vector3d(0, 0, 0.3);
   FrameGroundTruth truth;
   truth.params = BodyParams();
