@@ -1,5 +1,7 @@
 #include "server/call_admission.h"
 
+#include "absl/strings/str_cat.h"
+
 namespace scape::server {
 
 grpc::Status ShuttingDown() {
@@ -12,6 +14,14 @@ grpc::Status Admit(const DaemonState* state, const grpc::CallbackServerContext* 
   grpc::Status s = state->CheckAuth(context);
   if (s.ok() && starts_work && state->draining.load()) return ShuttingDown();
   return s;
+}
+
+grpc::Status TakeFitSlot(DaemonState* state, bool* taken) {
+  *taken = state->slots.TryAcquire();
+  if (*taken) return grpc::Status::OK;
+  return grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
+                      absl::StrCat("max_concurrent_fits (", state->slots.max(),
+                                   ") fits are running: retry later"));
 }
 
 }  // namespace scape::server

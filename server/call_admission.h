@@ -17,4 +17,8 @@ grpc::Status ShuttingDown();
 grpc::Status Admit(const DaemonState* state, const grpc::CallbackServerContext* context,
                    bool starts_work);
 
+// One of the daemon's fit slots (DaemonState::slots), sets `*taken` when it was free;
+// RESOURCE_EXHAUSTED naming max_concurrent_fits when every slot is busy. The caller releases it.
+grpc::Status TakeFitSlot(DaemonState* state, bool* taken);
+
 }  // namespace scape::server

@@ -25,15 +25,7 @@ FitReactor::FitReactor(DaemonState* state, grpc::CallbackServerContext* context,
     if (st.ok()) setup_ = std::move(*setup);
     s = ToGrpcStatus(st);
   }
-  if (s.ok()) {
-    if (state_->slots.TryAcquire()) {
-      slot_ = true;
-    } else {
-      s = Status(StatusCode::RESOURCE_EXHAUSTED,
-                 absl::StrCat("max_concurrent_fits (", state_->slots.max(),
-                              ") fits are running: retry later"));
-    }
-  }
+  if (s.ok()) s = TakeFitSlot(state_, &slot_);
   if (s.ok() && !state_->prep_executor->NewStrand()->Post([this] { Prepare(); }))
     s = ShuttingDown();
   if (!s.ok()) Finish(log_.Done(s));

@@ -17,15 +17,7 @@ StreamFitReactor::StreamFitReactor(DaemonState* state, grpc::CallbackServerConte
       log_(state, "StreamFit", context),
       flow_(state->config.stream_queue_frames) {
   Status s = Admit(state_, context_, true);
-  if (s.ok()) {
-    if (state_->slots.TryAcquire()) {
-      slot_ = true;
-    } else {
-      s = Status(StatusCode::RESOURCE_EXHAUSTED,
-                 absl::StrCat("max_concurrent_fits (", state_->slots.max(),
-                              ") fits are running: retry later"));
-    }
-  }
+  if (s.ok()) s = TakeFitSlot(state_, &slot_);
   if (!s.ok()) {
     flow_.EndNow();
     Finish(log_.Done(s));
