@@ -173,9 +173,8 @@ ObservedOutline ObservedOutline::FromMask(const cv::Mat& mask) {
   }
   // Distance from each background pixel to the foreground and from each foreground pixel to the
   // background; the outline lies half a pixel inside either.
-  cv::Mat outside, inside, background;
-  cv::bitwise_not(mask, background);
-  cv::distanceTransform(background, outside, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+  const cv::Mat outside = ChamferDistance(mask);
+  cv::Mat inside;
   cv::distanceTransform(mask, inside, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
   o.sdf.create(mask.size(), CV_32F);
   for (int r = 0; r < mask.rows; ++r) {
@@ -210,8 +209,8 @@ ObservedOutline ObservedOutline::FromMask(const cv::Mat& mask) {
 float SampleSdf(const cv::Mat& sdf, float u, float v, Eigen::Vector2f* gradient) {
   const float uc = std::clamp(u, 0.f, static_cast<float>(sdf.cols - 1));
   const float vc = std::clamp(v, 0.f, static_cast<float>(sdf.rows - 1));
-  const int c0 = std::min(static_cast<int>(uc), sdf.cols - 2 < 0 ? 0 : sdf.cols - 2);
-  const int r0 = std::min(static_cast<int>(vc), sdf.rows - 2 < 0 ? 0 : sdf.rows - 2);
+  const int c0 = std::min(static_cast<int>(uc), std::max(sdf.cols - 2, 0));
+  const int r0 = std::min(static_cast<int>(vc), std::max(sdf.rows - 2, 0));
   const int c1 = std::min(c0 + 1, sdf.cols - 1), r1 = std::min(r0 + 1, sdf.rows - 1);
   const float fu = uc - c0, fv = vc - r0;
   const float s00 = sdf.at<float>(r0, c0), s01 = sdf.at<float>(r0, c1);

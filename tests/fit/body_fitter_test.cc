@@ -55,18 +55,7 @@ class BodyFitterTest : public ::testing::Test {
  protected:
   void SetUp() override {
     testing::TubeScene scene;
-    testing::MakeTubeScene(
-        50, 32, 3, 3, 800,
-        [](const ScapeModel& m) {
-          BodyParams p;
-          p.transl = Eigen::Vector3d(0.08, -0.05, 0.02);
-          p.body_pose = Eigen::VectorXd::Zero(m.skeleton.NumPoseDofs());
-          p.body_pose[0] = 0.35;
-          p.body_pose[4] = -0.25;
-          p.betas = Eigen::Vector3d(0.8, -0.5, 0.0);
-          return p;
-        },
-        &scene);
+    testing::MakeTubeScene(50, 32, 3, 3, 800, testing::BentTubeTruth, &scene);
     model_ = scene.model;
     rig_ = scene.rig;
     renderer_ = scene.renderer;

@@ -25,6 +25,17 @@ struct TubeScene {
   std::vector<cv::Mat> masks;  // the truth's silhouettes, one per camera
 };
 
+// The fitting tests' usual truth: off the origin, both joints bent, a shape off the mean (3 betas).
+inline BodyParams BentTubeTruth(const ScapeModel& m) {
+  BodyParams p;
+  p.transl = Eigen::Vector3d(0.08, -0.05, 0.02);
+  p.body_pose = Eigen::VectorXd::Zero(m.skeleton.NumPoseDofs());
+  p.body_pose[0] = 0.35;
+  p.body_pose[4] = -0.25;
+  p.betas = Eigen::Vector3d(0.8, -0.5, 0.0);
+  return p;
+}
+
 // `make_truth` builds the observed body from the model (for its DOF count).
 inline void MakeTubeScene(int rings, int segments, int parts, int betas, int low_detail_faces,
                           const std::function<BodyParams(const ScapeModel&)>& make_truth,
