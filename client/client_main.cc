@@ -78,6 +78,10 @@ absl::StatusOr<v1::FitOptions> RequestOptions(const FitFlags& f) {
     o.mutable_cold()->set_refine_sweeps(f.refine_sweeps);
   if (count("--track-refine-sweeps", f.track_refine_sweeps))
     o.mutable_track()->set_refine_sweeps(f.track_refine_sweeps);
+  if (count("--outline-iterations", f.outline_iterations))
+    o.mutable_cold()->set_outline_iterations(f.outline_iterations);
+  if (count("--track-outline-iterations", f.track_outline_iterations))
+    o.mutable_track()->set_outline_iterations(f.track_outline_iterations);
   if (f.plain) o.set_hierarchical(false);
   if (f.no_jumps) o.set_kinematic_jumps(false);
   if (!bad.ok()) return bad;

@@ -186,6 +186,12 @@ absl::StatusOr<SequenceFitOptions> FitOptionsFromProto(const v1::FitOptions& o,
                    absl::StrCat(s.refine_sweeps(), " is not in 0..", kMaxRefineSweeps));
       kind->refine_sweeps = static_cast<int>(s.refine_sweeps());
     }
+    if (s.has_outline_iterations()) {
+      if (s.outline_iterations() > static_cast<uint32_t>(kMaxOutlineIterations))
+        return Bad(f + ".outline_iterations",
+                   absl::StrCat(s.outline_iterations(), " is not in 0..", kMaxOutlineIterations));
+      kind->contour.iterations = static_cast<int>(s.outline_iterations());
+    }
     return absl::OkStatus();
   };
   SCAPE_RETURN_IF_ERROR(search(o.cold(), field + ".cold", &out.cold));
@@ -269,10 +275,12 @@ void FitOptionsToProto(const SequenceFitOptions& o, v1::FitOptions* out) {
   out->mutable_cold()->set_particles(o.cold.search.particles);
   out->mutable_cold()->set_layers(o.cold.search.layers);
   out->mutable_cold()->set_refine_sweeps(o.cold.refine_sweeps);
+  out->mutable_cold()->set_outline_iterations(o.cold.contour.iterations);
   out->mutable_track()->set_particles(o.track.search.particles);
   // Layers 0 on the wire: the default, which is no particle search on tracked frames.
   out->mutable_track()->set_layers(o.track.refine_only ? 0 : o.track.search.layers);
   out->mutable_track()->set_refine_sweeps(o.track.refine_sweeps);
+  out->mutable_track()->set_outline_iterations(o.track.contour.iterations);
   out->set_threads(o.cold.search.threads);
   out->set_betas(o.cold.betas);
   out->set_seed(o.cold.search.seed);

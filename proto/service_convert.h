@@ -24,6 +24,7 @@ inline constexpr int kMaxLayers = 200;
 inline constexpr double kMaxFrameTimeBudgetS = 3600;
 inline constexpr int kMaxShapeFrames = 10000;
 inline constexpr int kMaxRefineSweeps = 20;
+inline constexpr int kMaxOutlineIterations = 200;
 inline constexpr int kMaxLabelChars = 128;
 inline constexpr int kMaxCameraNameChars = 64;
 

@@ -242,6 +242,10 @@ TEST_F(BadInputTest, OptionsStartAndLabel) {
          r->mutable_options()->mutable_cold()->set_refine_sweeps(21);
        },
        "options.cold.refine_sweeps: 21 is not in 0..20"},
+      {[](v1::CreateSessionRequest* r) {
+         r->mutable_options()->mutable_track()->set_outline_iterations(201);
+       },
+       "options.track.outline_iterations: 201 is not in 0..200"},
       {[](v1::CreateSessionRequest* r) { r->mutable_options()->set_threads(999); },
        "options.threads: 999 is not in 1.."},
       {[](v1::CreateSessionRequest* r) { r->mutable_options()->set_betas(7); },

@@ -136,6 +136,26 @@ TEST_F(DaemonTest, SessionOptionsReportEachKindOfFramesRefinement) {
   }
 }
 
+TEST_F(DaemonTest, SessionOptionsCarryEachKindOfFramesOutlineIterations) {
+  // Unset: the defaults (SequenceFitOptions'); set: the value, for that kind of frame only.
+  v1::FitOptions o = FastOptions();
+  o.mutable_cold()->clear_outline_iterations();
+  o.mutable_track()->clear_outline_iterations();
+  for (const int track : {-1, 0, 7}) {
+    if (track >= 0) o.mutable_track()->set_outline_iterations(track);
+    grpc::ClientContext context;
+    v1::Session session;
+    const grpc::Status s = stub_->CreateSession(&context, SessionRequest(rig_, o), &session);
+    ASSERT_TRUE(s.ok()) << s.error_message();
+    const SequenceFitOptions defaults;
+    EXPECT_EQ(session.options().track().outline_iterations(),
+              track >= 0 ? static_cast<uint32_t>(track)
+                         : static_cast<uint32_t>(defaults.track.contour.iterations));
+    EXPECT_EQ(session.options().cold().outline_iterations(),
+              static_cast<uint32_t>(defaults.cold.contour.iterations));
+  }
+}
+
 TEST_F(DaemonTest, ModelInfoHealthAndReflection) {
   grpc::ClientContext context;
   v1::GetModelInfoRequest request;
