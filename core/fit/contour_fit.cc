@@ -141,7 +141,6 @@ class ContourEnergy {
   const std::vector<Camera>& cameras_;
   const std::vector<ObservedOutline>& outlines_;
   std::vector<cv::Mat> masks_;  // rendered silhouettes, one per view
-  Vertices coarse_;             // the low-detail mesh of the last scored body
   int64_t syntheses_ = 0;
 };
 
@@ -362,18 +361,16 @@ absl::Status ContourEnergy::Score(State* s) {
   std::vector<std::vector<Residual>> per_view(views);
   std::vector<double> image(views, 0.0);
   std::vector<absl::Status> status(views);
-  // The silhouettes only decide which contour vertices lie on the outline: the low-detail mesh,
-  // when there is one, draws them at a fraction of the cost.
-  const LevelOfDetail* lod = evaluator_.low_detail();
-  if (lod != nullptr) lod->Apply(s->body.vertices, &coarse_);
-  const Vertices& drawn = lod != nullptr ? coarse_ : s->body.vertices;
-  const Faces& drawn_faces = lod != nullptr ? lod->faces : model_.template_mesh.faces;
+  // The silhouettes decide which contour vertices lie on the outline, so they are drawn from the
+  // same mesh: a coarser one's outline strays from the full mesh's by a pixel or more (hands,
+  // feet), which drops contour vertices that are on it and keeps ones that are not.
   const int workers = std::min(team_->size(), views);
   team_->Run(workers, [&](int w) {
     for (int v = w; v < views; v += workers) {
       std::vector<cv::Mat> one(1);
       one[0] = masks_[v];
-      status[v] = evaluator_.renderer()->Render(drawn, drawn_faces, {cameras_[v]}, &one);
+      status[v] = evaluator_.renderer()->Render(s->body.vertices, model_.template_mesh.faces,
+                                                {cameras_[v]}, &one);
       if (!status[v].ok()) continue;
       masks_[v] = one[0];
       ViewResiduals(v, *s, &per_view[v], &image[v]);
