@@ -82,8 +82,9 @@ struct SequenceFitOptions {
   // A tracked frame whose previous frame was tracked too starts from PredictMotion(the frame
   // before it, the previous frame, motion_prediction), which also centres the motion prior: the
   // previous body moved on by this fraction of its last change, in [0, 1] (0: the previous body;
-  // 1: constant velocity). For motion faster than the motion prior's standard deviation.
-  double motion_prediction = 0;
+  // 1: constant velocity). For motion faster than the motion prior's standard deviation; a track
+  // that lags behind a swinging arm loses it into the torso's silhouette.
+  double motion_prediction = 1;
   // After a cold search, a tracked search from its answer and from each other surviving heading
   // branch (polishing them at the tracking cost); the best polished one wins.
   bool polish_cold = true;
