@@ -32,7 +32,7 @@ scape_test(NAME util_test LABEL unit SRCS util/fork_join_team_test.cc util/json_
   LINK scape_util)
 scape_test(NAME geometry_test LABEL unit
   SRCS geometry/mesh_io_test.cc geometry/mesh_ops_test.cc geometry/implicit_mesh_test.cc
-       geometry/remesh_test.cc geometry/level_of_detail_test.cc
+       geometry/remesh_test.cc geometry/level_of_detail_test.cc geometry/rigid3_test.cc
   LINK scape_geometry scape_databases)
 scape_test(NAME camera_test LABEL unit SRCS camera/camera_test.cc LINK scape_camera scape_body opencv_imgcodecs)
 scape_test(NAME raster_test LABEL unit SRCS raster/cpu_rasterizer_test.cc
