@@ -47,10 +47,11 @@ std::vector<scape::Camera> Cameras(int width, int views) {
     c.height = 240;
     c.K << 270, 0, 159.5, 0, 270, 119.5, 0, 0, 1;
     c.dist << -0.2, 0.05, 0.001, -0.001, 0;
-    c.R.row(0) = right.transpose();
-    c.R.row(1) = forward.cross(right).transpose();
-    c.R.row(2) = forward.transpose();
-    c.t = -c.R * position;
+    Eigen::Matrix3d& R = c.cam_from_world.rotation;
+    R.row(0) = right.transpose();
+    R.row(1) = forward.cross(right).transpose();
+    R.row(2) = forward.transpose();
+    c.cam_from_world.translation = -R * position;
     cams.push_back(width == 320 ? c : c.Scaled(width / 320.0));
   }
   return cams;

@@ -84,9 +84,9 @@ absl::StatusOr<CameraRig> RigFromProto(const v1::Rig& rig, const std::string& fi
     for (int r = 0; r < 3; ++r)
       for (int k = 0; k < 3; ++k) {
         cam.K(r, k) = c.k(3 * r + k);
-        cam.R(r, k) = c.r(3 * r + k);
+        cam.cam_from_world.rotation(r, k) = c.r(3 * r + k);
       }
-    for (int k = 0; k < 3; ++k) cam.t[k] = c.t(k);
+    for (int k = 0; k < 3; ++k) cam.cam_from_world.translation[k] = c.t(k);
     for (int k = 0; k < c.dist_size(); ++k) cam.dist[k] = c.dist(k);
     out.cameras.push_back(std::move(cam));
   }
@@ -110,9 +110,9 @@ void RigToProto(const CameraRig& rig, v1::Rig* out) {
     for (int r = 0; r < 3; ++r)
       for (int k = 0; k < 3; ++k) {
         c->add_k(cam.K(r, k));
-        c->add_r(cam.R(r, k));
+        c->add_r(cam.cam_from_world.rotation(r, k));
       }
-    for (int k = 0; k < 3; ++k) c->add_t(cam.t[k]);
+    for (int k = 0; k < 3; ++k) c->add_t(cam.cam_from_world.translation[k]);
     for (int k = 0; k < 5; ++k) c->add_dist(cam.dist[k]);
   }
   for (int k = 0; k < 3; ++k) out->add_up(rig.up[k]);

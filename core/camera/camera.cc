@@ -25,8 +25,8 @@ struct Projector {
         p1(c.dist[2]),
         p2(c.dist[3]),
         k3(c.dist[4]),
-        R(c.R),
-        t(c.t) {}
+        R(c.cam_from_world.rotation),
+        t(c.cam_from_world.translation) {}
 
   // Pixel (u, v) of the camera-frame point (xc, yc, zc).
   void FromCam(double xc, double yc, double zc, double* u, double* v) const {
@@ -83,23 +83,25 @@ absl::Status ValidateCamera(const Camera& c, int index) {
                                        cy, c.width, c.height));
   }
   if (!c.dist.allFinite()) return CameraError(c, index, "dist", "has non-finite entries");
-  if (!c.R.allFinite()) return CameraError(c, index, "R", "has non-finite entries");
+  const Eigen::Matrix3d& R = c.cam_from_world.rotation;
+  if (!R.allFinite()) return CameraError(c, index, "R", "has non-finite entries");
   const double orthogonality =
-      (c.R.transpose() * c.R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
-  const double det = c.R.determinant();
+      (R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
+  const double det = R.determinant();
   if (orthogonality > 1e-6 || det < 0.0) {
     return CameraError(c, index, "R",
                        absl::StrFormat("not a proper rotation (max |R^T R - I| = %.3g, det = %.6g)",
                                        orthogonality, det));
   }
-  if (!c.t.allFinite()) return CameraError(c, index, "t", "has non-finite entries");
+  if (!c.cam_from_world.translation.allFinite())
+    return CameraError(c, index, "t", "has non-finite entries");
   return absl::OkStatus();
 }
 
 }  // namespace
 
 Eigen::Vector2d Camera::Project(const Eigen::Vector3d& world) const {
-  const Eigen::Vector3d xc = R * world + t;
+  const Eigen::Vector3d xc = cam_from_world * world;
   Eigen::Vector2d uv;
   Projector(*this).FromCam(xc.x(), xc.y(), xc.z(), &uv.x(), &uv.y());
   return uv;
@@ -188,10 +190,11 @@ Camera LookAtCamera(const Eigen::Vector3d& position, const Eigen::Vector3d& targ
   const Eigen::Vector3d forward = (target - position).normalized();
   const Eigen::Vector3d right = forward.cross(Eigen::Vector3d::UnitZ()).normalized();
   const Eigen::Vector3d down = forward.cross(right);
-  c.R.row(0) = right.transpose();
-  c.R.row(1) = down.transpose();
-  c.R.row(2) = forward.transpose();
-  c.t = -c.R * position;
+  Eigen::Matrix3d& R = c.cam_from_world.rotation;
+  R.row(0) = right.transpose();
+  R.row(1) = down.transpose();
+  R.row(2) = forward.transpose();
+  c.cam_from_world.translation = -R * position;
   return c;
 }
 

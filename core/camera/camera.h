@@ -1,7 +1,7 @@
 #pragma once
 
 // Calibrated cameras (seed: scape-shape-and-pose-from-images §5; conventions of DESIGN.md):
-//   x_cam = R · X_world + t          (cam_from_world, metres)
+//   x_cam = R · X_world + t          (cam_from_world: R its rotation, t its translation, metres)
 //   (x, y) = (x_cam / z, y_cam / z), r² = x² + y²
 //   x_d = x (1 + k1 r² + k2 r⁴ + k3 r⁶) + 2 p1 x y + p2 (r² + 2 x²)
 //   y_d = y (1 + k1 r² + k2 r⁴ + k3 r⁶) + p1 (r² + 2 y²) + 2 p2 x y
@@ -17,6 +17,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "core/geometry/mesh.h"
+#include "core/geometry/rigid3.h"
 
 namespace scape {
 
@@ -27,16 +28,17 @@ struct Camera {
   // Intrinsics: K = [fx s cx; 0 fy cy; 0 0 1] (pixels) and distortion (k1 k2 p1 p2 k3).
   Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
   Eigen::Matrix<double, 5, 1> dist = Eigen::Matrix<double, 5, 1>::Zero();
-  // Extrinsics cam_from_world: rotation (proper) and translation (metres).
-  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();
-  Eigen::Vector3d t = Eigen::Vector3d::Zero();
+  // Extrinsics: x_cam = cam_from_world * X_world (rotation proper, translation in metres).
+  Rigid3d cam_from_world;
 
-  // World position of the camera centre, −Rᵀt.
-  Eigen::Vector3d Center() const { return -R.transpose() * t; }
+  // World position of the camera centre, −Rᵀt (the translation of cam_from_world's inverse).
+  Eigen::Vector3d Center() const { return cam_from_world.Inverse().translation; }
   // Pixel coordinates of a world point (distortion included); the point must be in front (z > 0).
   Eigen::Vector2d Project(const Eigen::Vector3d& world) const;
   // Depth of a world point along the optical axis (z of x_cam), metres.
-  double Depth(const Eigen::Vector3d& world) const { return R.row(2).dot(world) + t.z(); }
+  double Depth(const Eigen::Vector3d& world) const {
+    return cam_from_world.rotation.row(2).dot(world) + cam_from_world.translation.z();
+  }
   // The camera for an image scaled by `factor` (0.5 = half resolution): K scaled about the pixel
   // centre convention ((u + 0.5)·f − 0.5), sizes rounded; extrinsics and distortion unchanged.
   Camera Scaled(double factor) const;
@@ -50,9 +52,10 @@ struct CameraRig {
   int NumCameras() const { return static_cast<int>(cameras.size()); }
   // Index of the named camera, or −1.
   int Find(const std::string& name) const;
-  // Checks every camera (names unique and non-empty; image size > 0; fx, fy > 0; finite K, dist,
-  // R, t; R a proper rotation to 1e-6; principal point inside the image) and the up axis; the
-  // message names the camera and the field.
+  // Checks every camera (names unique and non-empty; image size > 0; fx, fy > 0; finite K, dist
+  // and cam_from_world; its rotation proper to 1e-6; principal point inside the image) and the up
+  // axis; the message names the camera and the field (cam_from_world's rotation and translation as
+  // the rig files name them: R, t).
   absl::Status Validate() const;
   // Checks that every point lies in front of every camera (z > 0); names the camera.
   absl::Status CheckInFront(const std::vector<Eigen::Vector3d>& world_points) const;

@@ -268,14 +268,14 @@ absl::StatusOr<Camera> ReadOpenCvCamera(const cv::FileStorage& intri, const cv::
     }
   }
   if (from_rot.has_value()) {
-    camera.R = *from_rot;
+    camera.cam_from_world.rotation = *from_rot;
   } else if (from_rvec.has_value()) {
-    camera.R = *from_rvec;
+    camera.cam_from_world.rotation = *from_rvec;
   } else {
     return absl::NotFoundError(absl::StrCat(rvec_key, " / ", rot_key, ": both missing"));
   }
   SCAPE_ASSIGN_OR_RETURN(std::vector<double> t, ReadVector(extri, "T_" + name, {3}));
-  camera.t = Eigen::Vector3d(t[0], t[1], t[2]);
+  camera.cam_from_world.translation = Eigen::Vector3d(t[0], t[1], t[2]);
   return camera;
 }
 
@@ -324,8 +324,9 @@ absl::StatusOr<Camera> CameraFromJson(const json& j, const std::string& path) {
   SCAPE_ASSIGN_OR_RETURN(const Eigen::VectorXd dist, VectorMemberFromJson(j, "dist", path, {4, 5}));
   camera.dist.head(dist.size()) = dist;
   SCAPE_ASSIGN_OR_RETURN(const Eigen::MatrixXd R, MatrixMemberFromJson(j, "R", path, 3, 3));
-  SCAPE_ASSIGN_OR_RETURN(camera.R, SnapRotation(R, path + ".R"));
-  SCAPE_ASSIGN_OR_RETURN(camera.t, VectorMemberFromJson(j, "t", path, {3}));
+  SCAPE_ASSIGN_OR_RETURN(camera.cam_from_world.rotation, SnapRotation(R, path + ".R"));
+  SCAPE_ASSIGN_OR_RETURN(camera.cam_from_world.translation,
+                         VectorMemberFromJson(j, "t", path, {3}));
   return camera;
 }
 
@@ -408,9 +409,9 @@ absl::Status DecomposeProjection(const std::vector<double>& p, Camera* camera) {
   K /= K(2, 2);
   K(1, 0) = K(2, 0) = K(2, 1) = 0.0;
   K(2, 2) = 1.0;
-  SCAPE_ASSIGN_OR_RETURN(camera->R, SnapRotation(R, "P: decomposed R"));
+  SCAPE_ASSIGN_OR_RETURN(camera->cam_from_world.rotation, SnapRotation(R, "P: decomposed R"));
   camera->K = K;
-  camera->t = t;
+  camera->cam_from_world.translation = t;
   camera->dist.setZero();
   return absl::OkStatus();
 }
@@ -424,9 +425,9 @@ absl::Status ParseKRtBlock(const std::vector<double>& v, Camera* camera) {
   const int rt = 9 + num_dist;
   for (int r = 0; r < 3; ++r) {
     for (int c = 0; c < 3; ++c) R(r, c) = v[rt + 4 * r + c];
-    camera->t[r] = v[rt + 4 * r + 3];
+    camera->cam_from_world.translation[r] = v[rt + 4 * r + 3];
   }
-  SCAPE_ASSIGN_OR_RETURN(camera->R, SnapRotation(R, "R"));
+  SCAPE_ASSIGN_OR_RETURN(camera->cam_from_world.rotation, SnapRotation(R, "R"));
   return absl::OkStatus();
 }
 
@@ -489,10 +490,10 @@ absl::Status WriteOpenCvRig(const CameraRig& rig, const std::string& intri_yml,
       intri << "H_" + n << camera.height;
       intri << "W_" + n << camera.width;
       cv::Mat rvec;
-      cv::Rodrigues(ToCvMat(camera.R), rvec);
+      cv::Rodrigues(ToCvMat(camera.cam_from_world.rotation), rvec);
       extri << "R_" + n << rvec;
-      extri << "Rot_" + n << ToCvMat(camera.R);
-      extri << "T_" + n << ToCvMat(camera.t);
+      extri << "Rot_" + n << ToCvMat(camera.cam_from_world.rotation);
+      extri << "T_" + n << ToCvMat(camera.cam_from_world.translation);
     }
     extri << "up" << ToCvMat(rig.up);
     intri_text = intri.releaseAndGetString();
@@ -516,8 +517,8 @@ std::string RigToJsonString(const CameraRig& rig) {
     j["height"] = c.height;
     j["K"] = JsonArray(c.K);
     j["dist"] = JsonArray(c.dist);
-    j["R"] = JsonArray(c.R);
-    j["t"] = JsonArray(c.t);
+    j["R"] = JsonArray(c.cam_from_world.rotation);
+    j["t"] = JsonArray(c.cam_from_world.translation);
     cameras.push_back(std::move(j));
   }
   out["cameras"] = std::move(cameras);

@@ -23,9 +23,10 @@ absl::StatusOr<CameraRig> TransformRig(const CameraRig& rig, const Similarity3& 
   if (!d.allFinite()) return absl::InvalidArgumentError("similarity: translation not finite");
   CameraRig out = rig;
   for (Camera& camera : out.cameras) {
-    const Eigen::Matrix3d R = camera.R * Q.transpose();
-    camera.t = s * camera.t - R * d;
-    camera.R = R;
+    Rigid3d& cam_from_world = camera.cam_from_world;
+    const Eigen::Matrix3d R = cam_from_world.rotation * Q.transpose();
+    cam_from_world.translation = s * cam_from_world.translation - R * d;
+    cam_from_world.rotation = R;
   }
   out.up = (Q * rig.up).normalized();
   return out;
@@ -51,10 +52,11 @@ CameraRig MakeRingRig(int count, double radius, double camera_height, const Eige
     camera.width = width;
     camera.height = height;
     camera.K << focal, 0.0, 0.5 * (width - 1), 0.0, focal, 0.5 * (height - 1), 0.0, 0.0, 1.0;
-    camera.R.row(0) = x.transpose();
-    camera.R.row(1) = y.transpose();
-    camera.R.row(2) = z.transpose();
-    camera.t = -camera.R * center;
+    Eigen::Matrix3d& R = camera.cam_from_world.rotation;
+    R.row(0) = x.transpose();
+    R.row(1) = y.transpose();
+    R.row(2) = z.transpose();
+    camera.cam_from_world.translation = -R * center;
     rig.cameras.push_back(std::move(camera));
   }
   return rig;

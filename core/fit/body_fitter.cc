@@ -60,7 +60,8 @@ absl::StatusOr<Eigen::Vector3d> SilhouetteCentre(const CameraRig& rig,
     const Camera& c = rig.cameras[v];
     // The ray through the centroid (distortion ignored: a starting point, refined by the search).
     const Eigen::Vector3d pixel(m.m10 / m.m00, m.m01 / m.m00, 1.0);
-    const Eigen::Vector3d d = (c.R.transpose() * c.K.inverse() * pixel).normalized();
+    const Eigen::Vector3d d =
+        (c.cam_from_world.rotation.transpose() * c.K.inverse() * pixel).normalized();
     const Eigen::Matrix3d p = Eigen::Matrix3d::Identity() - d * d.transpose();
     a += p;
     b += p * c.Center();

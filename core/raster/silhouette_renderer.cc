@@ -19,10 +19,11 @@ void ProjectVertices(const Camera& camera, const Vertices& vertices, ProjectedVe
   const int n = static_cast<int>(vertices.rows());
   out->uv.resize(n, 2);
   out->drawable.resize(n);
-  const Eigen::Matrix3d& R = camera.R;
+  const Eigen::Matrix3d& R = camera.cam_from_world.rotation;
+  const Eigen::Vector3d& t = camera.cam_from_world.translation;
   const double r00 = R(0, 0), r01 = R(0, 1), r02 = R(0, 2), r10 = R(1, 0), r11 = R(1, 1),
                r12 = R(1, 2), r20 = R(2, 0), r21 = R(2, 1), r22 = R(2, 2);
-  const double t0 = camera.t[0], t1 = camera.t[1], t2 = camera.t[2];
+  const double t0 = t[0], t1 = t[1], t2 = t[2];
   const double fx = camera.K(0, 0), s = camera.K(0, 1), cx = camera.K(0, 2), fy = camera.K(1, 1),
                cy = camera.K(1, 2);
   const double k1 = camera.dist[0], k2 = camera.dist[1], p1 = camera.dist[2], p2 = camera.dist[3],
@@ -70,7 +71,8 @@ absl::Status ValidateRenderInput(const Vertices& vertices, const Faces& faces,
           absl::StrFormat("render: %s: image size %dx%d outside [1, %d]", CameraLabel(c, i),
                           c.width, c.height, kMaxRenderImageSize));
     }
-    if (!c.K.allFinite() || !c.dist.allFinite() || !c.R.allFinite() || !c.t.allFinite()) {
+    if (!c.K.allFinite() || !c.dist.allFinite() || !c.cam_from_world.rotation.allFinite() ||
+        !c.cam_from_world.translation.allFinite()) {
       return absl::InvalidArgumentError(
           absl::StrCat("render: ", CameraLabel(c, i), ": non-finite K, dist, R or t"));
     }

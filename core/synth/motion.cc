@@ -122,7 +122,7 @@ Eigen::Vector3d CaptureVolumeCentre(const CameraRig& rig) {
   Eigen::Matrix3d a = Eigen::Matrix3d::Zero();
   Eigen::Vector3d b = Eigen::Vector3d::Zero();
   for (const Camera& c : rig.cameras) {
-    const Eigen::Vector3d d = c.R.row(2).transpose().normalized();
+    const Eigen::Vector3d d = c.cam_from_world.rotation.row(2).transpose().normalized();
     const Eigen::Matrix3d p = Eigen::Matrix3d::Identity() - d * d.transpose();
     a += p;
     b += p * c.Center();
@@ -134,7 +134,7 @@ Eigen::Vector3d CaptureVolumeCentre(const CameraRig& rig) {
     Eigen::Vector3d centre = Eigen::Vector3d::Zero(), axis = Eigen::Vector3d::Zero();
     for (const Camera& c : rig.cameras) {
       centre += c.Center();
-      axis += c.R.row(2).transpose();
+      axis += c.cam_from_world.rotation.row(2).transpose();
     }
     x = centre / std::max<size_t>(1, rig.cameras.size()) + 3.0 * axis.normalized();
   }

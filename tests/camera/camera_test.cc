@@ -50,8 +50,9 @@ Camera RandomCamera(std::mt19937_64& rng, const std::string& name, bool with_dis
     c.dist << Uniform(rng, -0.3, 0.3), Uniform(rng, -0.1, 0.1), Uniform(rng, -0.01, 0.01),
         Uniform(rng, -0.01, 0.01), Uniform(rng, -0.05, 0.05);
   }
-  c.R = RandomRotation(rng);
-  c.t = Eigen::Vector3d(Uniform(rng, -1, 1), Uniform(rng, -1, 1), Uniform(rng, -1, 1));
+  c.cam_from_world.rotation = RandomRotation(rng);
+  c.cam_from_world.translation =
+      Eigen::Vector3d(Uniform(rng, -1, 1), Uniform(rng, -1, 1), Uniform(rng, -1, 1));
   return c;
 }
 
@@ -59,7 +60,7 @@ Camera RandomCamera(std::mt19937_64& rng, const std::string& name, bool with_dis
 Eigen::Vector3d PointInFront(std::mt19937_64& rng, const Camera& c) {
   const double z = Uniform(rng, 1.0, 6.0);
   const Eigen::Vector3d x_cam(Uniform(rng, -0.6, 0.6) * z, Uniform(rng, -0.6, 0.6) * z, z);
-  return c.R.transpose() * (x_cam - c.t);
+  return c.cam_from_world.Inverse() * x_cam;
 }
 
 CameraRig RandomRig(std::mt19937_64& rng, int count) {
@@ -77,13 +78,14 @@ std::vector<cv::Point2d> CvProject(const Camera& c, const std::vector<Eigen::Vec
   cv::Mat R(3, 3, CV_64F), rvec, K(3, 3, CV_64F), dist(1, 5, CV_64F);
   for (int r = 0; r < 3; ++r) {
     for (int col = 0; col < 3; ++col) {
-      R.at<double>(r, col) = c.R(r, col);
+      R.at<double>(r, col) = c.cam_from_world.rotation(r, col);
       K.at<double>(r, col) = c.K(r, col);
     }
   }
   for (int i = 0; i < 5; ++i) dist.at<double>(0, i) = c.dist[i];
   cv::Rodrigues(R, rvec);
-  const cv::Mat tvec = (cv::Mat_<double>(3, 1) << c.t.x(), c.t.y(), c.t.z());
+  const Eigen::Vector3d& t = c.cam_from_world.translation;
+  const cv::Mat tvec = (cv::Mat_<double>(3, 1) << t.x(), t.y(), t.z());
   std::vector<cv::Point2d> pixels;
   cv::projectPoints(object, rvec, tvec, K, dist, pixels);
   return pixels;
@@ -101,8 +103,10 @@ void ExpectRigsNear(const CameraRig& a, const CameraRig& b, double tol) {
     EXPECT_EQ(x.height, y.height);
     EXPECT_LT((x.K - y.K).cwiseAbs().maxCoeff(), tol * x.K.cwiseAbs().maxCoeff());
     EXPECT_LT((x.dist - y.dist).cwiseAbs().maxCoeff(), tol);
-    EXPECT_LT((x.R - y.R).cwiseAbs().maxCoeff(), tol);
-    EXPECT_LT((x.t - y.t).cwiseAbs().maxCoeff(), tol);
+    const Rigid3d& xt = x.cam_from_world;
+    const Rigid3d& yt = y.cam_from_world;
+    EXPECT_LT((xt.rotation - yt.rotation).cwiseAbs().maxCoeff(), tol);
+    EXPECT_LT((xt.translation - yt.translation).cwiseAbs().maxCoeff(), tol);
   }
 }
 
@@ -115,8 +119,9 @@ std::string KRtBlock(const Camera& c, int num_dist) {
   for (int i = 0; i < num_dist; ++i) absl::StrAppendFormat(&out, "%.17g ", c.dist[i]);
   if (num_dist > 0) out += "\n";
   for (int r = 0; r < 3; ++r) {
-    absl::StrAppendFormat(&out, "%.17g %.17g %.17g %.17g\n", c.R(r, 0), c.R(r, 1), c.R(r, 2),
-                          c.t[r]);
+    const Rigid3d& T = c.cam_from_world;
+    absl::StrAppendFormat(&out, "%.17g %.17g %.17g %.17g\n", T.rotation(r, 0), T.rotation(r, 1),
+                          T.rotation(r, 2), T.translation[r]);
   }
   return out + "\n";
 }
@@ -173,7 +178,7 @@ TEST(CameraProjectionTest, ScaledMapsPixelCentres) {
   const Camera half = c.Scaled(0.5);
   EXPECT_EQ(half.width, 321);
   EXPECT_EQ(half.height, 240);
-  EXPECT_EQ(half.R, c.R);
+  EXPECT_EQ(half.cam_from_world.rotation, c.cam_from_world.rotation);
   EXPECT_EQ(half.dist, c.dist);
   for (int i = 0; i < 100; ++i) {
     const Eigen::Vector3d p = PointInFront(rng, c);
@@ -251,8 +256,8 @@ TEST(CameraOpenCvIoTest, ParsesCrlfFiles) {
   EXPECT_EQ(c.height, 768);
   EXPECT_EQ(c.K(1, 1), 990.0);
   EXPECT_EQ(c.dist[4], 0.01);
-  EXPECT_NEAR(c.R(1, 0), std::sin(0.1), 1e-15);
-  EXPECT_EQ(c.t.z(), 3.5);
+  EXPECT_NEAR(c.cam_from_world.rotation(1, 0), std::sin(0.1), 1e-15);
+  EXPECT_EQ(c.cam_from_world.translation.z(), 3.5);
   EXPECT_EQ(rig->up, Eigen::Vector3d::UnitZ());
 }
 
@@ -315,7 +320,7 @@ TEST(CameraOpenCvIoTest, RvecAndRotMustAgree) {
   WriteText(dir.File("extri.yml"), ExtriText(false, true, 0.12));
   rig = ReadOpenCvRig(dir.File("intri.yml"), dir.File("extri.yml"));
   ASSERT_TRUE(rig.ok()) << rig.status();
-  EXPECT_NEAR(rig->cameras[0].R(1, 0), std::sin(0.12), 1e-15);
+  EXPECT_NEAR(rig->cameras[0].cam_from_world.rotation(1, 0), std::sin(0.12), 1e-15);
 }
 
 TEST(CameraOpenCvIoTest, UnreadableFilesNameTheFile) {
@@ -396,7 +401,7 @@ TEST(CameraProjectionRigTest, DecomposesProjectionMatrices) {
     c.K(1, 2) = Uniform(rng, 300, 500);
     c.K(0, 1) = Uniform(rng, -2, 2);
     Eigen::Matrix<double, 3, 4> Rt;
-    Rt << c.R, c.t;
+    Rt << c.cam_from_world.rotation, c.cam_from_world.translation;
     // Any non-zero scale, negative ones included.
     const double lambda = (i % 2 == 0 ? 1.0 : -1.0) * Uniform(rng, 1e-3, 1e3);
     const Eigen::Matrix<double, 3, 4> P = lambda * c.K * Rt;
@@ -419,9 +424,11 @@ TEST(CameraProjectionRigTest, DecomposesProjectionMatrices) {
     SCOPED_TRACE(want.name);
     EXPECT_EQ(got.name, want.name);
     EXPECT_LT((got.K - want.K).cwiseAbs().maxCoeff(), 1e-8);
-    EXPECT_LT((got.R - want.R).cwiseAbs().maxCoeff(), 1e-10);
-    EXPECT_LT((got.t - want.t).cwiseAbs().maxCoeff(), 1e-10);
-    EXPECT_NEAR(got.R.determinant(), 1.0, 1e-12);
+    const Rigid3d& got_t = got.cam_from_world;
+    const Rigid3d& want_t = want.cam_from_world;
+    EXPECT_LT((got_t.rotation - want_t.rotation).cwiseAbs().maxCoeff(), 1e-10);
+    EXPECT_LT((got_t.translation - want_t.translation).cwiseAbs().maxCoeff(), 1e-10);
+    EXPECT_NEAR(got_t.rotation.determinant(), 1.0, 1e-12);
   }
 }
 
@@ -589,11 +596,12 @@ TEST(CameraValidateTest, EachProblemHasItsOwnMessage) {
        "camera 'cam03': K: fx must be > 0 (got -5)"},
       {[](CameraRig* r) { r->cameras[1].K(1, 1) = 0; },
        "camera 'cam01': K: fy must be > 0 (got 0)"},
-      {[&](CameraRig* r) { r->cameras[2].t.y() = nan; }, "camera 'cam02': t: has non-finite"},
+      {[&](CameraRig* r) { r->cameras[2].cam_from_world.translation.y() = nan; },
+       "camera 'cam02': t: has non-finite"},
       {[&](CameraRig* r) { r->cameras[2].dist[1] = nan; }, "camera 'cam02': dist: has non-finite"},
-      {[](CameraRig* r) { r->cameras[0].R.row(0) *= -1; },
+      {[](CameraRig* r) { r->cameras[0].cam_from_world.rotation.row(0) *= -1; },
        "camera 'cam00': R: not a proper rotation"},
-      {[](CameraRig* r) { r->cameras[0].R(0, 0) += 1e-3; },
+      {[](CameraRig* r) { r->cameras[0].cam_from_world.rotation(0, 0) += 1e-3; },
        "camera 'cam00': R: not a proper rotation"},
       {[](CameraRig* r) { r->cameras[1].width = 0; },
        "camera 'cam01': width: image size must be > 0"},
@@ -648,8 +656,8 @@ TEST(CameraRingRigTest, SeesTargetAtCentreWithUpUp) {
     EXPECT_LT(above.y(), centre.y() - 10.0);
     EXPECT_NEAR(above.x(), centre.x(), 1e-6);  // no roll
     // The horizontal field of view spans the image width.
-    const Eigen::Vector3d forward = c.R.row(2).transpose();
-    const Eigen::Vector3d right = c.R.row(0).transpose();
+    const Eigen::Vector3d forward = c.cam_from_world.rotation.row(2).transpose();
+    const Eigen::Vector3d right = c.cam_from_world.rotation.row(0).transpose();
     const Eigen::Vector3d edge = c.Center() + forward + std::tan(M_PI / 6) * right;
     EXPECT_NEAR(c.Project(edge).x(), 639.5, 1e-6);  // the outer edge of the last pixel
   }
