@@ -7,18 +7,21 @@
 
 namespace scape {
 
+absl::Status CheckRendererName(const std::string& name, const std::string& field) {
+  if (name == "cpu" || name == "osmesa") return absl::OkStatus();
+  return absl::InvalidArgumentError(
+      absl::StrCat(field, ": expected cpu or osmesa, got \"", name, "\""));
+}
+
 absl::StatusOr<std::shared_ptr<SilhouetteRenderer>> MakeRenderer(const std::string& name,
                                                                  const std::string& field) {
+  SCAPE_RETURN_IF_ERROR(CheckRendererName(name, field));
   if (name == "cpu") {
     SCAPE_ASSIGN_OR_RETURN(auto r, CpuRasterizer::Create());
     return std::shared_ptr<SilhouetteRenderer>(std::move(r));
   }
-  if (name == "osmesa") {
-    SCAPE_ASSIGN_OR_RETURN(auto r, OsmesaRenderer::Create());
-    return std::shared_ptr<SilhouetteRenderer>(std::move(r));
-  }
-  return absl::InvalidArgumentError(
-      absl::StrCat(field, ": expected cpu or osmesa, got \"", name, "\""));
+  SCAPE_ASSIGN_OR_RETURN(auto r, OsmesaRenderer::Create());
+  return std::shared_ptr<SilhouetteRenderer>(std::move(r));
 }
 
 }  // namespace scape

@@ -7,14 +7,19 @@
 #include <memory>
 #include <string>
 
+#include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "core/raster/silhouette_renderer.h"
 
 namespace scape {
 
-// A new renderer of kind `name`, "cpu" or "osmesa". InvalidArgument "<field>: expected cpu or
-// osmesa, got \"<name>\"" for another name (`field`: what the caller calls the setting, e.g. a
-// flag); the renderer's own error when it cannot be created.
+// OK when `name` is one of the renderers' names, "cpu" or "osmesa"; else InvalidArgument
+// "<field>: expected cpu or osmesa, got \"<name>\"" (`field`: what the caller calls the setting,
+// e.g. a flag). Creates nothing, for checking options before anything is built.
+absl::Status CheckRendererName(const std::string& name, const std::string& field = "renderer");
+
+// A new renderer of kind `name`, "cpu" or "osmesa". CheckRendererName's error for another name;
+// the renderer's own error when it cannot be created.
 absl::StatusOr<std::shared_ptr<SilhouetteRenderer>> MakeRenderer(
     const std::string& name, const std::string& field = "renderer");
 

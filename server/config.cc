@@ -4,6 +4,8 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
+#include "core/util/status_macros.h"
+#include "render/renderer_factory.h"
 
 namespace scape::server {
 namespace {
@@ -21,8 +23,7 @@ int ServerConfig::MaxFitThreads() const { return max_fit_threads > 0 ? max_fit_t
 
 absl::Status ServerConfig::Validate() const {
   if (listen_address.empty()) return Bad("listen-address", "empty");
-  if (renderer != "cpu" && renderer != "osmesa")
-    return Bad("renderer", absl::StrCat("\"", renderer, "\" is not cpu or osmesa"));
+  SCAPE_RETURN_IF_ERROR(CheckRendererName(renderer, "--renderer"));
   if (worker_threads < 0 || worker_threads > 1024) return Bad("worker-threads", "not in 0..1024");
   if (prep_threads < 1 || prep_threads > 64) return Bad("prep-threads", "not in 1..64");
   if (max_concurrent_fits < 1) return Bad("max-concurrent-fits", "must be >= 1");

@@ -1,28 +1,24 @@
 #include "server/daemon.h"
 
 #include <fstream>
-#include <sstream>
 
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/health_check_service_interface.h>
 
 #include "absl/strings/str_cat.h"
-#include "core/raster/cpu_rasterizer.h"
+#include "absl/strings/string_view.h"
 #include "core/util/file_io.h"
 #include "proto/model_io.h"
-#include "render/osmesa_renderer.h"
+#include "render/renderer_factory.h"
 #include "server/daemon_state.h"
 #include "server/fitting_service.h"
 
 namespace scape::server {
 namespace {
 
-absl::StatusOr<std::string> ReadText(const std::string& path, const char* flag) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return absl::InvalidArgumentError(absl::StrCat("--", flag, ": cannot read ", path));
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
+// A start-up failure caused by a flag's value: InvalidArgument "<flag>: <status's message>".
+absl::Status FlagError(absl::string_view flag, const absl::Status& status) {
+  return absl::InvalidArgumentError(absl::StrCat(flag, ": ", status.message()));
 }
 
 // "host:port" → host (brackets of IPv6 kept).
@@ -49,31 +45,23 @@ absl::StatusOr<std::unique_ptr<Daemon>> Daemon::Start(const ServerConfig& config
     state->engine.model_path = "(in process)";
   } else {
     auto loaded = LoadModel(config.model_path);
-    if (!loaded.ok())
-      return absl::InvalidArgumentError(absl::StrCat("--model: ", loaded.status().message()));
+    if (!loaded.ok()) return FlagError("--model", loaded.status());
     model = std::make_shared<const ScapeModel>(std::move(*loaded));
     state->engine.model_path = config.model_path;
   }
   state->engine.model = model;
   state->engine.renderer_name = config.renderer;
-  if (config.renderer == "osmesa") {
-    auto r = OsmesaRenderer::Create();
-    if (!r.ok())
-      return absl::InvalidArgumentError(absl::StrCat("--renderer osmesa: ", r.status().message()));
-    state->engine.renderer = std::shared_ptr<SilhouetteRenderer>(std::move(*r));
-  } else {
-    auto r = CpuRasterizer::Create();
-    if (!r.ok()) return r.status();
-    state->engine.renderer = std::shared_ptr<SilhouetteRenderer>(std::move(*r));
-  }
+  auto renderer = MakeRenderer(config.renderer, "--renderer");
+  if (!renderer.ok()) return FlagError("--renderer " + config.renderer, renderer.status());
+  state->engine.renderer = std::move(*renderer);
   auto synth = Synthesizer::Create(model);
   if (!synth.ok()) return synth.status();
   state->engine.synthesizer = std::move(*synth);
   state->engine.defaults = DefaultFitOptions(config.default_fit_threads);
   state->engine.metrics = &state->metrics;
   if (!config.auth_token_file.empty()) {
-    auto text = ReadText(config.auth_token_file, "auth-token-file");
-    if (!text.ok()) return text.status();
+    auto text = ReadFileBytes(config.auth_token_file);
+    if (!text.ok()) return FlagError("--auth-token-file", text.status());
     std::string token = text->substr(0, text->find_first_of("\r\n"));
     if (token.empty())
       return absl::InvalidArgumentError(
@@ -82,15 +70,15 @@ absl::StatusOr<std::unique_ptr<Daemon>> Daemon::Start(const ServerConfig& config
   }
   std::shared_ptr<grpc::ServerCredentials> credentials;
   if (!config.tls_cert_file.empty()) {
-    auto cert = ReadText(config.tls_cert_file, "tls-cert");
-    if (!cert.ok()) return cert.status();
-    auto key = ReadText(config.tls_key_file, "tls-key");
-    if (!key.ok()) return key.status();
+    auto cert = ReadFileBytes(config.tls_cert_file);
+    if (!cert.ok()) return FlagError("--tls-cert", cert.status());
+    auto key = ReadFileBytes(config.tls_key_file);
+    if (!key.ok()) return FlagError("--tls-key", key.status());
     grpc::SslServerCredentialsOptions ssl(GRPC_SSL_DONT_REQUEST_CLIENT_CERTIFICATE);
     ssl.pem_key_cert_pairs.push_back({*key, *cert});
     if (!config.tls_client_ca_file.empty()) {
-      auto ca = ReadText(config.tls_client_ca_file, "tls-client-ca");
-      if (!ca.ok()) return ca.status();
+      auto ca = ReadFileBytes(config.tls_client_ca_file);
+      if (!ca.ok()) return FlagError("--tls-client-ca", ca.status());
       ssl.pem_root_certs = *ca;
       ssl.client_certificate_request = GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY;
     }

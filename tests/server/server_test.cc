@@ -1,6 +1,6 @@
 // The daemon against real gRPC calls on an ephemeral loopback port: recovery through
 // StreamFit, cancellation and deadlines, concurrent streams, capacity, jobs, Render, metrics,
-// health and reflection, idle sessions, shutdown during a stream.
+// health and reflection, idle sessions, shutdown during a stream, start-up errors.
 
 #include <unistd.h>
 
@@ -574,6 +574,39 @@ TEST_F(AuthTest, CallsWithoutTheTokenAreRejected) {
   // Health checks need no token (probes).
   std::string reply;
   EXPECT_TRUE(RawUnary(Channel(server_->port()), "/grpc.health.v1.Health/Check", "", &reply).ok());
+}
+
+// A daemon that cannot start says which flag and which value (a file, a renderer's name).
+TEST(DaemonStartTest, FailuresNameTheFlagAndTheFileOrName) {
+  const std::string dir = ::testing::TempDir() + "/scaped_start_" + std::to_string(getpid());
+  std::filesystem::create_directories(dir);
+  const std::string missing = dir + "/missing.pem";
+  { std::ofstream(dir + "/dummy.pem") << "not checked before the CA is read\n"; }
+  const auto start_error = [](const server::ServerConfig& c) {
+    auto daemon = server::Daemon::Start(c, TubeModelForServer());
+    EXPECT_FALSE(daemon.ok());
+    if (daemon.ok()) return std::string();
+    EXPECT_EQ(daemon.status().code(), absl::StatusCode::kInvalidArgument);
+    return std::string(daemon.status().message());
+  };
+  server::ServerConfig c = TestConfig();
+  c.renderer = "vulkan";
+  EXPECT_THAT(start_error(c), HasSubstr("--renderer: expected cpu or osmesa, got \"vulkan\""));
+  c = TestConfig();
+  c.auth_token_file = missing;
+  EXPECT_THAT(start_error(c), HasSubstr("--auth-token-file: " + missing + ": cannot open"));
+  c = TestConfig();
+  c.tls_cert_file = missing;
+  c.tls_key_file = dir + "/dummy.pem";
+  EXPECT_THAT(start_error(c), HasSubstr("--tls-cert: " + missing + ": cannot open"));
+  c.tls_cert_file = dir + "/dummy.pem";
+  c.tls_key_file = missing;
+  EXPECT_THAT(start_error(c), HasSubstr("--tls-key: " + missing + ": cannot open"));
+  c.tls_key_file = dir + "/dummy.pem";
+  c.tls_client_ca_file = missing;
+  EXPECT_THAT(start_error(c), HasSubstr("--tls-client-ca: " + missing + ": cannot open"));
+  std::error_code ec;
+  std::filesystem::remove_all(dir, ec);
 }
 
 int Shell(const std::string& command) { return std::system(command.c_str()); }
