@@ -3,7 +3,6 @@
 // a capture folder (core/capture/capture.h) from a projection-matrix calibration and a mask per
 // camera (e.g. the thu-wd real capture).
 #include <filesystem>
-#include <iostream>
 #include <memory>
 #include <string>
 #include <vector>
@@ -100,12 +99,7 @@ Command AddCaptureImportCommand(CLI::App& app) {
   imp->add_option("--out", a->out, "capture folder to write")->required();
   Command c;
   c.app = imp;
-  c.run = [a] {
-    absl::StatusOr<json> out = RunImport(*a);
-    if (!out.ok()) return FailFitting(out.status());
-    std::cout << out->dump(2) << "\n";
-    return 0;
-  };
+  c.run = [a] { return PrintJsonOrFailFitting(RunImport(*a)); };
   return c;
 }
 

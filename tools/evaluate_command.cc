@@ -2,7 +2,6 @@
 // [--rescore]`: accuracy of fitted frames (of `scape fit` or scape-client) against a synthetic
 // capture's ground truth, per frame and summarized; with --rescore each fitted body is also scored
 // against its frame's silhouettes with the fitter's cost.
-#include <iostream>
 #include <memory>
 #include <optional>
 #include <string>
@@ -117,12 +116,7 @@ Command AddEvaluateCommand(CLI::App& app) {
       ->capture_default_str();
   Command c;
   c.app = ev;
-  c.run = [a] {
-    absl::StatusOr<json> out = RunEvaluate(*a);
-    if (!out.ok()) return FailFitting(out.status());
-    std::cout << out->dump(2) << "\n";
-    return 0;
-  };
+  c.run = [a] { return PrintJsonOrFailFitting(RunEvaluate(*a)); };
   return c;
 }
 

@@ -6,7 +6,6 @@
 //     writes the output folder of core/capture/fit_output.h: DIR/frames.jsonl (one
 //     FrameFitToJson line per frame), DIR/meshes/<frame>.<format>, DIR/motion.bvh,
 //     DIR/summary.json, DIR/overlays/<frame>/<camera>.png with --overlays; prints the summary
-#include <iostream>
 #include <memory>
 #include <string>
 
@@ -59,12 +58,7 @@ Command AddFitCommand(CLI::App& app) {
   a->search.Add(fit);
   Command c;
   c.app = fit;
-  c.run = [a] {
-    absl::StatusOr<json> out = RunFit(*a);
-    if (!out.ok()) return FailFitting(out.status());
-    std::cout << out->dump(2) << "\n";
-    return 0;
-  };
+  c.run = [a] { return PrintJsonOrFailFitting(RunFit(*a)); };
   return c;
 }
 

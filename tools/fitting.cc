@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <iostream>
 
 #include <spdlog/spdlog.h>
 #include <opencv2/core/mat.hpp>
@@ -29,6 +30,12 @@ namespace fs = std::filesystem;
 int FailFitting(const absl::Status& status) {
   return Fail(status, {absl::StatusCode::kInvalidArgument, absl::StatusCode::kNotFound,
                        absl::StatusCode::kFailedPrecondition});
+}
+
+int PrintJsonOrFailFitting(const absl::StatusOr<json>& result) {
+  if (!result.ok()) return FailFitting(result.status());
+  std::cout << result->dump(2) << "\n";
+  return 0;
 }
 
 void SearchArgs::Add(CLI::App* c) {

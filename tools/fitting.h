@@ -1,9 +1,9 @@
 #pragma once
 
 // What the fitting subcommands share (`scape fit`, `scape register`, `scape evaluate`, `scape bench
-// fit`): their search flags, fitting a capture folder into the output folder of
-// core/capture/fit_output.h, registering the model to a synthetic capture's truth meshes, and
-// their exit codes.
+// fit`, `scape capture import`): their search flags, fitting a capture folder into the output
+// folder of core/capture/fit_output.h, registering the model to a synthetic capture's truth meshes,
+// their exit codes and their printed result.
 
 #include <memory>
 #include <optional>
@@ -27,6 +27,10 @@ namespace scape::tools {
 
 // Fail (tools/command.h) with NotFound and FailedPrecondition also bad input (exit 2).
 int FailFitting(const absl::Status& status);
+
+// A fitting command's ending: prints `result` to stdout (JSON indented by 2) and returns 0, or
+// FailFitting with its status.
+int PrintJsonOrFailFitting(const absl::StatusOr<nlohmann::json>& result);
 
 // The search options every fitting command shares: the fit flags (client/fit_flags.h) and the
 // tool's own.

@@ -2,7 +2,6 @@
 // 3D to a synthetic capture's truth meshes and the registered bodies' silhouettes scored (the best
 // a fit could do with the model); writes DIR/frames.jsonl (as `scape fit` does, for `scape
 // evaluate` or --start) and DIR/summary.json, prints the summary.
-#include <iostream>
 #include <memory>
 #include <string>
 
@@ -48,12 +47,7 @@ Command AddRegisterCommand(CLI::App& app) {
       ->capture_default_str();
   Command c;
   c.app = reg;
-  c.run = [a] {
-    absl::StatusOr<json> out = RunRegister(*a);
-    if (!out.ok()) return FailFitting(out.status());
-    std::cout << out->dump(2) << "\n";
-    return 0;
-  };
+  c.run = [a] { return PrintJsonOrFailFitting(RunRegister(*a)); };
   return c;
 }
 
