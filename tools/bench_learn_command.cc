@@ -1,7 +1,11 @@
 // `scape bench learn [--makehuman-data DIR] [--out-dir DIR] [--seed S]`: learns a model from the
 // procedural database and, where its data folder exists, from the MakeHuman one; prints the
-// held-out errors and times, writes <out-dir>/<source>.scape and <out-dir>/bench_learn.json.
+// held-out errors (pose against the rigid-parts and skinning baselines, shape by components, the
+// held-out coefficients' RMS) and times, writes <out-dir>/<source>.scape and
+// <out-dir>/bench_learn.json (per source: `scape learn`'s report and
+// heldout_shape_coefficient_rms5).
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -30,6 +34,21 @@ struct BenchLearnArgs {
   std::string out_dir = "out/bench";
 };
 
+// The root mean square of the held-out subjects' coefficient RMS over the first five components
+// (fewer where fewer were learned) of a report's shape_error_by_components, in units of the
+// components' stddevs (about 1 where the training subjects represent the population); null when
+// there is none.
+json CoefficientRms5(const json& by_components) {
+  double sum_sq = 0;
+  int n = 0;
+  for (const json& k : by_components) {
+    if (n == 5 || k["heldout_coefficient_rms"].is_null()) break;
+    sum_sq += std::pow(k["heldout_coefficient_rms"].get<double>(), 2);
+    ++n;
+  }
+  return n == 0 ? json(nullptr) : json(std::sqrt(sum_sq / n));
+}
+
 int RunBenchLearn(const BenchLearnArgs& a) {
   // Both database sources; MakeHuman only where its data folder exists.
   json results = json::array();
@@ -45,6 +64,7 @@ int RunBenchLearn(const BenchLearnArgs& a) {
     auto out = RunLearn(src, a.options, a.out_dir + "/" + source + ".scape");
     if (!out.ok()) return Fail(out.status());
     (*out)["source"] = source;
+    (*out)["heldout_shape_coefficient_rms5"] = CoefficientRms5((*out)["shape_error_by_components"]);
     results.push_back(*out);
     std::fprintf(stderr,
                  "%-10s  pose %.2f mm (rigid %.2f, skinning %.2f)  shape %.2f mm at k=%d  %.1f s\n",
@@ -63,6 +83,17 @@ int RunBenchLearn(const BenchLearnArgs& a) {
     std::string line;
     for (const auto& [mm, pose] : worst) line += absl::StrFormat("  %s %.2f mm", pose, mm);
     std::fprintf(stderr, "%-10s  worst held-out poses:%s\n", "", line.c_str());
+    std::string by_k;
+    int shown = 0;
+    for (const json& k : (*out)["shape_error_by_components"]) {
+      if (shown == 12) break;
+      by_k += absl::StrFormat(" %.2f", k["vertex_error_mm"].get<double>());
+      ++shown;
+    }
+    const json& rms5 = (*out)["heldout_shape_coefficient_rms5"];
+    std::fprintf(stderr,
+                 "%-10s  shape mm by components 1..%d:%s  held-out coefficient rms (k <= 5) %.2f\n",
+                 "", shown, by_k.c_str(), rms5.is_null() ? -1.0 : rms5.get<double>());
   }
   const json out = {{"benchmark", "learn"}, {"results", results}};
   if (auto st = WriteJsonFile(a.out_dir + "/bench_learn.json", out); !st.ok()) return Fail(st);

@@ -79,10 +79,6 @@ TEST(ScapeLearner, RecoversAKnownModelFromItsOwnMeshes) {
   ASSERT_TRUE(model.ok()) << model.status();
   EXPECT_TRUE(model->Validate().ok());
   EXPECT_EQ(report.rotation_source, "ground truth");
-  RecordProperty("pose_mm", std::to_string(report.heldout_pose_vertex_error_mm));
-  RecordProperty("baseline_mm", std::to_string(report.baseline_pose_vertex_error_mm));
-  RecordProperty("shape5_mm", std::to_string(report.shape_error_by_components_mm.at(4)));
-  RecordProperty("components", report.components);
   EXPECT_EQ(report.pose_meshes_heldout, 8);
   EXPECT_EQ(report.shape_meshes_heldout, 7);
   // Five true shape components: the variance is explained by about five, and reconstruction with
@@ -98,7 +94,6 @@ TEST(ScapeLearner, RecoversAKnownModelFromItsOwnMeshes) {
   ASSERT_GE(report.heldout_shape_coefficient_rms.size(), 5u);
   double sq = 0;
   for (int c = 0; c < 5; ++c) sq += std::pow(report.heldout_shape_coefficient_rms[c], 2) / 5;
-  RecordProperty("heldout_rms5", std::to_string(std::sqrt(sq)));
   EXPECT_GT(std::sqrt(sq), 0.5);
   EXPECT_LT(std::sqrt(sq), 2.0);
   // Pose deformations: learned Q reproduces held-out poses far better than rigid parts.
@@ -163,10 +158,6 @@ TEST(ScapeLearner, LearnsTheProceduralBody) {
   ASSERT_TRUE(model.ok()) << model.status();
   EXPECT_EQ(model->NumBetas(), 6);
   EXPECT_EQ(report.components, 6);
-  RecordProperty("pose_mm", std::to_string(report.heldout_pose_vertex_error_mm));
-  RecordProperty("baseline_mm", std::to_string(report.baseline_pose_vertex_error_mm));
-  RecordProperty("shape1_mm", std::to_string(report.shape_error_by_components_mm.at(0)));
-  RecordProperty("shape10_mm", std::to_string(report.shape_error_by_components_mm.at(9)));
   EXPECT_GT(report.skinning_pose_vertex_error_mm, 0);
   EXPECT_LT(report.heldout_pose_vertex_error_mm, 0.5 * report.baseline_pose_vertex_error_mm);
   EXPECT_LT(report.heldout_pose_vertex_error_mm, 8.0);
@@ -198,9 +189,6 @@ TEST(ScapeLearner, MakeHumanShapeComponentsCarryTheBuild) {
   ASSERT_TRUE(model.ok()) << model.status();
   const std::vector<double>& by_k = report.shape_error_by_components_mm;
   ASSERT_GE(by_k.size(), 12u);
-  RecordProperty("shape1_mm", std::to_string(by_k[0]));
-  RecordProperty("shape6_mm", std::to_string(by_k[5]));
-  RecordProperty("shape12_mm", std::to_string(by_k[11]));
   // Here: 20.8, 10.7 and 7.6 mm with 1, 6 and 12 components; in the plain norm 20.9, 17.3 and
   // 15.1 mm.
   EXPECT_LT(by_k[5], 0.65 * by_k[0]);
