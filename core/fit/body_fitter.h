@@ -63,9 +63,9 @@ struct BodyFitOptions {
   // a striding silhouette best turned side-on. Every hypothesis then goes through the limb stage
   // (each limb searched with particles/2 · heading_branches/headings particles, at least 8 and at
   // most particles/2), and the best `heading_branches` after it go on (after the first stage in
-  // plain mode). Both >= 1; chosen on `scape bench fit --quick`.
+  // plain mode). Both >= 1; chosen on `scape bench fit`'s clean and noisy rows.
   int headings = 4;
-  int heading_branches = 2;
+  int heading_branches = 3;
   // The local fit on the outlines (core/fit/contour_fit.h) from the search's answer, before the
   // pattern search; kept when it lowers the objective. contour.iterations = 0: none.
   ContourFitOptions contour = [] {

@@ -91,6 +91,8 @@ TEST_F(BodyFitterTest, RecoversASyntheticFrameFromTheSilhouettesAlone) {
   o.search.layers = 16;
   o.search.threads = 2;
   o.betas = 3;
+  o.headings = 4;
+  o.heading_branches = 2;
   auto fit = FitBody(*evaluator_, anatomy_, o, nullptr, c);
   ASSERT_TRUE(fit.ok()) << fit.status();
   EXPECT_FALSE(fit->stopped);
