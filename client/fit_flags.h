@@ -20,9 +20,8 @@ enum class FitFlagSet {
   // Those a fitting request of the service carries (scape-client): --supersample, --particles,
   // --layers, --track-particles, --track-layers, --threads, --betas, --refine-sweeps,
   // --track-refine-sweeps, --outline-iterations, --track-outline-iterations, --cold-restarts,
-  // --shape-frames, --shape-rounds, --motion-prior,
-  // --motion-prediction, --plain, --no-jumps, --seed, --time-budget. A flag not given takes the
-  // daemon's default, so the help shows none.
+  // --shape-frames, --shape-rounds, --motion-prior, --motion-prediction, --plain, --no-jumps,
+  // --seed, --time-budget. A flag not given takes the daemon's default, so the help shows none.
   kService,
   // Those and the offline tool's own: --cost-a, --jump-rounds, --headings, --heading-branches,
   // --prior-weight; the help shows each default.

@@ -76,6 +76,12 @@ class DaemonTest : public ::testing::Test {
     ASSERT_NE(server_, nullptr);
     stub_ = Stub(server_->port());
   }
+  // A session with options `o` on rig_: the daemon's answer, and the session in `session`.
+  grpc::Status NewSession(const v1::FitOptions& o, v1::Session* session) {
+    grpc::ClientContext context;
+    return stub_->CreateSession(&context, SessionRequest(rig_, o), session);
+  }
+
   std::unique_ptr<server::Daemon> server_;
   std::unique_ptr<v1::ScapeFitter::Stub> stub_;
   CameraRig rig_ = SmallRing();
@@ -85,9 +91,8 @@ TEST_F(DaemonTest, SessionOptionsReportTheKinematicJumps) {
   for (const bool jumps : {true, false}) {
     v1::FitOptions o = FastOptions();
     if (!jumps) o.set_kinematic_jumps(false);
-    grpc::ClientContext context;
     v1::Session session;
-    const grpc::Status s = stub_->CreateSession(&context, SessionRequest(rig_, o), &session);
+    const grpc::Status s = NewSession(o, &session);
     ASSERT_TRUE(s.ok()) << s.error_message();
     ASSERT_TRUE(session.options().has_kinematic_jumps());  // the default is filled in
     EXPECT_EQ(session.options().kinematic_jumps(), jumps);
@@ -104,9 +109,8 @@ TEST_F(DaemonTest, SessionOptionsReportTheMotionModel) {
       o.set_motion_prior_stddev(0.2);
       o.set_motion_prediction(0.25);
     }
-    grpc::ClientContext context;
     v1::Session session;
-    const grpc::Status s = stub_->CreateSession(&context, SessionRequest(rig_, o), &session);
+    const grpc::Status s = NewSession(o, &session);
     ASSERT_TRUE(s.ok()) << s.error_message();
     ASSERT_TRUE(session.options().has_motion_prior_stddev());
     ASSERT_TRUE(session.options().has_motion_prediction());
@@ -124,9 +128,8 @@ TEST_F(DaemonTest, SessionOptionsReportEachKindOfFramesRefinement) {
   o.mutable_track()->clear_refine_sweeps();
   for (const int cold : {-1, 2}) {
     if (cold >= 0) o.mutable_cold()->set_refine_sweeps(cold);
-    grpc::ClientContext context;
     v1::Session session;
-    const grpc::Status s = stub_->CreateSession(&context, SessionRequest(rig_, o), &session);
+    const grpc::Status s = NewSession(o, &session);
     ASSERT_TRUE(s.ok()) << s.error_message();
     const SequenceFitOptions defaults;
     EXPECT_EQ(session.options().cold().refine_sweeps(),
@@ -143,9 +146,8 @@ TEST_F(DaemonTest, SessionOptionsCarryEachKindOfFramesOutlineIterations) {
   o.mutable_track()->clear_outline_iterations();
   for (const int track : {-1, 0, 7}) {
     if (track >= 0) o.mutable_track()->set_outline_iterations(track);
-    grpc::ClientContext context;
     v1::Session session;
-    const grpc::Status s = stub_->CreateSession(&context, SessionRequest(rig_, o), &session);
+    const grpc::Status s = NewSession(o, &session);
     ASSERT_TRUE(s.ok()) << s.error_message();
     const SequenceFitOptions defaults;
     EXPECT_EQ(session.options().track().outline_iterations(),
