@@ -42,6 +42,29 @@ struct Projector {
     *v = fy * yd + cy;
   }
 
+  // ∂(u, v)/∂(xc, yc, zc) at a camera-frame point.
+  Eigen::Matrix<double, 2, 3> JacobianFromCam(double xc, double yc, double zc) const {
+    const double inv_z = 1.0 / zc;
+    const double x = xc * inv_z;
+    const double y = yc * inv_z;
+    const double r2 = x * x + y * y;
+    const double radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3));
+    const double dradial = k1 + r2 * (2.0 * k2 + 3.0 * r2 * k3);  // ∂radial/∂r²
+    // ∂(xd, yd)/∂(x, y).
+    const double dxx = radial + 2.0 * x * x * dradial + 2.0 * p1 * y + 6.0 * p2 * x;
+    const double dxy = 2.0 * x * y * dradial + 2.0 * p1 * x + 2.0 * p2 * y;
+    const double dyx = 2.0 * x * y * dradial + 2.0 * p1 * x + 2.0 * p2 * y;
+    const double dyy = radial + 2.0 * y * y * dradial + 6.0 * p1 * y + 2.0 * p2 * x;
+    // ∂(u, v)/∂(x, y).
+    const double ux = fx * dxx + s * dyx, uy = fx * dxy + s * dyy;
+    const double vx = fy * dyx, vy = fy * dyy;
+    // (x, y) = (xc, yc) / zc.
+    Eigen::Matrix<double, 2, 3> j;
+    j << ux * inv_z, uy * inv_z, -(ux * x + uy * y) * inv_z,  //
+        vx * inv_z, vy * inv_z, -(vx * x + vy * y) * inv_z;
+    return j;
+  }
+
   double fx, s, cx, fy, cy, k1, k2, p1, p2, k3;
   Eigen::Matrix3d R;
   Eigen::Vector3d t;
@@ -118,6 +141,12 @@ Camera Camera::Scaled(double factor) const {
   out.K(0, 2) = (K(0, 2) + 0.5) * factor - 0.5;
   out.K(1, 2) = (K(1, 2) + 0.5) * factor - 0.5;
   return out;
+}
+
+Eigen::Matrix<double, 2, 3> Camera::ProjectJacobian(const Eigen::Vector3d& world) const {
+  const Projector p(*this);
+  const Eigen::Vector3d c = p.R * world + p.t;
+  return p.JacobianFromCam(c.x(), c.y(), c.z()) * p.R;
 }
 
 void ProjectPoints(const Camera& camera, const Vertices& world, Pixels* pixels,

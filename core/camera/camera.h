@@ -35,6 +35,9 @@ struct Camera {
   Eigen::Vector3d Center() const { return cam_from_world.Inverse().translation; }
   // Pixel coordinates of a world point (distortion included); the point must be in front (z > 0).
   Eigen::Vector2d Project(const Eigen::Vector3d& world) const;
+  // ∂(u, v)/∂X of Project at a world point (distortion included), pixels per metre; the point
+  // must be in front (z > 0).
+  Eigen::Matrix<double, 2, 3> ProjectJacobian(const Eigen::Vector3d& world) const;
   // Depth of a world point along the optical axis (z of x_cam), metres.
   double Depth(const Eigen::Vector3d& world) const {
     return cam_from_world.rotation.row(2).dot(world) + cam_from_world.translation.z();

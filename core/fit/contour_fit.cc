@@ -15,12 +15,11 @@ namespace scape {
 namespace {
 
 // What the energy needs of the model besides the template's edges: the parts each vertex follows
-// and which parts lie below each joint.
+// (a part is its joint's index).
 struct Topology {
   static constexpr int kParts = 3;  // parts a vertex follows at most
   std::vector<std::array<int, kParts>> vertex_parts;  // −1 where unused
   std::vector<std::array<float, kParts>> vertex_weights;
-  std::vector<std::vector<char>> below;  // below[j][p]: part p is joint j's or under it
 };
 
 Topology BuildTopology(const ScapeModel& model) {
@@ -52,11 +51,6 @@ Topology BuildTopology(const ScapeModel& model) {
       t.vertex_weights[v][k] = static_cast<float>(c[k].second) / total;
     }
   }
-  const Skeleton& skel = model.skeleton;
-  const int nj = skel.NumJoints();
-  t.below.assign(nj, std::vector<char>(nj, 0));
-  for (int p = 0; p < nj; ++p)
-    for (int j = p; j >= 0; j = skel.joint(j).parent) t.below[j][p] = 1;
   return t;
 }
 
@@ -76,6 +70,9 @@ struct State {
   // Per face: its (unnormalized) normal and the offset n·a of its plane, world.
   Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> normals;
   Eigen::VectorXd offsets;
+  // Per view: the body's outline vertices (see the top of the file), from a rendering of this
+  // state's body or, for a skinned state, of its base's.
+  std::vector<std::vector<int>> outline;
   std::vector<Residual> residuals;
   double image = 0;  // the image terms
   double energy = 0;  // image + prior
@@ -112,7 +109,8 @@ class ContourEnergy {
   absl::Status Evaluate(const Eigen::VectorXd& x, State* s);
   // The state at x with `base`'s body moved as the Jacobian models it: each part's rigid motion
   // from base.x to x about the joints of base's body, blended by the vertex weights, plus the
-  // shape's columns times the change of the betas.
+  // shape's columns times the change of the betas; its outline vertices are base's (no
+  // rendering).
   absl::Status EvaluateSkinned(const State& base, const std::vector<int>& free,
                                const std::vector<Vertices>& shape, const Eigen::VectorXd& x,
                                State* s);
@@ -126,8 +124,11 @@ class ContourEnergy {
               Eigen::MatrixXd* h, Eigen::VectorXd* b);
 
  private:
-  // Normals, renderings, residuals and energy of a state whose body is set.
-  absl::Status Score(State* s);
+  // Residuals and energy of a state whose body is set; its outline vertices from renderings of
+  // its body when `outline` is null, else these.
+  absl::Status Score(State* s, const std::vector<std::vector<int>>* outline);
+  // View v's outline vertices of a body whose face planes are set, on masks_[v] drawn from it.
+  void OutlineVertices(int v, const State& s, std::vector<int>* out);
   void ViewResiduals(int v, const State& s, std::vector<Residual>* out, double* image);
 
   const HypothesisEvaluator& evaluator_;
@@ -144,26 +145,21 @@ class ContourEnergy {
   int64_t syntheses_ = 0;
 };
 
-void ContourEnergy::ViewResiduals(int v, const State& s, std::vector<Residual>* out,
-                                  double* image) {
+void ContourEnergy::OutlineVertices(int v, const State& s, std::vector<int>* out) {
   const Camera& cam = cameras_[v];
-  const ObservedOutline& outline = outlines_[v];
   const cv::Mat& mask = masks_[v];
   const Vertices& x = s.body.vertices;
   const int nv = static_cast<int>(x.rows()), nf = static_cast<int>(s.offsets.size());
   const Eigen::Vector3d centre = cam.Center();
   thread_local std::vector<uint8_t> facing, rim;
-  thread_local Pixels pixels;
   thread_local Eigen::VectorXd depths;
-  thread_local std::vector<int> outline_vertices;
   facing.resize(nf);
   for (int f = 0; f < nf; ++f) facing[f] = s.normals.row(f).dot(centre) > s.offsets[f];
   rim.assign(nv, 0);
   for (const EdgeFaces& e : evaluator_.edges())
     if (e.f1 < 0 || facing[e.f0] != facing[e.f1]) rim[e.v0] = rim[e.v1] = 1;
   // Contour vertices on the rendered silhouette's boundary: foreground and background both in
-  // the 3×3 pixels around their projection. `pixels` holds every vertex's projection, set for
-  // the rim only.
+  // the 3×3 pixels around their projection.
   thread_local std::vector<int> rim_list;
   thread_local Vertices rim_points;
   rim_list.clear();
@@ -173,22 +169,38 @@ void ContourEnergy::ViewResiduals(int v, const State& s, std::vector<Residual>* 
   for (size_t k = 0; k < rim_list.size(); ++k) rim_points.row(k) = x.row(rim_list[k]);
   thread_local Pixels rim_pixels;
   ProjectPoints(cam, rim_points, &rim_pixels, &depths);
-  pixels.resize(nv, 2);
-  outline_vertices.clear();
+  out->clear();
   for (size_t k = 0; k < rim_list.size(); ++k) {
-    const int i = rim_list[k];
     if (depths[k] <= kMinRenderDepth) continue;
-    pixels.row(i) = rim_pixels.row(k);
-    const int c = static_cast<int>(std::lround(pixels(i, 0)));
-    const int r = static_cast<int>(std::lround(pixels(i, 1)));
+    const int c = static_cast<int>(std::lround(rim_pixels(k, 0)));
+    const int r = static_cast<int>(std::lround(rim_pixels(k, 1)));
     if (c < 1 || r < 1 || c >= mask.cols - 1 || r >= mask.rows - 1) continue;
     int fg = 0;
     for (int dr = -1; dr <= 1; ++dr) {
       const uint8_t* m = mask.ptr<uint8_t>(r + dr) + c;
       fg += (m[-1] != 0) + (m[0] != 0) + (m[1] != 0);
     }
-    if (fg > 0 && fg < 9) outline_vertices.push_back(i);
+    if (fg > 0 && fg < 9) out->push_back(rim_list[k]);
   }
+}
+
+void ContourEnergy::ViewResiduals(int v, const State& s, std::vector<Residual>* out,
+                                  double* image) {
+  const Camera& cam = cameras_[v];
+  const ObservedOutline& outline = outlines_[v];
+  const std::vector<int>& outline_vertices = s.outline[v];
+  const int nv = static_cast<int>(s.body.vertices.rows());
+  // `pixels` holds every vertex's projection, set for the outline vertices only.
+  thread_local Pixels pixels, outline_pixels;
+  thread_local Vertices outline_points;
+  thread_local Eigen::VectorXd depths;
+  outline_points.resize(static_cast<Eigen::Index>(outline_vertices.size()), 3);
+  for (size_t k = 0; k < outline_vertices.size(); ++k)
+    outline_points.row(k) = s.body.vertices.row(outline_vertices[k]);
+  ProjectPoints(cam, outline_points, &outline_pixels, &depths);
+  pixels.resize(nv, 2);
+  for (size_t k = 0; k < outline_vertices.size(); ++k)
+    pixels.row(outline_vertices[k]) = outline_pixels.row(k);
   // Eq. 5's share of this view: its outline's length over its pixels, a quarter (see the header).
   const double views = static_cast<double>(cameras_.size());
   const double scale = static_cast<double>(std::max<size_t>(outline.points.size(), 1)) /
@@ -223,7 +235,7 @@ void ContourEnergy::ViewResiduals(int v, const State& s, std::vector<Residual>* 
     // The outline vertices bucketed in cells of kCell pixels, searched ring by ring around each
     // outline point until no closer one can be in the next ring.
     constexpr int kCell = 4;
-    const int gw = mask.cols / kCell + 1, gh = mask.rows / kCell + 1;
+    const int gw = cam.width / kCell + 1, gh = cam.height / kCell + 1;
     thread_local std::vector<int> cell_start, cell_items;
     cell_start.assign(static_cast<size_t>(gw) * gh + 1, 0);
     auto cell_of = [&](int i) {
@@ -296,7 +308,7 @@ absl::Status ContourEnergy::Evaluate(const Eigen::VectorXd& x, State* s) {
   s->x = x;
   SCAPE_RETURN_IF_ERROR(evaluator_.synthesizer().Synthesize(layout_.FromVector(x), &s->body));
   ++syntheses_;
-  return Score(s);
+  return Score(s, nullptr);
 }
 
 absl::Status ContourEnergy::EvaluateSkinned(const State& base, const std::vector<int>& free,
@@ -343,21 +355,27 @@ absl::Status ContourEnergy::EvaluateSkinned(const State& base, const std::vector
   for (size_t k = 0; k < free.size(); ++k)
     if (shape[k].rows() == nv) s->body.vertices += (x[free[k]] - base.x[free[k]]) * shape[k];
   s->x = x;
-  return Score(s);
+  return Score(s, &base.outline);
 }
 
-absl::Status ContourEnergy::Score(State* s) {
-  const Vertices& xv = s->body.vertices;
-  const Faces& faces = model_.template_mesh.faces;
-  s->normals.resize(faces.rows(), 3);
-  s->offsets.resize(faces.rows());
-  for (Eigen::Index f = 0; f < faces.rows(); ++f) {
-    const Eigen::Vector3d a = xv.row(faces(f, 0)), b = xv.row(faces(f, 1)), c = xv.row(faces(f, 2));
-    const Eigen::Vector3d n = (b - a).cross(c - a);
-    s->normals.row(f) = n.transpose();
-    s->offsets[f] = n.dot(a);
-  }
+absl::Status ContourEnergy::Score(State* s, const std::vector<std::vector<int>>* outline) {
   const int views = static_cast<int>(cameras_.size());
+  if (outline != nullptr) {
+    s->outline = *outline;
+  } else {
+    const Vertices& xv = s->body.vertices;
+    const Faces& faces = model_.template_mesh.faces;
+    s->normals.resize(faces.rows(), 3);
+    s->offsets.resize(faces.rows());
+    for (Eigen::Index f = 0; f < faces.rows(); ++f) {
+      const Eigen::Vector3d a = xv.row(faces(f, 0)), b = xv.row(faces(f, 1)),
+                            c = xv.row(faces(f, 2));
+      const Eigen::Vector3d n = (b - a).cross(c - a);
+      s->normals.row(f) = n.transpose();
+      s->offsets[f] = n.dot(a);
+    }
+    s->outline.resize(views);
+  }
   std::vector<std::vector<Residual>> per_view(views);
   std::vector<double> image(views, 0.0);
   std::vector<absl::Status> status(views);
@@ -367,12 +385,15 @@ absl::Status ContourEnergy::Score(State* s) {
   const int workers = std::min(team_->size(), views);
   team_->Run(workers, [&](int w) {
     for (int v = w; v < views; v += workers) {
-      std::vector<cv::Mat> one(1);
-      one[0] = masks_[v];
-      status[v] = evaluator_.renderer()->Render(s->body.vertices, model_.template_mesh.faces,
-                                                {cameras_[v]}, &one);
-      if (!status[v].ok()) continue;
-      masks_[v] = one[0];
+      if (outline == nullptr) {
+        std::vector<cv::Mat> one(1);
+        one[0] = masks_[v];
+        status[v] = evaluator_.renderer()->Render(s->body.vertices, model_.template_mesh.faces,
+                                                  {cameras_[v]}, &one);
+        if (!status[v].ok()) continue;
+        masks_[v] = one[0];
+        OutlineVertices(v, *s, &s->outline[v]);
+      }
       ViewResiduals(v, *s, &per_view[v], &image[v]);
     }
   });
@@ -453,24 +474,24 @@ void ContourEnergy::Normal(const State& s, const std::vector<int>& free,
   const Eigen::Index m = static_cast<Eigen::Index>(s.residuals.size());
   Eigen::MatrixXd jw(m, n);  // rows scaled by √(2·weight)
   Eigen::VectorXd rw(m);     // residuals scaled alike
+  Eigen::VectorXd joint_weight(skel.NumJoints());
   for (Eigen::Index k_res = 0; k_res < m; ++k_res) {
     const Residual& res = s.residuals[k_res];
     const Camera& cam = cameras_[res.view];
     const Eigen::Vector3d xw = s.body.vertices.row(res.vertex).transpose();
-    // ∂(u, v)/∂X by central differences of the camera model (distortion included).
-    Eigen::Matrix<double, 2, 3> dpi;
-    constexpr double kStep = 1e-5;  // metres
-    for (int a = 0; a < 3; ++a) {
-      Eigen::Vector3d p = xw, q = xw;
-      p[a] += kStep;
-      q[a] -= kStep;
-      dpi.col(a) = (cam.Project(p) - cam.Project(q)) / (2 * kStep);
-    }
     const double sw = std::sqrt(2 * res.weight);
-    const Eigen::RowVector3d gd = sw * (res.g.cast<double>().transpose() * dpi);  // ∂r/∂X
+    const Eigen::RowVector3d gd =
+        sw * (res.g.cast<double>().transpose() * cam.ProjectJacobian(xw));  // ∂r/∂X
+    // Turning about ω through pivot p moves r by gd·(ω × (X − p)) = ω·((X − p) × gd).
+    const Eigen::Vector3d xg = xw.cross(gd.transpose());
     rw[k_res] = sw * res.r;
+    // How much of the vertex follows each joint: the weights of its parts, summed up each part's
+    // chain to the root.
     const auto& parts = topology_.vertex_parts[res.vertex];
     const auto& weights = topology_.vertex_weights[res.vertex];
+    joint_weight.setZero();
+    for (int q = 0; q < Topology::kParts && parts[q] >= 0; ++q)
+      for (int j = parts[q]; j >= 0; j = skel.joint(j).parent) joint_weight[j] += weights[q];
     for (int k = 0; k < n; ++k) {
       const Column& c = cols[k];
       double value = 0;
@@ -479,13 +500,11 @@ void ContourEnergy::Normal(const State& s, const std::vector<int>& free,
           value = gd[c.index];
           break;
         case kOrient:
-          value = gd.dot(c.omega.cross(xw - c.pivot));
+          value = c.omega.dot(xg - c.pivot.cross(gd.transpose()));
           break;
         case kDof: {
-          double w = 0;
-          for (int q = 0; q < Topology::kParts && parts[q] >= 0; ++q)
-            if (topology_.below[c.index][parts[q]]) w += weights[q];
-          value = w == 0 ? 0.0 : w * gd.dot(c.omega.cross(xw - c.pivot));
+          const double w = joint_weight[c.index];
+          value = w == 0 ? 0.0 : w * c.omega.dot(xg - c.pivot.cross(gd.transpose()));
           break;
         }
         case kBeta:
@@ -540,7 +559,8 @@ absl::Status ContourFitOptions::Validate() const {
   if (!(a > 0 && a < 1)) return absl::InvalidArgumentError("ContourFitOptions.a must be in (0, 1)");
   if (!(min_relative_decrease >= 0))
     return absl::InvalidArgumentError("ContourFitOptions.min_relative_decrease must be >= 0");
-  if (rounds < 1) return absl::InvalidArgumentError("ContourFitOptions.rounds must be >= 1");
+  if (round_iterations < 1)
+    return absl::InvalidArgumentError("ContourFitOptions.round_iterations must be >= 1");
   if (!(shape_step > 0))
     return absl::InvalidArgumentError("ContourFitOptions.shape_step must be > 0");
   return absl::OkStatus();
@@ -568,9 +588,10 @@ absl::StatusOr<ContourFitResult> FitContours(const HypothesisEvaluator& evaluato
   if (evaluator.Outlines().empty())
     return absl::FailedPreconditionError("contour fit: no observations");
   ContourEnergy energy(evaluator, layout, prior, prior_weight, options, team);
-  // Outer rounds on synthesized bodies; within a round, Levenberg–Marquardt steps on the body
-  // moved as the Jacobian models it (no synthesis), then the round's answer synthesized and kept
-  // when it lowers the energy.
+  // Outer rounds on synthesized and rendered bodies; within a round, Levenberg–Marquardt steps on
+  // the body moved as the Jacobian models it, with the round's outline vertices (no synthesis, no
+  // rendering), then the round's answer synthesized and rendered, and kept when it lowers the
+  // energy.
   State current, inner, trial;
   SCAPE_RETURN_IF_ERROR(energy.Evaluate(x.cwiseMax(lower).cwiseMin(upper), &current));
   ContourFitResult result;
@@ -580,13 +601,13 @@ absl::StatusOr<ContourFitResult> FitContours(const HypothesisEvaluator& evaluato
   Eigen::MatrixXd h;
   Eigen::VectorXd b;
   std::vector<Vertices> shape;
-  for (int round = 0; round < options.rounds && result.iterations < options.iterations && n > 0;
-       ++round) {
+  while (result.iterations < options.iterations && n > 0) {
+    const int round_end = result.iterations + options.round_iterations;
     SCAPE_RETURN_IF_ERROR(energy.ShapeColumns(current, free, &shape));
     inner = current;
     energy.Normal(inner, free, shape, &h, &b);
     int accepted = 0;
-    while (result.iterations < options.iterations) {
+    while (result.iterations < options.iterations && result.iterations < round_end) {
       if (out_of_time()) {
         result.stopped = true;
         break;

@@ -4,7 +4,8 @@
 // §5, Eq. 5, with its two terms taken on the outlines instead of over the pixels): a
 // Levenberg–Marquardt search over the search vector that minimizes, per observed view,
 //   a · mean over the body's outline points p_i of ρ(SDF_I(p_i))          (the body onto the image)
-//   + (1 − a) · mean over the image's outline points q of ρ(n_q · (p(q) − q))  (the image onto the body)
+//   + (1 − a) · mean over the image's outline points q of ρ(n_q · (p(q) − q))  (the image onto the
+//   body)
 // scaled by the outline's length over the view's pixels and averaged over views, plus
 // prior_weight times the fit's negative log prior. SDF_I is the signed distance to the observed
 // outline (pixels), p(q) the body outline point nearest to q, n_q the observed outline's normal, ρ
@@ -19,10 +20,11 @@
 // synthesized position, the root's translation moves all; the shape coefficients' columns are
 // finite differences of the synthesized mesh. The search runs in rounds: each synthesizes the body
 // once, takes Levenberg–Marquardt steps on that body moved as the Jacobian models it (the parts'
-// rigid motions blended by the vertex weights, plus the shape's columns: no synthesis per step),
-// then synthesizes the round's answer and keeps it only when it lowers the energy. Every energy
-// is recomputed with fresh correspondences, so the approximations cost iterations, not
-// correctness.
+// rigid motions blended by the vertex weights, plus the shape's columns: no synthesis per step)
+// with the round's outline vertices (no rendering per step), then synthesizes and renders the
+// round's answer and keeps it only when it lowers the energy. Every energy is recomputed with
+// fresh correspondences to the observed outline, and each round's answer with fresh outline
+// vertices, so the approximations cost iterations, not correctness.
 
 #include <functional>
 #include <limits>
@@ -38,10 +40,11 @@
 namespace scape {
 
 struct ContourFitOptions {
-  // Levenberg–Marquardt iterations in all (accepted or not), >= 0, in at most `rounds` (>= 1)
-  // rounds, each on one synthesized body (see the top of this file).
+  // Levenberg–Marquardt iterations in all (accepted or not), >= 0, in rounds of at most
+  // `round_iterations` (>= 1), each on one synthesized body and its outline vertices (see the top
+  // of this file).
   int iterations = 24;
-  int rounds = 3;
+  int round_iterations = 6;
   double huber_px = 1.5;       // ρ's quadratic zone, pixels of the camera, > 0
   double max_distance_px = 40;  // residuals are capped here (no pull from farther), pixels, > huber_px
   double a = 0.5;              // weight of the body-onto-image term, in (0, 1)

@@ -169,6 +169,30 @@ TEST(CameraProjectionTest, SkewShiftsUByTimesDistortedY) {
   }
 }
 
+TEST(CameraProjectionTest, JacobianMatchesCentralDifferences) {
+  std::mt19937_64 rng(13);
+  double max_error = 0.0, max_entry = 0.0;
+  for (int trial = 0; trial < 20; ++trial) {
+    Camera c = RandomCamera(rng, "cam", /*with_distortion=*/trial > 0);
+    c.K(0, 1) = Uniform(rng, -2, 2);
+    for (int i = 0; i < 50; ++i) {
+      const Eigen::Vector3d p = PointInFront(rng, c);
+      const Eigen::Matrix<double, 2, 3> j = c.ProjectJacobian(p);
+      for (int a = 0; a < 3; ++a) {
+        constexpr double kStep = 1e-6;  // metres
+        Eigen::Vector3d plus = p, minus = p;
+        plus[a] += kStep;
+        minus[a] -= kStep;
+        const Eigen::Vector2d fd = (c.Project(plus) - c.Project(minus)) / (2 * kStep);
+        max_error = std::max(max_error, (j.col(a) - fd).cwiseAbs().maxCoeff());
+        max_entry = std::max(max_entry, fd.cwiseAbs().maxCoeff());
+      }
+    }
+  }
+  EXPECT_GT(max_entry, 100.0);  // pixels per metre: the test moves the image
+  EXPECT_LT(max_error, 1e-4 * max_entry);
+}
+
 TEST(CameraProjectionTest, ScaledMapsPixelCentres) {
   std::mt19937_64 rng(13);
   Camera c = RandomCamera(rng, "cam");

@@ -109,7 +109,7 @@ TEST_F(ContourFitTest, StopsWhenOutOfTimeAndRejectsBadArguments) {
   bad.max_distance_px = bad.huber_px;
   EXPECT_EQ(Fit(start, bad).status().code(), absl::StatusCode::kInvalidArgument);
   bad = {};
-  bad.rounds = 0;
+  bad.round_iterations = 0;
   EXPECT_EQ(Fit(start, bad).status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_EQ(Fit(start.head(4)).status().code(), absl::StatusCode::kInvalidArgument);
   auto out_of_range = FitContours(*scene_.evaluator, layout_, start, {layout_.Size()}, lower_,
