@@ -289,14 +289,15 @@ absl::StatusOr<BodyFitResult> SequenceFitter::TryJumps(const FrameContext& ctx, 
                                                        int restart) {
   if (!options_.kinematic_jumps || fit.stopped) return fit;
   // Each jump is searched like a tracked frame, with the shape held as the frame's own search
-  // held it; a tracked frame only refines its jumps (its steps carry a jump into its new mode).
+  // held it; a tracked frame only refines its jumps (its steps carry a jump into its new mode),
+  // with the shape its search fitted (a jump changes the pose).
   const bool tracked = ctx.tracked;
   BodyFitOptions t = Reseeded(options_.track, restart);
   t.refine_only = tracked || options_.track.refine_only;
   // Every jump gets a local fit: the outlines' when the options have it, else at least a sweep.
   t.refine_sweeps = (tracked ? options_.track : options_.cold).refine_sweeps;
   if (t.refine_sweeps < 1 && t.contour.iterations <= 0) t.refine_sweeps = 1;
-  if (ctx.shape_settled) {
+  if (ctx.shape_settled || tracked) {
     t.fix_betas = true;
   } else {
     t.beta_prior_mean = shape_.size() > 0 ? shape_ : fit.params.betas;
