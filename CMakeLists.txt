@@ -31,6 +31,8 @@ find_package(CLI11 REQUIRED)
 find_package(GTest REQUIRED)
 find_package(benchmark REQUIRED)
 find_package(Threads REQUIRED)
+# Ceres (core/analysis only: the L-BFGS gradient solver and jets).
+find_package(Ceres REQUIRED)
 # gRPC (the daemon, the client and their stubs only; core and render never see it).
 find_package(gRPC CONFIG REQUIRED)
 find_program(SCAPE_GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)

@@ -1,6 +1,7 @@
 # core: one library per folder, each linking only the layers below it (DESIGN.md, "Modules"; the
 # table in tests/layering/layers.txt is what tests/layering checks the link graph and the includes
-# against). Eigen, OpenCV, spdlog, absl and nlohmann-json only: never gRPC, protobuf or GL.
+# against). Eigen, OpenCV, spdlog, absl and nlohmann-json (and Ceres in analysis) only: never gRPC,
+# protobuf or GL.
 find_library(METIS_LIBRARY metis REQUIRED)
 
 # scape_add_library(NAME <target> SRCS <files> [PUBLIC_LINK_LIBS <libs>] [PRIVATE_LINK_LIBS <libs>])
@@ -25,6 +26,7 @@ add_subdirectory(raster)
 add_subdirectory(silhouette)
 add_subdirectory(body)
 add_subdirectory(measure)
+add_subdirectory(analysis)
 add_subdirectory(databases)
 add_subdirectory(learn)
 add_subdirectory(fit)

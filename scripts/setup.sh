@@ -9,6 +9,7 @@
 #   libcli11-dev        command-line parsing for scape, scaped and scape-client
 #   nlohmann-json3-dev  JSON manifests, reports and results
 #   libmetis-dev        METIS nested-dissection ordering: least fill for the synthesis factorization
+#   libceres-dev        Ceres' L-BFGS gradient solver and its jets (the shape analysis' reconstruction)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -28,7 +29,7 @@ PACKAGES=(
   libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler
   libspdlog-dev libabsl-dev
   libgtest-dev libgmock-dev libbenchmark-dev
-  nlohmann-json3-dev libcli11-dev libmetis-dev
+  nlohmann-json3-dev libcli11-dev libmetis-dev libceres-dev
 )
 
 missing=()

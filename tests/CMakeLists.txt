@@ -42,6 +42,9 @@ scape_test(NAME body_test LABEL unit
   SRCS body/bvh_test.cc body/skeleton_test.cc body/human_skeleton_test.cc body/synthesizer_test.cc
        body/scape_model_test.cc
   LINK scape_body scape_databases)
+scape_test(NAME analysis_test LABEL unit
+  SRCS analysis/analysis_test.cc analysis/makehuman_reconstruction_test.cc
+  LINK scape_analysis scape_databases)
 scape_test(NAME measure_test LABEL unit SRCS measure/measurements_test.cc
   LINK scape_measure scape_databases)
 scape_test(NAME databases_test LABEL unit

@@ -1,0 +1,6 @@
+# analysis: posture-invariant shape analysis (seed: posture-invariant-shape-analysis): local
+# coordinates, geodesic scale, reconstruction.
+scape_add_library(NAME scape_analysis
+  SRCS geodesic.cc local_coordinates.cc reconstruct.cc
+  PUBLIC_LINK_LIBS scape_geometry
+  PRIVATE_LINK_LIBS Ceres::ceres)
