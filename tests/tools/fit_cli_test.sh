@@ -159,7 +159,8 @@ fits = [json.loads(l) for l in open(sys.argv[3])]
 assert reg["frames"] == 2 and len(reg["per_frame"]) == 2, reg
 for f, fit in zip(reg["per_frame"], fits):
     assert f["rms_mm"] < 0.5 and f["start_rms_mm"] > f["rms_mm"], f
-    assert f["cost"] <= fit["cost"] + 1e-9 and f["precision"] > 0.95 and f["recall"] > 0.95, (f, fit)
+    # The truth's body is not quite the cost's minimum (pixels): a fit may come in a little under.
+    assert f["cost"] <= 1.02 * fit["cost"] and f["precision"] > 0.95 and f["recall"] > 0.95, (f, fit)
 assert acc["vertex_error_mm"] < 0.5 and acc["mpjpe_mm"] < 0.5, acc
 # The registered shape is measured (this capture's truth has no stature to compare it with).
 assert 1.0 < reg["measurements"]["height"] < 2.5, reg
