@@ -92,7 +92,7 @@ struct SequenceFitOptions {
   // every search's seed moved by k · 1000003, and the lowest cost wins: the search lands in a
   // different mode for each seed, and with the supersampled cost (`evaluator`) the lower cost is
   // the better body.
-  int cold_restarts = 2;
+  int cold_restarts = 3;
   // Kinematic jumps (core/fit/kinematic_jumps.h): after each frame's search, its body (and on a
   // cold frame each polished runner-up heading branch) with the root turned back to its children
   // (cold frames only: a tracked frame inherits its root's twist from the frame before), with the
