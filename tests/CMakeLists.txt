@@ -71,6 +71,8 @@ scape_script_test(NAME scape_cli LABEL integration
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/scape_cli_test.sh $<TARGET_FILE:scape>)
 scape_script_test(NAME synth_cli LABEL integration
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/synth_cli_test.sh $<TARGET_FILE:scape>)
+scape_script_test(NAME analyze_cli LABEL integration
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/analyze_cli_test.sh $<TARGET_FILE:scape>)
 scape_script_test(NAME fit_cli LABEL slow
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/fit_cli_test.sh $<TARGET_FILE:scape>)
 add_subdirectory(server)

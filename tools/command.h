@@ -33,6 +33,8 @@ int Fail(const absl::Status& status,
 // it cannot.
 absl::Status WriteJsonFile(const std::string& path, const nlohmann::json& j);
 
+// `scape analyze` (tools/analyze_command.cc).
+Command AddAnalyzeCommand(CLI::App& app);
 // `scape tube-model` (tools/tube_model_command.cc).
 Command AddTubeModelCommand(CLI::App& app);
 // `scape info` (tools/info_command.cc).

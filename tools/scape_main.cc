@@ -44,6 +44,7 @@ int Main(int argc, char** argv) {
   commands.push_back(AddRegisterCommand(app));
   commands.push_back(AddCaptureImportCommand(app));
   commands.push_back(AddBenchFitCommand(*bench));
+  commands.push_back(AddAnalyzeCommand(app));
 
   CLI11_PARSE(app, argc, argv);
   spdlog::set_level(spdlog::level::from_str(log_level));

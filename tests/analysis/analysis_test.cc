@@ -8,6 +8,7 @@
 #include "core/analysis/geodesic.h"
 #include "core/analysis/local_coordinates.h"
 #include "core/analysis/reconstruct.h"
+#include "core/analysis/shape_space.h"
 #include "core/geometry/primitives.h"
 
 namespace scape {
@@ -225,6 +226,77 @@ TEST(ReconstructTest, AShapeTakenOntoATemplateAndScaled) {
   auto refused = Reconstruct(*topology, *omega, m.vertices, bad);
   ASSERT_FALSE(refused.ok());
   EXPECT_NE(refused.status().message().find("fixed_point_iterations"), std::string::npos);
+}
+
+// m samples in D dimensions spread along two axes (standard deviations 3 and 1) plus noise.
+Eigen::MatrixXd TwoAxisSamples(int m, int d, double noise, uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> n(0.0, 1.0);
+  Eigen::MatrixXd x(m, d);
+  for (int i = 0; i < m; ++i) {
+    const double a = 3 * n(rng), b = n(rng);
+    for (int j = 0; j < d; ++j)
+      x(i, j) = 0.5 + (j == 0 ? a : 0) + (j == 1 ? b : 0) + noise * n(rng);
+  }
+  return x;
+}
+
+TEST(ShapeSpaceTest, PcaFindsTheAxesAndNormalizesTheWeights) {
+  const Eigen::MatrixXd x = TwoAxisSamples(400, 6, 0.0, 1);
+  auto s = LearnShapeSpace(x, 10);
+  ASSERT_TRUE(s.ok()) << s.status();
+  ASSERT_EQ(s->NumComponents(), 2);  // the other axes have no variance
+  // Both axes lie in the plane of the first two coordinates, the first nearly along the first.
+  for (int k = 0; k < 2; ++k) EXPECT_NEAR(s->axes.col(k).head(2).norm(), 1.0, 1e-9);
+  EXPECT_GT(std::abs(s->axes(0, 0)), 0.999);
+  EXPECT_NEAR(s->variances[0], 9.0, 1.5);
+  EXPECT_NEAR(s->variances[1], 1.0, 0.2);
+  EXPECT_NEAR(s->total_variance, s->variances.sum(), 1e-9);
+  // Normalized weights have unit variance over the samples; weights map back exactly.
+  Eigen::MatrixXd w(x.rows(), 2);
+  for (int i = 0; i < x.rows(); ++i) w.row(i) = s->Weights(x.row(i).transpose(), 2).transpose();
+  for (int k = 0; k < 2; ++k)
+    EXPECT_NEAR((w.col(k).array() - w.col(k).mean()).square().sum() / 399, 1.0, 1e-9);
+  EXPECT_LT((s->FromWeights(w.row(7).transpose()) - x.row(7).transpose()).norm(), 1e-9);
+  EXPECT_LT((s->Project(x.row(3).transpose(), 2) - x.row(3).transpose()).norm(), 1e-9);
+  EXPECT_FALSE(LearnShapeSpace(x.topRows(1), 3).ok());
+  EXPECT_FALSE(LearnShapeSpace(x, 0).ok());
+}
+
+TEST(ShapeSpaceTest, ProcrustesUndoesRigidMotions) {
+  const TriMesh m = UvSphere(Eigen::Vector3d::Zero(), 1.0, 12, 6);
+  const Vertices x = Ellipsoid(m);
+  std::mt19937_64 rng(9);
+  std::vector<Vertices> meshes = {x};
+  for (int i = 0; i < 4; ++i)
+    meshes.push_back(Moved(x, RandomRotation(rng), Eigen::Vector3d(i, -i, 2.0 * i)));
+  auto aligned = GeneralizedProcrustes(meshes);
+  ASSERT_TRUE(aligned.ok()) << aligned.status();
+  for (const Vertices& a : *aligned) EXPECT_LT((a - x).cwiseAbs().maxCoeff(), 1e-9);
+  meshes.push_back(x.topRows(5));
+  EXPECT_FALSE(GeneralizedProcrustes(meshes).ok());
+}
+
+TEST(ShapeSpaceTest, QualityOfATwoAxisSpace) {
+  const Eigen::MatrixXd x = TwoAxisSamples(40, 12, 0.01, 2);
+  auto q =
+      MeasureQuality(x, RootMeanSquareDistance, {.max_components = 5, .specificity_samples = 50});
+  ASSERT_TRUE(q.ok()) << q.status();
+  ASSERT_EQ(q->compactness.value.size(), 5u);
+  // Two axes hold nearly everything.
+  EXPECT_GT(q->compactness.value[0], 0.8);
+  EXPECT_GT(q->compactness.value[1], 0.99);
+  EXPECT_NEAR(q->compactness.standard_error[1], std::sqrt(2.0 / 40) * q->compactness.value[1],
+              1e-12);
+  for (int k = 1; k < 5; ++k) EXPECT_GE(q->compactness.value[k], q->compactness.value[k - 1]);
+  // A left-out sample is described to its noise by two axes, not by one.
+  EXPECT_GT(q->generalization.value[0], 5 * q->generalization.value[1]);
+  EXPECT_LT(q->generalization.value[1], 0.02);
+  EXPECT_GT(q->generalization.standard_error[0], 0);
+  // Random shapes of the space lie near the samples; more axes, farther.
+  for (int k = 0; k < 5; ++k) EXPECT_GT(q->specificity.value[k], 0);
+  EXPECT_LT(q->specificity.value[1], 1.0);
+  EXPECT_FALSE(MeasureQuality(x.topRows(2), RootMeanSquareDistance).ok());
 }
 
 }  // namespace

@@ -1,0 +1,200 @@
+#include "core/analysis/shape_space.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <random>
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
+
+#include "absl/strings/str_cat.h"
+
+namespace scape {
+namespace {
+
+// PCA from the Gram matrix `gram` (m × m) of the centred rows `centred` (m × D).
+ShapeSpace FromGram(const Eigen::MatrixXd& centred, const Eigen::MatrixXd& gram,
+                    const Eigen::VectorXd& mean, int max_components) {
+  const int m = static_cast<int>(centred.rows());
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(gram / (m - 1));
+  ShapeSpace s;
+  s.mean = mean;
+  s.total_variance = std::max(0.0, eig.eigenvalues().sum());
+  const double floor = 1e-12 * std::max(s.total_variance, 1e-300);
+  std::vector<int> keep;
+  for (int i = m - 1; i >= 0 && static_cast<int>(keep.size()) < max_components; --i)
+    if (eig.eigenvalues()[i] > floor) keep.push_back(i);
+  s.axes.resize(centred.cols(), static_cast<Eigen::Index>(keep.size()));
+  s.variances.resize(static_cast<Eigen::Index>(keep.size()));
+  for (size_t k = 0; k < keep.size(); ++k) {
+    const double lambda = eig.eigenvalues()[keep[k]];
+    s.variances[k] = lambda;
+    s.axes.col(k) = (centred.transpose() * eig.eigenvectors().col(keep[k])).normalized();
+  }
+  return s;
+}
+
+Eigen::VectorXd RowMean(const Eigen::MatrixXd& x) { return x.colwise().mean().transpose(); }
+
+}  // namespace
+
+Eigen::VectorXd ShapeSpace::Weights(const Eigen::VectorXd& x, int k) const {
+  k = std::min(k, NumComponents());
+  return (axes.leftCols(k).transpose() * (x - mean)).cwiseQuotient(variances.head(k).cwiseSqrt());
+}
+
+Eigen::VectorXd ShapeSpace::FromWeights(const Eigen::VectorXd& w) const {
+  const int k = std::min<int>(static_cast<int>(w.size()), NumComponents());
+  return mean + axes.leftCols(k) * w.head(k).cwiseProduct(variances.head(k).cwiseSqrt());
+}
+
+Eigen::VectorXd ShapeSpace::Project(const Eigen::VectorXd& x, int k) const {
+  k = std::min(k, NumComponents());
+  return mean + axes.leftCols(k) * (axes.leftCols(k).transpose() * (x - mean));
+}
+
+absl::StatusOr<ShapeSpace> LearnShapeSpace(const Eigen::MatrixXd& samples, int max_components) {
+  if (samples.rows() < 2)
+    return absl::InvalidArgumentError(
+        absl::StrCat("shape space: needs at least 2 samples, got ", samples.rows()));
+  if (max_components < 1)
+    return absl::InvalidArgumentError("shape space: max_components must be >= 1");
+  if (!samples.allFinite())
+    return absl::InvalidArgumentError("shape space: a sample has a non-finite entry");
+  const Eigen::VectorXd mean = RowMean(samples);
+  const Eigen::MatrixXd centred = samples.rowwise() - mean.transpose();
+  return FromGram(centred, centred * centred.transpose(), mean, max_components);
+}
+
+absl::StatusOr<std::vector<Vertices>> GeneralizedProcrustes(const std::vector<Vertices>& meshes,
+                                                            int iterations) {
+  if (meshes.empty()) return absl::InvalidArgumentError("Procrustes: no meshes");
+  for (size_t i = 0; i < meshes.size(); ++i)
+    if (meshes[i].rows() != meshes[0].rows())
+      return absl::InvalidArgumentError(absl::StrCat("Procrustes: mesh ", i, " has ",
+                                                     meshes[i].rows(), " vertices, mesh 0 ",
+                                                     meshes[0].rows()));
+  std::vector<Vertices> aligned = meshes;
+  Vertices mean = meshes[0];
+  for (int it = 0; it < iterations; ++it) {
+    const Eigen::RowVector3d cm = mean.colwise().mean();
+    const Eigen::MatrixXd pm = mean.rowwise() - cm;
+    for (size_t i = 0; i < meshes.size(); ++i) {
+      const Eigen::RowVector3d ci = meshes[i].colwise().mean();
+      const Eigen::MatrixXd pi = meshes[i].rowwise() - ci;
+      const Eigen::JacobiSVD<Eigen::Matrix3d> svd(pi.transpose() * pm,
+                                                  Eigen::ComputeFullU | Eigen::ComputeFullV);
+      Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
+      d(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0 ? -1 : 1;
+      const Eigen::Matrix3d r = svd.matrixV() * d * svd.matrixU().transpose();
+      aligned[i] = (pi * r.transpose()).rowwise() + cm;
+    }
+    Vertices next = Vertices::Zero(mean.rows(), 3);
+    for (const Vertices& a : aligned) next += a;
+    next /= static_cast<double>(aligned.size());
+    const double change = (next - mean).norm(), size = pm.norm();
+    mean = std::move(next);
+    if (change <= 1e-9 * std::max(size, 1e-300)) break;
+  }
+  return aligned;
+}
+
+double MeanVertexDistance(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+  const Eigen::Index n = a.size() / 3;
+  double sum = 0;
+  for (Eigen::Index i = 0; i < n; ++i) sum += (a.segment<3>(3 * i) - b.segment<3>(3 * i)).norm();
+  return n > 0 ? sum / static_cast<double>(n) : 0.0;
+}
+
+double RootMeanSquareDistance(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+  return a.size() > 0 ? std::sqrt((a - b).squaredNorm() / static_cast<double>(a.size())) : 0.0;
+}
+
+absl::StatusOr<ShapeSpaceQuality> MeasureQuality(const Eigen::MatrixXd& samples,
+                                                 const ShapeDistance& distance,
+                                                 const QualityOptions& options) {
+  const int m = static_cast<int>(samples.rows());
+  if (m < 3)
+    return absl::InvalidArgumentError(
+        absl::StrCat("shape space quality: needs at least 3 samples, got ", m));
+  if (options.max_components < 1 || options.specificity_samples < 1)
+    return absl::InvalidArgumentError(
+        "shape space quality: max_components and specificity_samples must be >= 1");
+  const int k_max = std::min(options.max_components, m - 2);
+  auto full = LearnShapeSpace(samples, k_max);
+  if (!full.ok()) return full.status();
+  ShapeSpaceQuality q;
+  const auto finish = [](const std::vector<double>& values, double divisor, QualityCurve* curve,
+                         int k) {
+    double mean = 0;
+    for (const double v : values) mean += v;
+    mean /= static_cast<double>(values.size());
+    double ss = 0;
+    for (const double v : values) ss += (v - mean) * (v - mean);
+    const double sd = values.size() > 1 ? std::sqrt(ss / (values.size() - 1)) : 0.0;
+    curve->value[k] = mean;
+    curve->standard_error[k] = sd / divisor;
+  };
+  for (QualityCurve* c : {&q.compactness, &q.generalization, &q.specificity}) {
+    c->value.assign(k_max, 0.0);
+    c->standard_error.assign(k_max, 0.0);
+  }
+  // Compactness.
+  double cumulative = 0;
+  for (int k = 0; k < k_max; ++k) {
+    cumulative += k < full->NumComponents() ? full->variances[k] : 0.0;
+    q.compactness.value[k] = full->total_variance > 0 ? cumulative / full->total_variance : 1.0;
+    q.compactness.standard_error[k] = std::sqrt(2.0 / m) * q.compactness.value[k];
+  }
+  // Generalization: one Gram matrix, re-centred for each left-out sample.
+  const Eigen::MatrixXd raw_gram = samples * samples.transpose();
+  std::vector<std::vector<double>> errors(k_max, std::vector<double>(m));
+  for (int j = 0; j < m; ++j) {
+    std::vector<int> rows;
+    for (int i = 0; i < m; ++i)
+      if (i != j) rows.push_back(i);
+    Eigen::MatrixXd others(m - 1, samples.cols());
+    Eigen::MatrixXd gram(m - 1, m - 1);
+    for (int a = 0; a < m - 1; ++a) {
+      others.row(a) = samples.row(rows[a]);
+      for (int b = 0; b < m - 1; ++b) gram(a, b) = raw_gram(rows[a], rows[b]);
+    }
+    const Eigen::VectorXd mean = RowMean(others);
+    const Eigen::VectorXd row_sum = gram.rowwise().mean();
+    const double total = row_sum.mean();
+    // Centred Gram: G − r 1ᵀ − 1 rᵀ + t.
+    gram = (gram.colwise() - row_sum).rowwise() - row_sum.transpose();
+    gram.array() += total;
+    const Eigen::MatrixXd centred = others.rowwise() - mean.transpose();
+    const ShapeSpace space = FromGram(centred, gram, mean, k_max);
+    const Eigen::VectorXd x = samples.row(j).transpose();
+    const Eigen::VectorXd coefficients =
+        space.axes.transpose() * (x - mean);  // on every axis the left-out space has
+    Eigen::VectorXd projection = mean;
+    for (int k = 0; k < k_max; ++k) {
+      if (k < space.NumComponents()) projection += coefficients[k] * space.axes.col(k);
+      errors[k][j] = distance(x, projection);
+    }
+  }
+  for (int k = 0; k < k_max; ++k) finish(errors[k], std::sqrt(m - 1.0), &q.generalization, k);
+  // Specificity.
+  std::mt19937_64 rng(options.seed);
+  std::uniform_real_distribution<double> uniform(-std::sqrt(3.0), std::sqrt(3.0));
+  for (int k = 0; k < k_max; ++k) {
+    std::vector<double> nearest(options.specificity_samples);
+    for (int r = 0; r < options.specificity_samples; ++r) {
+      Eigen::VectorXd w(k + 1);
+      for (int i = 0; i <= k; ++i) w[i] = uniform(rng);
+      const Eigen::VectorXd shape = full->FromWeights(w);
+      double best = std::numeric_limits<double>::infinity();
+      for (int i = 0; i < m; ++i)
+        best = std::min(best, distance(shape, samples.row(i).transpose()));
+      nearest[r] = best;
+    }
+    finish(nearest, std::sqrt(static_cast<double>(options.specificity_samples)), &q.specificity, k);
+  }
+  return q;
+}
+
+}  // namespace scape

@@ -1,0 +1,48 @@
+#!/usr/bin/env bash
+# End-to-end check of `scape analyze` on a small procedural database (one subject in several poses
+# and several subjects at rest): the files it writes, the curves' properties, the seed's finding
+# that the posture-invariant space spends no component on posture, and bad input.
+set -euo pipefail
+scape=${1:?usage: analyze_cli_test.sh PATH_TO_SCAPE}
+dir=$(mktemp -d)
+trap 'rm -rf "$dir"' EXIT
+
+"$scape" database --source procedural --poses 4 --subjects 8 --out "$dir/db" > /dev/null
+"$scape" --log-level warn analyze --database "$dir/db" --out "$dir/a" --components 4 \
+  --specificity-samples 20 --scale-sources 4 --preview-components 1 > "$dir/printed.json"
+for f in analysis.json compactness.png generalization.png specificity.png \
+         components_posture_invariant.png components_standard.png; do
+  [ -s "$dir/a/$f" ] || { echo "missing $f"; exit 1; }
+done
+python3 - "$dir/a/analysis.json" "$dir/printed.json" <<'PY'
+import json, sys
+a, printed = json.load(open(sys.argv[1])), json.load(open(sys.argv[2]))
+assert a["meshes"] == 12 and printed["meshes"] == 12, (a["meshes"], printed)
+for name in ("posture_invariant", "standard"):
+    s = a[name]
+    c = s["compactness"]["value"]
+    assert len(c) == 4 and all(0 < x <= 1 + 1e-12 for x in c), (name, c)
+    assert all(c[k] >= c[k - 1] for k in range(1, 4)), (name, c)
+    g = s["generalization"]["value"]
+    assert all(x > 0 for x in g) and g[-1] < g[0], (name, g)
+    assert all(x > 0 for x in s["specificity"]["value"]), (name, s["specificity"])
+    assert all(e >= 0 for e in s["generalization"]["standard_error"]), name
+    v = s["variances"]
+    assert all(v[k] <= v[k - 1] for k in range(1, len(v))), (name, v)
+# The standard space's first component is mostly the pose set's posture; the posture-invariant
+# one's holds more of its space's variance.
+assert a["posture_invariant"]["compactness"]["value"][0] > a["standard"]["compactness"]["value"][0], a
+assert len(a["scales"]) == 12 and all(0.2 < s["scale_m"] < 1.5 for s in a["scales"]), a["scales"]
+PY
+
+# Bad input: a database of too few meshes, and a missing one, exit 2 naming it.
+"$scape" database --source procedural --poses 1 --subjects 1 --out "$dir/tiny" > /dev/null
+set +e
+"$scape" analyze --database "$dir/tiny" --out "$dir/b" 2> "$dir/e1"; rc1=$?
+"$scape" analyze --database "$dir/nowhere" --out "$dir/b" 2> "$dir/e2"; rc2=$?
+set -e
+[ $rc1 -eq 2 ] && grep -q "needs at least 3 meshes, the database has 2" "$dir/e1" \
+  || { echo "tiny database: rc $rc1: $(cat "$dir/e1")"; exit 1; }
+[ $rc2 -ne 0 ] && grep -q "nowhere" "$dir/e2" \
+  || { echo "missing database: rc $rc2: $(cat "$dir/e2")"; exit 1; }
+echo "analyze_cli: ok"
