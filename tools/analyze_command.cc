@@ -155,6 +155,10 @@ int RunAnalyze(const AnalyzeArgs& a) {
   for (int i = 0; i < m; ++i)
     standard.row(i) = Eigen::Map<const Eigen::RowVectorXd>((*aligned)[i].data(), 3 * nv);
   CoreLog().info("analyze: {} meshes of {} vertices; measuring both spaces", m, nv);
+  if (a.components > m - 2)
+    CoreLog().warn(
+        "analyze: {} meshes measure at most {} components (a left-out space holds m - 2)", m,
+        m - 2);
   QualityOptions qo;
   qo.max_components = a.components;
   qo.specificity_samples = a.specificity_samples;
@@ -226,7 +230,11 @@ int RunAnalyze(const AnalyzeArgs& a) {
       LocalOffsets omega = Eigen::Map<const LocalOffsets>(lf.data(), nv, 3);
       ReconstructOptions ro;
       ro.lbfgs_iterations = 50;
-      ro.scale = lf[3 * nv];
+      // A component at −3σ can take the scale below 0; the answer then keeps its own size.
+      ro.scale = std::max(lf[3 * nv], 0.0);
+      if (!(lf[3 * nv] > 0))
+        CoreLog().warn("analyze: component {} at {:+.0f} sigma has scale {:.3f} m; not rescaled",
+                       c + 1, sign, lf[3 * nv]);
       ro.scale_sources = a.scale_sources;
       ro.scale_seed = a.seed;
       auto r = Reconstruct(*topology, omega, db->template_mesh.vertices, ro);

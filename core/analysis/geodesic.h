@@ -8,9 +8,10 @@
 // face it shares with two fixed vertices A and B by the point source that explains both: the
 // triangle unfolded into the plane, the source S on the far side of AB with |SA| = d_A and
 // |SB| = d_B, and d_C = |SC| when the segment SC crosses AB (else the better of d_A + |AC| and
-// d_B + |BC|); and along each edge from a fixed neighbour. On a flat mesh this is exact for a
-// vertex source; on curved meshes its error shrinks with the edge length (measured on spheres in
-// the tests).
+// d_B + |BC|); and along each edge from a fixed neighbour. On a flat mesh without obtuse triangles
+// this is exact for a vertex source (an obtuse triangle can fix a vertex before the face that would
+// shorten its distance); on curved meshes the error shrinks with the edge length (measured on
+// spheres in the tests).
 
 #include <cstdint>
 #include <vector>

@@ -6,12 +6,10 @@
 // Laplace offset
 //   Δ_i = (1/deg i) Σ_{j ∈ N1(i)} v_j − v_i
 // and Δ_i is expressed in the vertex's local orthonormal frame:
-//   f1 = the area-weighted vertex normal (the normalized sum of the incident faces' cross
-//   products), f2 = the edge to the vertex's fixed first neighbour, projected onto the tangent
-//   plane and
-//        normalized (the first neighbour is the lowest-numbered one, the same for the whole
-//        family),
-//   f3 = f1 × f2,
+//   f1: the area-weighted vertex normal (the normalized sum of the incident faces' cross products);
+//   f2: the edge to the vertex's fixed first neighbour (the lowest-numbered one, the same for the
+//       whole family), projected onto the tangent plane and normalized;
+//   f3: f1 × f2;
 // so Δ_i = ω_i¹ f1 + ω_i² f2 + ω_i³ f3. The ω are unchanged by a rigid motion of a vertex's
 // one-ring, hence nearly unchanged by a change of posture, which moves most one-rings rigidly. The
 // scale s of a mesh is its mean geodesic distance between vertices (core/analysis/geodesic.h); the
@@ -63,10 +61,11 @@ Eigen::Matrix<T, 3, 3> LocalFrame(const Eigen::Matrix<T, 3, 1>& v,
   return f;
 }
 
-// Each vertex's frame of a mesh with `topology`'s faces: 3 by 3 per vertex, (f1 f2 f3) as columns.
+// Each vertex's frame of a mesh with `topology`'s faces and vertex count: 3 by 3 per vertex,
+// (f1 f2 f3) as columns.
 std::vector<Eigen::Matrix3d> LocalFrames(const LaplaceTopology& topology, const Vertices& vertices);
 
-// The Laplace offsets Δ = L·V (#V by 3, metres).
+// The Laplace offsets Δ = L·V (#V by 3, metres) of a mesh with the topology's vertex count.
 Vertices LaplaceOffsets(const LaplaceTopology& topology, const Vertices& vertices);
 
 // The local coordinates ω of a mesh with `topology`'s faces. InvalidArgument when the vertex count

@@ -1,5 +1,6 @@
 #include "core/analysis/reconstruct.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include <ceres/gradient_problem.h>
@@ -159,7 +160,7 @@ absl::StatusOr<ReconstructResult> Reconstruct(const LaplaceTopology& topology,
     if (!summary.IsSolutionUsable())
       return absl::InternalError(absl::StrCat("reconstruct: L-BFGS failed: ", summary.message));
     v = Eigen::Map<const Vertices>(x.data(), n, 3);
-    result.lbfgs_iterations = static_cast<int>(summary.iterations.size()) - 1;
+    result.lbfgs_iterations = std::max(0, static_cast<int>(summary.iterations.size()) - 1);
   }
   result.energy = ReconstructionEnergy(topology, omega, v);
   // 3. The scale.
@@ -168,6 +169,8 @@ absl::StatusOr<ReconstructResult> Reconstruct(const LaplaceTopology& topology,
     const absl::StatusOr<MeanGeodesic> g =
         MeanGeodesicDistance(mesh, options.scale_sources, options.scale_seed);
     if (!g.ok()) return g.status();
+    if (!(g->mean > 0))
+      return absl::InternalError("reconstruct: the answer collapsed to a point (no scale)");
     result.scale_factor = options.scale / g->mean;
     const Eigen::RowVector3d centroid = v.colwise().mean();
     v = ((v.rowwise() - centroid) * result.scale_factor).rowwise() + centroid;

@@ -44,7 +44,7 @@ struct ReconstructResult {
   double scale_factor = 1;  // applied to the answer about its centroid
 };
 
-// E of `vertices` against the wanted local coordinates `omega`.
+// E of `vertices` against the wanted local coordinates `omega` (both with the topology's #V rows).
 double ReconstructionEnergy(const LaplaceTopology& topology, const LocalOffsets& omega,
                             const Vertices& vertices);
 

@@ -9,6 +9,7 @@
 #include <Eigen/SVD>
 
 #include "absl/strings/str_cat.h"
+#include "core/geometry/mesh_ops.h"
 
 namespace scape {
 namespace {
@@ -78,22 +79,16 @@ absl::StatusOr<std::vector<Vertices>> GeneralizedProcrustes(const std::vector<Ve
   std::vector<Vertices> aligned = meshes;
   Vertices mean = meshes[0];
   for (int it = 0; it < iterations; ++it) {
-    const Eigen::RowVector3d cm = mean.colwise().mean();
-    const Eigen::MatrixXd pm = mean.rowwise() - cm;
     for (size_t i = 0; i < meshes.size(); ++i) {
-      const Eigen::RowVector3d ci = meshes[i].colwise().mean();
-      const Eigen::MatrixXd pi = meshes[i].rowwise() - ci;
-      const Eigen::JacobiSVD<Eigen::Matrix3d> svd(pi.transpose() * pm,
-                                                  Eigen::ComputeFullU | Eigen::ComputeFullV);
-      Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
-      d(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0 ? -1 : 1;
-      const Eigen::Matrix3d r = svd.matrixV() * d * svd.matrixU().transpose();
-      aligned[i] = (pi * r.transpose()).rowwise() + cm;
+      const Rigid3d mean_from_mesh = RigidAlignment(meshes[i], mean);
+      aligned[i] = (meshes[i] * mean_from_mesh.rotation.transpose()).rowwise() +
+                   mean_from_mesh.translation.transpose();
     }
     Vertices next = Vertices::Zero(mean.rows(), 3);
     for (const Vertices& a : aligned) next += a;
     next /= static_cast<double>(aligned.size());
-    const double change = (next - mean).norm(), size = pm.norm();
+    const double change = (next - mean).norm(),
+                 size = (mean.rowwise() - mean.colwise().mean()).norm();
     mean = std::move(next);
     if (change <= 1e-9 * std::max(size, 1e-300)) break;
   }
@@ -148,7 +143,9 @@ absl::StatusOr<ShapeSpaceQuality> MeasureQuality(const Eigen::MatrixXd& samples,
     q.compactness.standard_error[k] = std::sqrt(2.0 / m) * q.compactness.value[k];
   }
   // Generalization: one Gram matrix, re-centred for each left-out sample.
-  const Eigen::MatrixXd raw_gram = samples * samples.transpose();
+  // Centred on the full mean first, to keep the Gram matrix's digits; re-centring is exact.
+  const Eigen::MatrixXd shifted = samples.rowwise() - samples.colwise().mean();
+  const Eigen::MatrixXd raw_gram = shifted * shifted.transpose();
   std::vector<std::vector<double>> errors(k_max, std::vector<double>(m));
   for (int j = 0; j < m; ++j) {
     std::vector<int> rows;

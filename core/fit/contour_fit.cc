@@ -67,9 +67,6 @@ struct Residual {
 struct State {
   Eigen::VectorXd x;
   BodyMesh body;
-  // Per face: its (unnormalized) normal and the offset n·a of its plane, world.
-  Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> normals;
-  Eigen::VectorXd offsets;
   // Per view: the body's outline vertices (see the top of the file), from a rendering of this
   // state's body or, for a skinned state, of its base's.
   std::vector<std::vector<int>> outline;
@@ -127,7 +124,7 @@ class ContourEnergy {
   // Residuals and energy of a state whose body is set; its outline vertices from renderings of
   // its body when `outline` is null, else these.
   absl::Status Score(State* s, const std::vector<std::vector<int>>* outline);
-  // View v's outline vertices of a body whose face planes are set, on masks_[v] drawn from it.
+  // View v's outline vertices of the body whose face planes and masks_[v] were just drawn.
   void OutlineVertices(int v, const State& s, std::vector<int>* out);
   void ViewResiduals(int v, const State& s, std::vector<Residual>* out, double* image);
 
@@ -142,6 +139,10 @@ class ContourEnergy {
   const std::vector<Camera>& cameras_;
   const std::vector<ObservedOutline>& outlines_;
   std::vector<cv::Mat> masks_;  // rendered silhouettes, one per view
+  // Per face of the body last rendered: its (unnormalized) normal and the offset n·a of its
+  // plane, world.
+  Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> face_normals_;
+  Eigen::VectorXd face_offsets_;
   int64_t syntheses_ = 0;
 };
 
@@ -149,12 +150,12 @@ void ContourEnergy::OutlineVertices(int v, const State& s, std::vector<int>* out
   const Camera& cam = cameras_[v];
   const cv::Mat& mask = masks_[v];
   const Vertices& x = s.body.vertices;
-  const int nv = static_cast<int>(x.rows()), nf = static_cast<int>(s.offsets.size());
+  const int nv = static_cast<int>(x.rows()), nf = static_cast<int>(face_offsets_.size());
   const Eigen::Vector3d centre = cam.Center();
   thread_local std::vector<uint8_t> facing, rim;
   thread_local Eigen::VectorXd depths;
   facing.resize(nf);
-  for (int f = 0; f < nf; ++f) facing[f] = s.normals.row(f).dot(centre) > s.offsets[f];
+  for (int f = 0; f < nf; ++f) facing[f] = face_normals_.row(f).dot(centre) > face_offsets_[f];
   rim.assign(nv, 0);
   for (const EdgeFaces& e : evaluator_.edges())
     if (e.f1 < 0 || facing[e.f0] != facing[e.f1]) rim[e.v0] = rim[e.v1] = 1;
@@ -188,19 +189,24 @@ void ContourEnergy::ViewResiduals(int v, const State& s, std::vector<Residual>* 
                                   double* image) {
   const Camera& cam = cameras_[v];
   const ObservedOutline& outline = outlines_[v];
-  const std::vector<int>& outline_vertices = s.outline[v];
+  const std::vector<int>& held = s.outline[v];
   const int nv = static_cast<int>(s.body.vertices.rows());
-  // `pixels` holds every vertex's projection, set for the outline vertices only.
+  // `pixels` holds every vertex's projection, set for the outline vertices only; a held outline
+  // vertex that a step moved behind the camera drops out.
   thread_local Pixels pixels, outline_pixels;
   thread_local Vertices outline_points;
   thread_local Eigen::VectorXd depths;
-  outline_points.resize(static_cast<Eigen::Index>(outline_vertices.size()), 3);
-  for (size_t k = 0; k < outline_vertices.size(); ++k)
-    outline_points.row(k) = s.body.vertices.row(outline_vertices[k]);
+  thread_local std::vector<int> outline_vertices;
+  outline_points.resize(static_cast<Eigen::Index>(held.size()), 3);
+  for (size_t k = 0; k < held.size(); ++k) outline_points.row(k) = s.body.vertices.row(held[k]);
   ProjectPoints(cam, outline_points, &outline_pixels, &depths);
   pixels.resize(nv, 2);
-  for (size_t k = 0; k < outline_vertices.size(); ++k)
-    pixels.row(outline_vertices[k]) = outline_pixels.row(k);
+  outline_vertices.clear();
+  for (size_t k = 0; k < held.size(); ++k) {
+    if (depths[k] <= kMinRenderDepth) continue;
+    pixels.row(held[k]) = outline_pixels.row(k);
+    outline_vertices.push_back(held[k]);
+  }
   // Eq. 5's share of this view: its outline's length over its pixels, a quarter (see the header).
   const double views = static_cast<double>(cameras_.size());
   const double scale = static_cast<double>(std::max<size_t>(outline.points.size(), 1)) /
@@ -365,14 +371,14 @@ absl::Status ContourEnergy::Score(State* s, const std::vector<std::vector<int>>*
   } else {
     const Vertices& xv = s->body.vertices;
     const Faces& faces = model_.template_mesh.faces;
-    s->normals.resize(faces.rows(), 3);
-    s->offsets.resize(faces.rows());
+    face_normals_.resize(faces.rows(), 3);
+    face_offsets_.resize(faces.rows());
     for (Eigen::Index f = 0; f < faces.rows(); ++f) {
       const Eigen::Vector3d a = xv.row(faces(f, 0)), b = xv.row(faces(f, 1)),
                             c = xv.row(faces(f, 2));
       const Eigen::Vector3d n = (b - a).cross(c - a);
-      s->normals.row(f) = n.transpose();
-      s->offsets[f] = n.dot(a);
+      face_normals_.row(f) = n.transpose();
+      face_offsets_[f] = n.dot(a);
     }
     s->outline.resize(views);
   }

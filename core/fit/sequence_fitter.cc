@@ -288,9 +288,10 @@ absl::StatusOr<BodyFitResult> SequenceFitter::TryJumps(const FrameContext& ctx, 
                                                        const std::vector<BodyParams>& runners_up,
                                                        int restart) {
   if (!options_.kinematic_jumps || fit.stopped) return fit;
-  // Each jump is searched like a tracked frame, with the shape held as the frame's own search
-  // held it; a tracked frame only refines its jumps (its steps carry a jump into its new mode),
-  // with the shape its search fitted (a jump changes the pose).
+  // Each jump is searched like a tracked frame. A cold frame's jumps fit the shape as its search
+  // did (held once the sequence's shape settled); a tracked frame only refines its jumps (its
+  // steps carry a jump into its new mode) and holds the shape its own search fitted, since a jump
+  // changes the pose.
   const bool tracked = ctx.tracked;
   BodyFitOptions t = Reseeded(options_.track, restart);
   t.refine_only = tracked || options_.track.refine_only;

@@ -5,10 +5,23 @@
 #include <unordered_map>
 
 #include <Eigen/Geometry>
+#include <Eigen/SVD>
 
 #include "absl/strings/str_cat.h"
 
 namespace scape {
+
+Rigid3d RigidAlignment(const Vertices& from, const Vertices& to) {
+  const Eigen::RowVector3d cf = from.colwise().mean(), ct = to.colwise().mean();
+  const Eigen::Matrix3d h = (from.rowwise() - cf).transpose() * (to.rowwise() - ct);
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(h, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
+  d(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0 ? -1 : 1;
+  Rigid3d to_from_from;
+  to_from_from.rotation = svd.matrixV() * d * svd.matrixU().transpose();
+  to_from_from.translation = ct.transpose() - to_from_from.rotation * cf.transpose();
+  return to_from_from;
+}
 
 Eigen::Matrix<int, Eigen::Dynamic, 2, Eigen::RowMajor> UniqueEdges(const Faces& faces) {
   std::vector<std::pair<int, int>> edges;

@@ -7,8 +7,14 @@
 
 #include "absl/status/status.h"
 #include "core/geometry/mesh.h"
+#include "core/geometry/rigid3.h"
 
 namespace scape {
+
+// The rigid motion (a proper rotation and a translation) that best maps the rows of `from` onto
+// the rows of `to` in least squares (Kabsch: the SVD of the centred cross-covariance). Both #P by 3
+// with the same #P >= 1.
+Rigid3d RigidAlignment(const Vertices& from, const Vertices& to);
 
 // Undirected edges, one row per edge (#E by 2, first index < second), sorted lexicographically.
 Eigen::Matrix<int, Eigen::Dynamic, 2, Eigen::RowMajor> UniqueEdges(const Faces& faces);

@@ -9,6 +9,7 @@
 #include "core/analysis/local_coordinates.h"
 #include "core/analysis/reconstruct.h"
 #include "core/analysis/shape_space.h"
+#include "core/geometry/mesh_ops.h"
 #include "core/geometry/primitives.h"
 
 namespace scape {
@@ -25,18 +26,8 @@ Vertices Moved(const Vertices& v, const Eigen::Matrix3d& r, const Eigen::Vector3
 
 // The largest distance between corresponding vertices after the best rigid motion of `a` onto `b`.
 double RigidlyAlignedMaxError(const Vertices& a, const Vertices& b) {
-  const Eigen::RowVector3d ca = a.colwise().mean(), cb = b.colwise().mean();
-  const Eigen::MatrixXd pa = a.rowwise() - ca, pb = b.rowwise() - cb;
-  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(pa.transpose() * pb,
-                                              Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Eigen::Matrix3d r = svd.matrixV() * svd.matrixU().transpose();
-  if (r.determinant() < 0) {
-    Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
-    d(2, 2) = -1;
-    r = svd.matrixV() * d * svd.matrixU().transpose();
-  }
-  const Eigen::MatrixXd moved = pa * r.transpose();
-  return (moved - pb).rowwise().norm().maxCoeff();
+  const Rigid3d b_from_a = RigidAlignment(a, b);
+  return (Moved(a, b_from_a.rotation, b_from_a.translation) - b).rowwise().norm().maxCoeff();
 }
 
 // An ellipsoid with a bump: a shape that is not the sphere's, on the sphere's faces.

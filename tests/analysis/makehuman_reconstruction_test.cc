@@ -7,13 +7,13 @@
 #include <random>
 
 #include <gtest/gtest.h>
-#include <Eigen/SVD>
 
 #include "core/analysis/geodesic.h"
 #include "core/analysis/local_coordinates.h"
 #include "core/analysis/reconstruct.h"
 #include "core/body/human_skeleton.h"
 #include "core/databases/makehuman.h"
+#include "core/geometry/mesh_ops.h"
 #include "tests/testing/test_util.h"
 
 namespace scape {
@@ -23,14 +23,10 @@ std::string DataDir() { return testing::SharedDir() + "/makehuman"; }
 
 // Per-vertex distances (metres) of `a` to `b` after the best rigid motion of `a` onto `b`.
 Eigen::VectorXd AlignedDistances(const Vertices& a, const Vertices& b) {
-  const Eigen::RowVector3d ca = a.colwise().mean(), cb = b.colwise().mean();
-  const Eigen::MatrixXd pa = a.rowwise() - ca, pb = b.rowwise() - cb;
-  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(pa.transpose() * pb,
-                                              Eigen::ComputeFullU | Eigen::ComputeFullV);
-  Eigen::Matrix3d d = Eigen::Matrix3d::Identity();
-  d(2, 2) = (svd.matrixV() * svd.matrixU().transpose()).determinant() < 0 ? -1 : 1;
-  const Eigen::Matrix3d r = svd.matrixV() * d * svd.matrixU().transpose();
-  return (pa * r.transpose() - pb).rowwise().norm();
+  const Rigid3d b_from_a = RigidAlignment(a, b);
+  const Vertices moved =
+      (a * b_from_a.rotation.transpose()).rowwise() + b_from_a.translation.transpose();
+  return (moved - b).rowwise().norm();
 }
 
 TEST(PostureInvariantReconstructionTest, MakeHumanSubjectXInThePostureOfT) {

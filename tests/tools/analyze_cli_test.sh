@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # End-to-end check of `scape analyze` on a small procedural database (one subject in several poses
-# and several subjects at rest): the files it writes, the curves' properties, the seed's finding
-# that the posture-invariant space spends no component on posture, and bad input.
+# and several subjects at rest): the files it writes, the curves' properties, that the
+# posture-invariant space's first component holds more of its variance than the standard one's
+# (which the pose set's postures spread), and bad input.
 set -euo pipefail
 scape=${1:?usage: analyze_cli_test.sh PATH_TO_SCAPE}
 dir=$(mktemp -d)
