@@ -10,6 +10,7 @@
 #include <Eigen/Core>
 
 #include "absl/strings/str_cat.h"
+#include "core/geometry/mesh_ops.h"
 
 namespace scape {
 namespace {
@@ -78,13 +79,6 @@ void March(const TriMesh& mesh, const std::vector<std::vector<int>>& incident, i
   }
 }
 
-std::vector<std::vector<int>> Incident(const TriMesh& mesh) {
-  std::vector<std::vector<int>> incident(mesh.NumVertices());
-  for (int f = 0; f < mesh.NumFaces(); ++f)
-    for (int k = 0; k < 3; ++k) incident[mesh.faces(f, k)].push_back(f);
-  return incident;
-}
-
 }  // namespace
 
 absl::StatusOr<std::vector<double>> GeodesicDistances(const TriMesh& mesh, int source) {
@@ -93,7 +87,7 @@ absl::StatusOr<std::vector<double>> GeodesicDistances(const TriMesh& mesh, int s
         "geodesics: source ", source, " is not a vertex of a mesh of ", mesh.NumVertices()));
   if (absl::Status s = CheckMesh(mesh); !s.ok()) return s;
   std::vector<double> dist;
-  March(mesh, Incident(mesh), source, &dist);
+  March(mesh, VertexFaces(mesh.faces, mesh.NumVertices()), source, &dist);
   return dist;
 }
 
@@ -110,7 +104,7 @@ absl::StatusOr<MeanGeodesic> MeanGeodesicDistance(const TriMesh& mesh, int sourc
     for (int i = 0; i < k; ++i)
       std::swap(order[i], order[std::uniform_int_distribution<int>(i, n - 1)(rng)]);
   }
-  const std::vector<std::vector<int>> incident = Incident(mesh);
+  const std::vector<std::vector<int>> incident = VertexFaces(mesh.faces, mesh.NumVertices());
   std::vector<double> means(k), dist;
   for (int s = 0; s < k; ++s) {
     March(mesh, incident, order[s], &dist);

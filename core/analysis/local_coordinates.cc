@@ -31,9 +31,7 @@ absl::StatusOr<LaplaceTopology> LaplaceTopology::Create(const Faces& faces, int 
   LaplaceTopology t;
   t.faces = faces;
   t.neighbours = VertexAdjacency(faces, num_vertices);
-  t.incident.assign(num_vertices, {});
-  for (Eigen::Index f = 0; f < faces.rows(); ++f)
-    for (int k = 0; k < 3; ++k) t.incident[faces(f, k)].push_back(static_cast<int>(f));
+  t.incident = VertexFaces(faces, num_vertices);
   for (int i = 0; i < num_vertices; ++i)
     if (t.neighbours[i].empty())
       return absl::InvalidArgumentError(

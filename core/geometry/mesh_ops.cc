@@ -77,6 +77,13 @@ std::vector<std::vector<int>> VertexAdjacency(const Faces& faces, int num_vertic
   return adj;
 }
 
+std::vector<std::vector<int>> VertexFaces(const Faces& faces, int num_vertices) {
+  std::vector<std::vector<int>> incident(num_vertices);
+  for (Eigen::Index f = 0; f < faces.rows(); ++f)
+    for (int k = 0; k < 3; ++k) incident[faces(f, k)].push_back(static_cast<int>(f));
+  return incident;
+}
+
 Vertices FaceNormals(const TriMesh& mesh) {
   Vertices n(mesh.NumFaces(), 3);
   for (int f = 0; f < mesh.NumFaces(); ++f) {

@@ -30,6 +30,8 @@ struct EdgeFaces {
 std::vector<EdgeFaces> EdgesWithFaces(const Faces& faces);
 
 std::vector<std::vector<int>> VertexAdjacency(const Faces& faces, int num_vertices);
+// Per vertex, the faces that hold it, ascending.
+std::vector<std::vector<int>> VertexFaces(const Faces& faces, int num_vertices);
 
 // Per-face unit normals (#F by 3), counter-clockwise winding points outward. Degenerate faces get
 // 0.

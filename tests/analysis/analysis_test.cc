@@ -41,39 +41,47 @@ Vertices Ellipsoid(const TriMesh& sphere) {
   return v;
 }
 
+// An ellipsoid on a UV sphere's faces with the family's topology and its local coordinates.
+struct EllipsoidCase {
+  TriMesh sphere;
+  Vertices x;
+  LaplaceTopology topology;
+  LocalOffsets omega;
+};
+EllipsoidCase MakeEllipsoidCase(double radius, int segments) {
+  EllipsoidCase c;
+  c.sphere = UvSphere(Eigen::Vector3d::Zero(), radius, segments, segments / 2);
+  c.x = Ellipsoid(c.sphere);
+  c.topology = LaplaceTopology::Create(c.sphere.faces, c.sphere.NumVertices()).value();
+  c.omega = LocalCoordinates(c.topology, c.x).value();
+  return c;
+}
+
 TEST(LocalCoordinatesTest, RigidMotionsLeaveThemUnchanged) {
-  const TriMesh m = UvSphere(Eigen::Vector3d::Zero(), 1.0, 24, 12);
-  const Vertices x = Ellipsoid(m);
-  auto topology = LaplaceTopology::Create(m.faces, m.NumVertices());
-  ASSERT_TRUE(topology.ok()) << topology.status();
-  auto a = LocalCoordinates(*topology, x);
-  ASSERT_TRUE(a.ok()) << a.status();
+  const EllipsoidCase e = MakeEllipsoidCase(1.0, 24);
+  const LocalOffsets& a = e.omega;
   std::mt19937_64 rng(3);
-  auto b = LocalCoordinates(*topology, Moved(x, RandomRotation(rng), Eigen::Vector3d(1, -2, 3)));
+  auto b = LocalCoordinates(e.topology, Moved(e.x, RandomRotation(rng), Eigen::Vector3d(1, -2, 3)));
   ASSERT_TRUE(b.ok()) << b.status();
-  EXPECT_GT(a->cwiseAbs().maxCoeff(), 1e-3);  // not all zero
-  EXPECT_LT((*a - *b).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_GT(a.cwiseAbs().maxCoeff(), 1e-3);  // not all zero
+  EXPECT_LT((a - *b).cwiseAbs().maxCoeff(), 1e-12);
   // A scaled mesh scales its coordinates.
-  auto c = LocalCoordinates(*topology, 2 * x);
+  auto c = LocalCoordinates(e.topology, 2 * e.x);
   ASSERT_TRUE(c.ok());
-  EXPECT_LT((*c - 2 * *a).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_LT((*c - 2 * a).cwiseAbs().maxCoeff(), 1e-12);
 }
 
 TEST(LocalCoordinatesTest, TheyRebuildTheLaplaceOffsets) {
-  const TriMesh m = UvSphere(Eigen::Vector3d::Zero(), 1.0, 16, 8);
-  const Vertices x = Ellipsoid(m);
-  auto topology = LaplaceTopology::Create(m.faces, m.NumVertices());
-  ASSERT_TRUE(topology.ok());
-  auto omega = LocalCoordinates(*topology, x);
-  ASSERT_TRUE(omega.ok());
-  const std::vector<Eigen::Matrix3d> frames = LocalFrames(*topology, x);
-  const Vertices delta = LaplaceOffsets(*topology, x);
-  for (int i = 0; i < m.NumVertices(); ++i) {
+  const EllipsoidCase e = MakeEllipsoidCase(1.0, 16);
+  const Vertices& x = e.x;
+  const std::vector<Eigen::Matrix3d> frames = LocalFrames(e.topology, x);
+  const Vertices delta = LaplaceOffsets(e.topology, x);
+  for (int i = 0; i < e.sphere.NumVertices(); ++i) {
     EXPECT_LT((frames[i].transpose() * frames[i] - Eigen::Matrix3d::Identity()).norm(), 1e-12);
     EXPECT_NEAR(frames[i].determinant(), 1.0, 1e-12);
     // f1 is the outward normal of a convex mesh.
     EXPECT_GT(frames[i].col(0).dot(x.row(i).transpose()), 0) << "vertex " << i;
-    EXPECT_LT((frames[i] * omega->row(i).transpose() - delta.row(i).transpose()).norm(), 1e-12);
+    EXPECT_LT((frames[i] * e.omega.row(i).transpose() - delta.row(i).transpose()).norm(), 1e-12);
   }
 }
 
@@ -171,18 +179,14 @@ TEST(GeodesicTest, MeanDistanceOfASphereAndItsSampledEstimate) {
 }
 
 TEST(ReconstructTest, AMeshFromItsOwnCoordinatesUpToARigidMotion) {
-  const TriMesh m = UvSphere(Eigen::Vector3d::Zero(), 0.3, 24, 12);
-  const Vertices x = Ellipsoid(m);
-  auto topology = LaplaceTopology::Create(m.faces, m.NumVertices());
-  ASSERT_TRUE(topology.ok());
-  auto omega = LocalCoordinates(*topology, x);
-  ASSERT_TRUE(omega.ok());
+  const EllipsoidCase e = MakeEllipsoidCase(0.3, 24);
+  const Vertices& x = e.x;
   // Start from the mesh turned, moved and perturbed by 1 cm.
   std::mt19937_64 rng(5);
   std::normal_distribution<double> noise(0.0, 0.01);
   Vertices start = Moved(x, RandomRotation(rng), Eigen::Vector3d(0.2, 0.1, -0.4));
   for (Eigen::Index i = 0; i < start.size(); ++i) start.data()[i] += noise(rng);
-  auto r = Reconstruct(*topology, *omega, start);
+  auto r = Reconstruct(e.topology, e.omega, start);
   ASSERT_TRUE(r.ok()) << r.status();
   EXPECT_LT(r->fixed_point_energy, r->start_energy);
   EXPECT_LT(r->energy, 1e-3 * r->fixed_point_energy);
@@ -193,28 +197,25 @@ TEST(ReconstructTest, AMeshFromItsOwnCoordinatesUpToARigidMotion) {
 
 TEST(ReconstructTest, AShapeTakenOntoATemplateAndScaled) {
   // The ellipsoid's coordinates rebuilt from the sphere: the ellipsoid, scaled back to its size.
-  const TriMesh m = UvSphere(Eigen::Vector3d::Zero(), 0.3, 24, 12);
-  const Vertices x = Ellipsoid(m);
-  auto topology = LaplaceTopology::Create(m.faces, m.NumVertices());
-  ASSERT_TRUE(topology.ok());
-  auto omega = LocalCoordinates(*topology, x);
-  ASSERT_TRUE(omega.ok());
+  const EllipsoidCase e = MakeEllipsoidCase(0.3, 24);
+  const TriMesh& m = e.sphere;
+  const Vertices& x = e.x;
   auto scale = MeanGeodesicDistance({x, m.faces}, 32);
   ASSERT_TRUE(scale.ok());
   ReconstructOptions o;
   o.scale = scale->mean;
   o.scale_sources = 32;
-  auto r = Reconstruct(*topology, *omega, m.vertices, o);
+  auto r = Reconstruct(e.topology, e.omega, m.vertices, o);
   ASSERT_TRUE(r.ok()) << r.status();
   EXPECT_NEAR(r->scale_factor, 1.0, 0.05);
   EXPECT_LT(RigidlyAlignedMaxError(r->vertices, x), 0.01 * 0.3);
   EXPECT_GT(RigidlyAlignedMaxError(m.vertices, x), 0.05);
 
   // Sizes and options are checked.
-  EXPECT_FALSE(Reconstruct(*topology, omega->topRows(3), m.vertices).ok());
+  EXPECT_FALSE(Reconstruct(e.topology, e.omega.topRows(3), m.vertices).ok());
   ReconstructOptions bad;
   bad.fixed_point_iterations = -1;
-  auto refused = Reconstruct(*topology, *omega, m.vertices, bad);
+  auto refused = Reconstruct(e.topology, e.omega, m.vertices, bad);
   ASSERT_FALSE(refused.ok());
   EXPECT_NE(refused.status().message().find("fixed_point_iterations"), std::string::npos);
 }
