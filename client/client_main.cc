@@ -219,8 +219,22 @@ int RunFit(ScapeClient& client, const InputFlags& in, const FitFlags& fit, const
   return (*writer)->failed() > 0 ? 1 : 0;
 }
 
+// A SequenceShape's figures as the summary's posture_invariant_shape (core/capture/fit_output.h's
+// SequenceShapeJson and the daemon's seconds; the vertices stay in the message).
+nlohmann::json ShapeJson(const v1::SequenceShape& shape) {
+  nlohmann::json measurements = nlohmann::json::object(), spread = nlohmann::json::object();
+  for (const v1::Measurement& m : shape.measurements()) measurements[m.name()] = m.value();
+  for (const v1::Measurement& m : shape.spread()) spread[m.name()] = m.value();
+  return {{"frames", shape.frames()},
+          {"measurements", measurements},
+          {"spread", spread},
+          {"variation_mm", shape.variation_mm()},
+          {"variation_sd_mm", shape.variation_sd_mm()},
+          {"seconds", shape.seconds()}};
+}
+
 int RunStream(ScapeClient& client, const InputFlags& in, const FitFlags& fit,
-              const OutputFlags& out, bool progress_bar) {
+              const OutputFlags& out, bool progress_bar, int shape_frames) {
   auto requested = RequestOptions(fit);
   if (!requested.ok()) return Fail(requested.status());
   auto seq = LoadSequence(in.input);
@@ -247,7 +261,7 @@ int RunStream(ScapeClient& client, const InputFlags& in, const FitFlags& fit,
         if (!s.ok() && write_error.ok()) write_error = s;
         progress.Line((*writer)->Describe(r));
       },
-      [&](int64_t sent, int64_t done) { progress.Update(sent, done); });
+      [&](int64_t sent, int64_t done) { progress.Update(sent, done); }, shape_frames);
   progress.End();
   if (!stats.ok()) return Fail(stats.status());
   if (!write_error.ok()) return Fail(write_error);
@@ -258,6 +272,12 @@ int RunStream(ScapeClient& client, const InputFlags& in, const FitFlags& fit,
   (*summary)["frames_per_second"] = seconds > 0 ? n / seconds : 0;
   (*summary)["servers"] = stats->servers;
   (*summary)["resumes"] = stats->resumes;
+  if (stats->shape) (*summary)["posture_invariant_shape"] = ShapeJson(*stats->shape);
+  if (!stats->shape_error.empty()) {
+    (*summary)["posture_invariant_shape_error"] = stats->shape_error;
+    std::fprintf(stderr, "scape-client: no posture-invariant shape: %s\n",
+                 stats->shape_error.c_str());
+  }
   std::cout << summary->dump(2) << "\n";
   return (*writer)->failed() > 0 ? 1 : 0;
 }
@@ -453,6 +473,14 @@ int Main(int argc, char** argv) {
   stream_opts.Add(stream, FitFlagSet::kService);
   stream_out.Add(stream);
   stream->add_flag("--no-progress", no_progress, "no progress bar");
+  int shape_frames = 0;
+  stream
+      ->add_option("--posture-invariant-shape", shape_frames,
+                   "ask the daemon, when the session closes, for the sequence's "
+                   "posture-invariant shape from this many frames (0: none; at most "
+                   "Limits.max_shape_frames); in the summary")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
 
   CLI::App* job = app.add_subcommand("job", "batch jobs");
   job->require_subcommand(1);
@@ -531,7 +559,7 @@ int Main(int argc, char** argv) {
     return 0;
   }
   if (*fit) return RunFit(c, fit_in, fit_opts, fit_out);
-  if (*stream) return RunStream(c, stream_in, stream_opts, stream_out, !no_progress);
+  if (*stream) return RunStream(c, stream_in, stream_opts, stream_out, !no_progress, shape_frames);
   if (*submit) return RunJobSubmit(c, submit_in, submit_opts, label, submit_out);
   if (*watch) return RunJobWatch(c, job_id, watch_in, watch_out);
   if (*get) return RunJobGet(c, job_id, results, get_in, get_out);

@@ -177,7 +177,7 @@ absl::StatusOr<v1::FitResponse> ScapeClient::Fit(const v1::FitRequest& request) 
 absl::StatusOr<StreamStats> ScapeClient::StreamSequence(
     const v1::Rig& rig, const v1::FitOptions& options, const v1::BodyParams& start, int64_t count,
     const FrameSource& frames, const std::function<void(const v1::FrameResult&)>& on_result,
-    const std::function<void(int64_t, int64_t)>& on_progress) {
+    const std::function<void(int64_t, int64_t)>& on_progress, int shape_frames) {
   StreamStats stats;
   stats.frames = count;
   v1::BodyParams resume_body = start;
@@ -250,8 +250,14 @@ absl::StatusOr<StreamStats> ScapeClient::StreamSequence(
       Prepare(&close_context, true);
       v1::CloseSessionRequest close;
       close.set_session_id(session.session_id());
+      const bool ask_shape = status.ok() && shape_frames > 0;
+      if (ask_shape) close.set_posture_invariant_shape_frames(shape_frames);
       v1::CloseSessionResponse closed;
-      server.stub->CloseSession(&close_context, close, &closed);
+      const grpc::Status c = server.stub->CloseSession(&close_context, close, &closed);
+      if (ask_shape && c.ok() && closed.has_posture_invariant_shape())
+        stats.shape = closed.posture_invariant_shape();
+      else if (ask_shape)
+        stats.shape_error = Error(server, c).ToString();
     }
     if (!source_error.ok()) return source_error;
     if (status.ok()) {

@@ -16,6 +16,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -55,6 +56,10 @@ struct StreamStats {
   int64_t results = 0;               // results delivered
   int resumes = 0;                   // times it moved to another daemon
   std::vector<std::string> servers;  // the daemons it used, in order
+  // The posture-invariant shape asked for (StreamSequence's shape_frames > 0) from the last
+  // session's frames (the whole sequence unless it resumed elsewhere); why not, when it is absent.
+  std::optional<v1::SequenceShape> shape;
+  std::string shape_error;
 };
 
 // Produces frame i (0-based) of a sequence for StreamSequence (e.g. reading its PNGs from disk).
@@ -69,12 +74,13 @@ class ScapeClient {
   absl::StatusOr<v1::FitResponse> Fit(const v1::FitRequest& request);
 
   // Streams frames 0..count−1 through a new session (rig, options, start) with StreamFit and calls
-  // `on_result` with each result in frame order; closes the session at the end. `on_progress`
-  // (may be empty) gets (frames sent, results) as they change.
+  // `on_result` with each result in frame order; closes the session at the end, asking for the
+  // posture-invariant shape of `shape_frames` of its frames when > 0. `on_progress` (may be empty)
+  // gets (frames sent, results) as they change.
   absl::StatusOr<StreamStats> StreamSequence(
       const v1::Rig& rig, const v1::FitOptions& options, const v1::BodyParams& start, int64_t count,
       const FrameSource& frames, const std::function<void(const v1::FrameResult&)>& on_result,
-      const std::function<void(int64_t, int64_t)>& on_progress = {});
+      const std::function<void(int64_t, int64_t)>& on_progress = {}, int shape_frames = 0);
 
   // Jobs live on the daemon that took them; the calls on a job id ask each daemon in turn.
   absl::StatusOr<v1::Job> SubmitJob(const v1::SubmitJobRequest& request);

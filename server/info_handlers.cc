@@ -37,6 +37,7 @@ grpc::ServerUnaryReactor* HandleGetModelInfo(DaemonState* state,
   l->set_max_concurrent_fits(c.max_concurrent_fits);
   l->set_stream_queue_frames(c.stream_queue_frames);
   l->set_idle_session_timeout_s(c.idle_session_timeout_s);
+  l->set_max_shape_frames(Session::kMaxShapeFrames);
   return Reply(context, log, Status::OK);
 }
 

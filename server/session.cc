@@ -114,6 +114,15 @@ v1::FrameResult Session::Fit(const DecodedFrame& frame, const FitControl& contro
       }
     }
   }
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (frames_fitted_.load() % kept_stride_ == 0) kept_params_.push_back(fit->params);
+    if (kept_params_.size() > 2 * kMaxShapeFrames) {
+      for (size_t i = 0; 2 * i < kept_params_.size(); ++i) kept_params_[i] = kept_params_[2 * i];
+      kept_params_.resize((kept_params_.size() + 1) / 2);
+      kept_stride_ *= 2;
+    }
+  }
   frames_fitted_.fetch_add(1);
   engine_->metrics->RecordFrame(fit->seconds, fit->evaluations, fit->stopped, false);
   Log()->info(
@@ -228,6 +237,23 @@ std::vector<std::shared_ptr<Session>> SessionManager::RemoveIdle(SteadyClock::ti
 int SessionManager::size() const {
   std::lock_guard<std::mutex> lock(mu_);
   return static_cast<int>(sessions_.size());
+}
+
+absl::StatusOr<SequenceShape> Session::PostureInvariantShape(int frames) const {
+  if (frames < 1 || frames > kMaxShapeFrames)
+    return absl::InvalidArgumentError(absl::StrCat("posture_invariant_shape_frames: ", frames,
+                                                   " is outside [1, ", kMaxShapeFrames, "]"));
+  std::vector<BodyParams> params;
+  {
+    std::lock_guard<std::mutex> lock(mu_);
+    params = kept_params_;
+  }
+  if (params.empty())
+    return absl::FailedPreconditionError(
+        absl::StrCat("session ", id_, " has fitted no frame: no posture-invariant shape"));
+  SequenceShapeOptions o;
+  o.max_frames = frames;
+  return PostureInvariantSequenceShape(*engine_->synthesizer, params, o);
 }
 
 }  // namespace scape::server

@@ -18,6 +18,7 @@
 
 #include "absl/status/statusor.h"
 #include "core/fit/sequence_fitter.h"
+#include "core/measure/sequence_shape.h"
 #include "scape/v1/fitting_service.pb.h"
 #include "server/model_engine.h"
 #include "server/request_validation.h"
@@ -59,6 +60,14 @@ class Session {
   v1::FrameResult Fit(const DecodedFrame& frame, const FitControl& control, double queue_seconds,
                       const std::string& what);
 
+  // The most frames a posture-invariant shape is made from; the session keeps the bodies of at
+  // most twice as many of its fitted frames, spread evenly over them.
+  static constexpr int kMaxShapeFrames = 64;
+  // The posture-invariant shape (core/measure/sequence_shape.h) of `frames` (1 … kMaxShapeFrames)
+  // of the fitted frames, spread evenly; FailedPrecondition when none was fitted. Safe to call
+  // from any thread.
+  absl::StatusOr<SequenceShape> PostureInvariantShape(int frames) const;
+
   const std::string& id() const { return id_; }
   const std::string& label() const { return label_; }
   const CameraRig& rig() const { return rig_; }
@@ -91,6 +100,10 @@ class Session {
   ResultFields fields_;
   std::unique_ptr<SequenceFitter> fitter_;  // used from the strand only
   std::atomic<int64_t> frames_fitted_{0};
+  // Every kept_stride_-th fitted frame's body (guarded by mu_): when more than
+  // 2 · kMaxShapeFrames are kept, every other one goes and the stride doubles.
+  std::vector<BodyParams> kept_params_;
+  int64_t kept_stride_ = 1;
 
   mutable std::mutex mu_;
   bool attached_ = false;

@@ -44,6 +44,7 @@ scape_test(NAME body_test LABEL unit
   LINK scape_body scape_databases)
 scape_test(NAME analysis_test LABEL unit
   SRCS analysis/analysis_test.cc analysis/makehuman_reconstruction_test.cc
+    analysis/shape_analysis_test.cc
   LINK scape_analysis scape_databases)
 scape_test(NAME measure_test LABEL unit SRCS measure/measurements_test.cc
   LINK scape_measure scape_databases)

@@ -63,5 +63,7 @@ Command AddRegisterCommand(CLI::App& app);
 Command AddCaptureImportCommand(CLI::App& app);
 // `scape bench fit` on the `bench` subcommand (tools/bench_fit_command.cc).
 Command AddBenchFitCommand(CLI::App& bench);
+// `scape bench analyze` on the `bench` subcommand (tools/bench_analyze_command.cc).
+Command AddBenchAnalyzeCommand(CLI::App& bench);
 
 }  // namespace scape::tools

@@ -15,10 +15,11 @@
 #include "core/fit/hypothesis_evaluator.h"
 #include "core/geometry/mesh_io.h"
 #include "core/measure/measurements.h"
+#include "core/measure/sequence_shape.h"
 #include "core/silhouette/silhouette.h"
 #include "core/util/file_io.h"
-#include "core/util/status_macros.h"
 #include "core/util/fork_join_team.h"
+#include "core/util/status_macros.h"
 #include "render/renderer_factory.h"
 #include "tools/command.h"
 
@@ -47,6 +48,12 @@ void SearchArgs::Add(CLI::App* c) {
   c->add_option("--start", start,
                 "a body to start the first frame from: a JSON file with betas, body_pose, "
                 "global_orient and transl (e.g. one line of a frames.jsonl)");
+  c->add_option("--posture-invariant-shape", shape_frames,
+                "the sequence's posture-invariant shape from this many of its frames, spread "
+                "evenly (0: none): its measurements and their spread over the frames in the "
+                "summary, the mesh as posture_invariant_shape.ply")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
 }
 
 absl::StatusOr<std::optional<FrameAccuracy>> Compare(const Capture& cap, const FrameFitResult& fit,
@@ -130,8 +137,32 @@ absl::StatusOr<Fitted> FitCapture(std::shared_ptr<const ScapeModel> model, const
     SCAPE_ASSIGN_OR_RETURN(auto synth, Synthesizer::Create(model));
     SCAPE_RETURN_IF_ERROR(synth->Synthesize(rest, &rest_body));
   }
+  json e = extra;
+  if (search.shape_frames > 0 && !writer->frames().empty()) {
+    std::vector<BodyParams> params;
+    for (const FrameFitResult& f : writer->frames()) params.push_back(f.params);
+    SequenceShapeOptions so;
+    so.max_frames = search.shape_frames;
+    SCAPE_ASSIGN_OR_RETURN(auto synth, Synthesizer::Create(model));
+    const auto t0 = std::chrono::steady_clock::now();
+    SCAPE_ASSIGN_OR_RETURN(const SequenceShape shape,
+                           PostureInvariantSequenceShape(*synth, params, so));
+    e["posture_invariant_shape"] = SequenceShapeJson(shape);
+    e["posture_invariant_shape"]["seconds"] =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    spdlog::info(
+        "posture-invariant shape of {} frames: height {:.3f} m (sd {:.1f} mm), shape "
+        "variation {:.1f} +- {:.1f} mm",
+        shape.frames, shape.measurements.height, 1000 * shape.spread.height, shape.variation_mm,
+        shape.variation_sd_mm);
+    if (!out.empty()) {
+      const std::string path = (fs::path(out) / "posture_invariant_shape.ply").string();
+      SCAPE_RETURN_IF_ERROR(WriteMesh(path, {shape.vertices, model->template_mesh.faces}));
+      e["posture_invariant_shape"]["mesh"] = "posture_invariant_shape.ply";
+    }
+  }
   Fitted result;
-  SCAPE_ASSIGN_OR_RETURN(result.summary, writer->Finish(&model->skeleton, rest_body.joints, extra));
+  SCAPE_ASSIGN_OR_RETURN(result.summary, writer->Finish(&model->skeleton, rest_body.joints, e));
   result.frames = writer->frames();
   result.accuracy = writer->accuracy();
   return result;

@@ -39,8 +39,12 @@ struct SearchArgs : FitFlags {
   bool cold_every_frame = false;  // no tracking: every frame from the silhouettes alone
   std::string renderer = "cpu";
   std::string start;  // a JSON line (frames.jsonl) the first frame starts from
+  // The sequence's posture-invariant shape (core/measure/sequence_shape.h) from this many of its
+  // frames (0: none): in the summary and, with an output folder, as posture_invariant_shape.ply.
+  int shape_frames = 0;
 
-  // The fit flags (all of them), then --cold, --renderer, --fps and --start.
+  // The fit flags (all of them), then --cold, --renderer, --fps, --start and
+  // --posture-invariant-shape.
   void Add(CLI::App* c);
 };
 

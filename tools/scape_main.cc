@@ -45,6 +45,7 @@ int Main(int argc, char** argv) {
   commands.push_back(AddCaptureImportCommand(app));
   commands.push_back(AddBenchFitCommand(*bench));
   commands.push_back(AddAnalyzeCommand(app));
+  commands.push_back(AddBenchAnalyzeCommand(*bench));
 
   CLI11_PARSE(app, argc, argv);
   spdlog::set_level(spdlog::level::from_str(log_level));

@@ -1,9 +1,11 @@
 #include "core/analysis/shape_space.h"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <limits>
 #include <random>
+#include <thread>
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
@@ -37,6 +39,17 @@ ShapeSpace FromGram(const Eigen::MatrixXd& centred, const Eigen::MatrixXd& gram,
 }
 
 Eigen::VectorXd RowMean(const Eigen::MatrixXd& x) { return x.colwise().mean().transpose(); }
+
+// f(i) for i in [0, n) on two threads.
+void ParallelFor(int n, const std::function<void(int)>& f) {
+  std::atomic<int> next{0};
+  const auto work = [&] {
+    for (int i; (i = next++) < n;) f(i);
+  };
+  std::thread other(work);
+  work();
+  other.join();
+}
 
 }  // namespace
 
@@ -142,53 +155,70 @@ absl::StatusOr<ShapeSpaceQuality> MeasureQuality(const Eigen::MatrixXd& samples,
     q.compactness.value[k] = full->total_variance > 0 ? cumulative / full->total_variance : 1.0;
     q.compactness.standard_error[k] = std::sqrt(2.0 / m) * q.compactness.value[k];
   }
-  // Generalization: one Gram matrix, re-centred for each left-out sample.
+  // Generalization: one Gram matrix, re-centred for each left-out sample; the left-out space's
+  // axes from the samples' products with its eigenvectors (no copy of the other samples). The
+  // samples are split over two threads.
   // Centred on the full mean first, to keep the Gram matrix's digits; re-centring is exact.
-  const Eigen::MatrixXd shifted = samples.rowwise() - samples.colwise().mean();
+  const Eigen::RowVectorXd full_mean = samples.colwise().mean();
+  const Eigen::MatrixXd shifted = samples.rowwise() - full_mean;
   const Eigen::MatrixXd raw_gram = shifted * shifted.transpose();
+  const Eigen::RowVectorXd total = samples.colwise().sum();
   std::vector<std::vector<double>> errors(k_max, std::vector<double>(m));
-  for (int j = 0; j < m; ++j) {
+  const auto leave_out = [&](int j) {
     std::vector<int> rows;
     for (int i = 0; i < m; ++i)
       if (i != j) rows.push_back(i);
-    Eigen::MatrixXd others(m - 1, samples.cols());
     Eigen::MatrixXd gram(m - 1, m - 1);
-    for (int a = 0; a < m - 1; ++a) {
-      others.row(a) = samples.row(rows[a]);
+    for (int a = 0; a < m - 1; ++a)
       for (int b = 0; b < m - 1; ++b) gram(a, b) = raw_gram(rows[a], rows[b]);
-    }
-    const Eigen::VectorXd mean = RowMean(others);
     const Eigen::VectorXd row_sum = gram.rowwise().mean();
-    const double total = row_sum.mean();
+    const double grand = row_sum.mean();
     // Centred Gram: G − r 1ᵀ − 1 rᵀ + t.
     gram = (gram.colwise() - row_sum).rowwise() - row_sum.transpose();
-    gram.array() += total;
-    const Eigen::MatrixXd centred = others.rowwise() - mean.transpose();
-    const ShapeSpace space = FromGram(centred, gram, mean, k_max);
+    gram.array() += grand;
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(gram / (m - 2));
+    const double floor = 1e-12 * std::max(eig.eigenvalues().sum(), 1e-300);
+    // The kept eigenvectors, spread back to all m rows (row j zero).
+    std::vector<int> keep;
+    for (int i = m - 2; i >= 0 && static_cast<int>(keep.size()) < k_max; --i)
+      if (eig.eigenvalues()[i] > floor) keep.push_back(i);
+    Eigen::MatrixXd u = Eigen::MatrixXd::Zero(m, static_cast<Eigen::Index>(keep.size()));
+    for (size_t k = 0; k < keep.size(); ++k)
+      for (int a = 0; a < m - 1; ++a) u(rows[a], k) = eig.eigenvectors()(a, keep[k]);
+    const Eigen::VectorXd mean = ((total - samples.row(j)) / (m - 1.0)).transpose();
+    // Axes: Σ_i u_i (x_i − mean) = Xᵀu − (Σ u) mean, normalized.
+    Eigen::MatrixXd axes = samples.transpose() * u;
+    for (Eigen::Index k = 0; k < axes.cols(); ++k) {
+      axes.col(k) -= u.col(k).sum() * mean;
+      axes.col(k).normalize();
+    }
     const Eigen::VectorXd x = samples.row(j).transpose();
-    const Eigen::VectorXd coefficients =
-        space.axes.transpose() * (x - mean);  // on every axis the left-out space has
+    const Eigen::VectorXd coefficients = axes.transpose() * (x - mean);
     Eigen::VectorXd projection = mean;
     for (int k = 0; k < k_max; ++k) {
-      if (k < space.NumComponents()) projection += coefficients[k] * space.axes.col(k);
+      if (k < axes.cols()) projection += coefficients[k] * axes.col(k);
       errors[k][j] = distance(x, projection);
     }
-  }
+  };
+  ParallelFor(m, leave_out);
   for (int k = 0; k < k_max; ++k) finish(errors[k], std::sqrt(m - 1.0), &q.generalization, k);
-  // Specificity.
+  // Specificity: the random weights drawn in order, the nearest samples found on two threads.
   std::mt19937_64 rng(options.seed);
   std::uniform_real_distribution<double> uniform(-std::sqrt(3.0), std::sqrt(3.0));
   for (int k = 0; k < k_max; ++k) {
-    std::vector<double> nearest(options.specificity_samples);
-    for (int r = 0; r < options.specificity_samples; ++r) {
-      Eigen::VectorXd w(k + 1);
+    std::vector<Eigen::VectorXd> weights(options.specificity_samples);
+    for (Eigen::VectorXd& w : weights) {
+      w.resize(k + 1);
       for (int i = 0; i <= k; ++i) w[i] = uniform(rng);
-      const Eigen::VectorXd shape = full->FromWeights(w);
+    }
+    std::vector<double> nearest(options.specificity_samples);
+    ParallelFor(options.specificity_samples, [&](int r) {
+      const Eigen::VectorXd shape = full->FromWeights(weights[r]);
       double best = std::numeric_limits<double>::infinity();
       for (int i = 0; i < m; ++i)
         best = std::min(best, distance(shape, samples.row(i).transpose()));
       nearest[r] = best;
-    }
+    });
     finish(nearest, std::sqrt(static_cast<double>(options.specificity_samples)), &q.specificity, k);
   }
   return q;

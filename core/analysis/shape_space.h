@@ -75,7 +75,8 @@ struct QualityOptions {
   int specificity_samples = 200;  // random shapes per k, >= 1
   uint64_t seed = 1;
 };
-// The three measures of the rows of `samples` (m >= 3) for k = 1 … K.
+// The three measures of the rows of `samples` (m >= 3) for k = 1 … K, on two threads (`distance`
+// is called from both).
 absl::StatusOr<ShapeSpaceQuality> MeasureQuality(const Eigen::MatrixXd& samples,
                                                  const ShapeDistance& distance,
                                                  const QualityOptions& options = {});

@@ -115,6 +115,19 @@ absl::Status FitOutputWriter::Add(const FrameFitResult& fit, const TriMesh* mesh
   return absl::OkStatus();
 }
 
+json SequenceShapeJson(const SequenceShape& shape) {
+  json measurements = json::object(), spread = json::object();
+  if (shape.measured) {
+    for (const auto& [name, v] : MeasurementList(shape.measurements)) measurements[name] = v;
+    for (const auto& [name, v] : MeasurementList(shape.spread)) spread[name] = v;
+  }
+  return {{"frames", shape.frames},
+          {"measurements", measurements},
+          {"spread", spread},
+          {"variation_mm", shape.variation_mm},
+          {"variation_sd_mm", shape.variation_sd_mm}};
+}
+
 absl::StatusOr<json> FitOutputWriter::Finish(
     const Skeleton* skeleton,
     const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor>& rest_joints,

@@ -26,6 +26,7 @@
 #include "core/capture/accuracy.h"
 #include "core/fit/sequence_fitter.h"
 #include "core/geometry/mesh.h"
+#include "core/measure/sequence_shape.h"
 
 namespace scape {
 
@@ -38,6 +39,11 @@ namespace scape {
 // there is ground truth).
 nlohmann::json FitSummaryJson(const std::vector<FrameFitResult>& frames,
                               const std::vector<FrameAccuracy>& accuracy);
+
+// A sequence's posture-invariant shape (core/measure/sequence_shape.h) as JSON: frames,
+// measurements and spread ({name: value}, metres and m³, the spread a standard deviation over the
+// frames; empty when the skeleton is not human), variation_mm and variation_sd_mm.
+nlohmann::json SequenceShapeJson(const SequenceShape& shape);
 
 // What a FitOutputWriter writes.
 struct FitOutputOptions {

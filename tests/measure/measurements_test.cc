@@ -1,4 +1,5 @@
 #include "core/measure/measurements.h"
+#include "core/measure/sequence_shape.h"
 
 #include <cmath>
 #include <filesystem>
@@ -444,6 +445,63 @@ TEST_F(ProceduralMeasurements, APoseModelIsMeasuredInTheTPose) {
   const auto raw = MeasureMesh(a_mesh, t.face_part, model->skeleton, RestJoints(a_joints));
   ASSERT_TRUE(raw.ok()) << raw.status();
   EXPECT_LT(raw->arm_span, t_pose.arm_span - 0.3) << raw->arm_span;
+}
+
+// A fitted sequence's posture-invariant shape: the body of a scaling model at β = 1 (10 % larger
+// than the template) in several postures, turned and moved, comes back as one shape in the T-pose,
+// measured as the body itself is in the T-pose, with little spread over the frames (the rigid
+// parts' stitching at the joints, about a centimetre, is all that changes with the posture).
+TEST_F(ProceduralMeasurements, PostureInvariantShapeOfASequence) {
+  const Database& t = tmpl();
+  const auto model = ScalingModel(t.template_mesh, t.face_part, t.joints);
+  const auto synth = Synthesizer::Create(model);
+  ASSERT_TRUE(synth.ok()) << synth.status();
+  const Skeleton& skeleton = model->skeleton;
+  std::vector<BodyParams> frames;
+  for (int f = 0; f < 4; ++f) {
+    BodyParams p;
+    p.betas = Eigen::VectorXd::Constant(1, 1.0);
+    p.body_pose = Eigen::VectorXd::Zero(skeleton.NumPoseDofs());
+    // Arms lowered and raised, an elbow and a knee bent, the whole body turned and moved.
+    p.body_pose[skeleton.DofOffset(kLeftUpperArm) + 1] = -0.15 * f;
+    p.body_pose[skeleton.DofOffset(kRightUpperArm) + 1] = 0.12 * f;
+    p.body_pose[skeleton.DofOffset(kLeftForearm)] = -0.1 * f;
+    p.body_pose[skeleton.DofOffset(kRightShin)] = 0.08 * f;
+    p.global_orient = Eigen::Vector3d(0, 0, 0.4 * f);
+    p.transl = Eigen::Vector3d(0.1 * f, -0.05 * f, 0);
+    frames.push_back(p);
+  }
+  SequenceShapeOptions o;
+  o.max_frames = 3;
+  o.reconstruct.lbfgs_iterations = 30;
+  o.reconstruct.scale_sources = 8;
+  const auto shape = PostureInvariantSequenceShape(**synth, frames, o);
+  ASSERT_TRUE(shape.ok()) << shape.status();
+  EXPECT_EQ(shape->frames, 3);
+  const auto truth = MeasureBody(**synth, frames[0].betas);
+  const auto mean_body = MeasureBody(**synth, Eigen::VectorXd());
+  ASSERT_TRUE(truth.ok() && mean_body.ok());
+  const auto got = MeasurementList(shape->measurements), want = MeasurementList(*truth),
+             spread = MeasurementList(shape->spread);
+  for (size_t i = 0; i < got.size(); ++i) {
+    if (got[i].first == "volume") {  // cubic in the lengths: three times their relative error
+      EXPECT_NEAR(got[i].second, want[i].second, 0.08 * want[i].second);
+      continue;
+    }
+    EXPECT_NEAR(got[i].second, want[i].second, 0.015) << got[i].first;
+    EXPECT_LT(spread[i].second, 0.015) << got[i].first;
+  }
+  EXPECT_GT(shape->measurements.height, mean_body->height + 0.1);
+  EXPECT_GT(shape->variation_mm, 0);
+  EXPECT_LT(shape->variation_mm, 10);
+  // The shape stands in the T-pose: its arms span as wide as the body's own.
+  EXPECT_NEAR(shape->measurements.arm_span, truth->arm_span, 0.015);
+  // Bad input.
+  EXPECT_EQ(PostureInvariantSequenceShape(**synth, {}, o).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  o.max_frames = 0;
+  EXPECT_THAT(PostureInvariantSequenceShape(**synth, frames, o).status().message(),
+              HasSubstr("max_frames"));
 }
 
 // MakeHuman's template (when the data is there): an A-pose with the elbows bent 40° at the end of

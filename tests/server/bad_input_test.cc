@@ -325,6 +325,23 @@ TEST_F(BadInputTest, Sessions) {
   }
   stream->Finish();
 
+  // A posture-invariant shape: out of range, or of a session that fitted nothing (left open).
+  grpc::ClientContext c3;
+  v1::Session idle;
+  ASSERT_TRUE(stub_->CreateSession(&c3, SessionRequest(rig_, SlowOptions()), &idle).ok());
+  close.set_session_id(idle.session_id());
+  close.set_posture_invariant_shape_frames(65);
+  grpc::ClientContext c4;
+  ExpectStatus(stub_->CloseSession(&c4, close, &closed), StatusCode::INVALID_ARGUMENT,
+               "posture_invariant_shape_frames: 65 is outside [0, 64]");
+  close.set_posture_invariant_shape_frames(4);
+  grpc::ClientContext c5;
+  ExpectStatus(stub_->CloseSession(&c5, close, &closed), StatusCode::FAILED_PRECONDITION,
+               "has fitted no frame");
+  close.set_posture_invariant_shape_frames(0);
+  grpc::ClientContext c6;
+  EXPECT_TRUE(stub_->CloseSession(&c6, close, &closed).ok());
+
   grpc::ClientContext cc2;
   close.set_session_id("s-gone");
   ExpectStatus(stub_->CloseSession(&cc2, close, &closed), StatusCode::NOT_FOUND,

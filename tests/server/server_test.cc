@@ -14,6 +14,8 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "core/geometry/mesh_ops.h"
+
 #include "core/fit/sequence_fitter.h"
 #include "tests/server/daemon_fixture.h"
 
@@ -260,12 +262,35 @@ TEST_F(DaemonTest, StreamingASyntheticSequenceRecoversIt) {
   ASSERT_TRUE(more.status.ok()) << more.status.error_message();
   ASSERT_EQ(more.results.size(), 1u);
   EXPECT_TRUE(more.results[0].tracked());
+  // Closed with the sequence's posture-invariant shape from 3 of its frames: the tube in its rest
+  // pose (its skeleton has no human joints to measure by), close to the true tube's rest shape.
   grpc::ClientContext cc;
   v1::CloseSessionRequest close;
   close.set_session_id(session);
+  close.set_posture_invariant_shape_frames(3);
   v1::CloseSessionResponse closed;
-  ASSERT_TRUE(stub_->CloseSession(&cc, close, &closed).ok());
+  const grpc::Status cs = stub_->CloseSession(&cc, close, &closed);
+  ASSERT_TRUE(cs.ok()) << cs.error_message();
   EXPECT_EQ(closed.frames_fitted(), n + 1);
+  const v1::SequenceShape& shape = closed.posture_invariant_shape();
+  EXPECT_EQ(shape.frames(), 3);
+  EXPECT_EQ(shape.measurements_size(), 0);
+  EXPECT_GE(shape.variation_mm(), 0);
+  EXPECT_LT(shape.variation_mm(), 20);
+  EXPECT_GT(shape.seconds(), 0);
+  ASSERT_EQ(shape.vertices_size(), 3 * model->NumVertices());
+  BodyParams rest = TruthBody(*model, 0);
+  rest.body_pose.setZero();
+  rest.global_orient.setZero();
+  BodyMesh rest_truth;
+  ASSERT_TRUE(synth->Synthesize(rest, &rest_truth).ok());
+  Vertices got(model->NumVertices(), 3);
+  for (int v = 0; v < model->NumVertices(); ++v)
+    got.row(v) << shape.vertices(3 * v), shape.vertices(3 * v + 1), shape.vertices(3 * v + 2);
+  const Rigid3d onto = RigidAlignment(got, rest_truth.vertices);
+  const Vertices placed =
+      (got * onto.rotation.transpose()).rowwise() + onto.translation.transpose();
+  EXPECT_LT((placed - rest_truth.vertices).rowwise().norm().mean(), 0.02);
 
   const v1::Metrics m = GetMetrics(*stub_);
   EXPECT_GE(m.frames_fitted(), n + 1);

@@ -12,7 +12,7 @@ trap 'rm -rf "$dir"' EXIT
 "$scape" --log-level warn analyze --database "$dir/db" --out "$dir/a" --components 4 \
   --specificity-samples 20 --scale-sources 4 --preview-components 1 > "$dir/printed.json"
 for f in analysis.json compactness.png generalization.png specificity.png \
-         components_posture_invariant.png components_standard.png; do
+         components_posture_invariant.png components_standard.png mds_elbow.png; do
   [ -s "$dir/a/$f" ] || { echo "missing $f"; exit 1; }
 done
 python3 - "$dir/a/analysis.json" "$dir/printed.json" <<'PY'
@@ -34,6 +34,17 @@ for name in ("posture_invariant", "standard"):
 # one's holds more of its space's variance.
 assert a["posture_invariant"]["compactness"]["value"][0] > a["standard"]["compactness"]["value"][0], a
 assert len(a["scales"]) == 12 and all(0.2 < s["scale_m"] < 1.5 for s in a["scales"]), a["scales"]
+# Components 1..K reach 95 % of the variance somewhere in 1..K+1.
+for name in ("posture_invariant", "standard"):
+    assert 1 <= a[name]["components_95"] <= 5, (name, a[name]["components_95"])
+# The subjects at rest appear once each: no posture spread to measure.
+assert a["posture_spread_ratio"] is None and printed["posture_spread_ratio"] is None, a["posture_spread_ratio"]
+# Each drawn component's largest joint angle between its -3 and +3 sigma bodies: the standard
+# space's first one moves the pose set's joints far more than the posture-invariant one's.
+pc = a["component_posture_change"]
+assert len(pc["standard"]) == 1 and len(pc["posture_invariant"]) == 1, pc
+assert all(0 <= c["largest_joint_angle_deg"] <= 180 for s in pc.values() for c in s), pc
+assert pc["standard"][0]["largest_joint_angle_deg"] > pc["posture_invariant"][0]["largest_joint_angle_deg"], pc
 PY
 
 # Bad input: a database of too few meshes, and a missing one, exit 2 naming it.

@@ -33,7 +33,20 @@ for line in open(sys.argv[1]):
     print(json.dumps(f, sort_keys=True))' "$1"
 }
 "$scape" --log-level warn fit --model "$dir/m.scape" --capture "$dir/cap" --out "$dir/again" \
-  "${search[@]}" --cold-restarts 1 --format obj > /dev/null
+  "${search[@]}" --cold-restarts 1 --format obj --posture-invariant-shape 2 > /dev/null
+# ... with the sequence's posture-invariant shape: its mesh, and its measurements near the fitted
+# shape's own (the summary's, in the T-pose), spread over the frames.
+[ -s "$dir/again/posture_invariant_shape.ply" ] || { echo "no posture_invariant_shape.ply"; exit 1; }
+python3 - "$dir/again/summary.json" <<'PY'
+import json, sys
+s = json.load(open(sys.argv[1]))
+p = s["posture_invariant_shape"]
+assert p["frames"] == 2 and p["mesh"] == "posture_invariant_shape.ply", p
+for name in ("height", "leg_length", "waist_girth", "hip_girth"):
+    assert abs(p["measurements"][name] - s["measurements"][name]) < 0.03, (name, p, s["measurements"])
+    assert 0 <= p["spread"][name] < 0.03, (name, p)
+assert 0 <= p["variation_mm"] < 20 and p["seconds"] > 0, p
+PY
 [ "$(strip_times "$dir/fit/frames.jsonl")" = "$(strip_times "$dir/again/frames.jsonl")" ] \
   || { echo "the same fit twice differs"; exit 1; }
 cmp -s "$dir/fit/meshes/000001.obj" "$dir/again/meshes/000001.obj" \
