@@ -56,9 +56,10 @@ done
 
 # shellcheck disable=SC2086
 "$CLIENT" --server "$server" stream --capture "$OUT/capture" --out "$OUT/daemon" --overlays \
-  ${SCAPE_DEMO_FLAGS:---threads 2} > "$OUT/daemon/stream_summary.json"
+  --posture-invariant-shape 4 ${SCAPE_DEMO_FLAGS:---threads 2} > "$OUT/daemon/stream_summary.json"
 
-# The accuracy against ground_truth.json, as the client measured it.
+# The accuracy against ground_truth.json, as the client measured it, and the posture-invariant shape
+# the daemon made when the session closed.
 python3 - "$OUT/daemon/stream_summary.json" << 'EOF' || cat "$OUT/daemon/stream_summary.json"
 import json, sys
 s = json.load(open(sys.argv[1]))
@@ -68,6 +69,11 @@ def mm(key):
 print(f"daemon_demo.sh: {s['frames']} frames through scaped at {s['frames_per_second']:.2f} frames/s: "
       f"MPJPE {mm('mpjpe_mm')}, vertex error {mm('vertex_error_mm')}, "
       f"precision {s['precision']:.3f}, recall {s['recall']:.3f}")
+p = s.get("posture_invariant_shape")
+if p:
+    print(f"daemon_demo.sh: the session's posture-invariant shape of {p['frames']} frames: height "
+          f"{p['measurements']['height']:.3f} m (spread {1000 * p['spread']['height']:.1f} mm), made "
+          f"in {p['seconds']:.1f} s")
 EOF
 
 kill -TERM "$pid"

@@ -20,9 +20,10 @@ fi
 "$SCAPE" synth --generator procedural --subjects 1 --frames 4 --motion walk --overlays --overwrite \
   --out "$OUT/capture" > /dev/null
 # Fit it: the first frame from the silhouettes alone, the others tracked, one shared shape; per-frame
-# JSON lines, meshes, overlays, a BVH of the motion, and the accuracy against the ground truth.
+# JSON lines, meshes, overlays, a BVH of the motion, the accuracy against the ground truth, and the
+# sequence's posture-invariant shape in the T-pose with its measurements' spread over the frames.
 "$SCAPE" --log-level warn fit --model "$OUT/default.scape" --capture "$OUT/capture" \
-  --out "$OUT/fit" --overlays > "$OUT/fit_summary.json"
+  --out "$OUT/fit" --overlays --posture-invariant-shape 4 > "$OUT/fit_summary.json"
 python3 - "$OUT/fit/summary.json" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1]))
@@ -32,10 +33,17 @@ print("main_job.sh: fitted %d frames, %.1f s and %d evaluations per frame: preci
       % (s["frames"], s["seconds_per_frame"], s["evaluations_per_frame"], s["precision"],
          s["recall"], a.get("mpjpe_mm", float("nan")), a.get("vertex_error_mm", float("nan")),
          a.get("height_error_mm", float("nan"))))
+p = s["posture_invariant_shape"]
+print("main_job.sh: posture-invariant shape of %d frames: height %.3f m (spread %.1f mm), waist %.3f m "
+      "(spread %.1f mm); the frames' shapes differ from it by %.1f +- %.1f mm"
+      % (p["frames"], p["measurements"]["height"], 1000 * p["spread"]["height"],
+         p["measurements"]["waist_girth"], 1000 * p["spread"]["waist_girth"], p["variation_mm"],
+         p["variation_sd_mm"]))
 PY
 # The same capture through the daemon: scaped on a loopback port, streamed by scape-client, the
 # accuracy printed, overlays in $OUT/daemon/overlays, scaped stopped with SIGTERM.
 scripts/daemon_demo.sh "$BUILD_DIR" "$OUT"
 echo "main_job.sh: learned $OUT/default.scape (report $OUT/default_report.json);" \
   "wrote $OUT/body.ply, $OUT/body.png, a synthetic capture in $OUT/capture and its fit in" \
-  "$OUT/fit (frames.jsonl, meshes/, overlays/, motion.bvh) and through scaped in $OUT/daemon"
+  "$OUT/fit (frames.jsonl, meshes/, overlays/, motion.bvh, posture_invariant_shape.ply) and" \
+  "through scaped in $OUT/daemon"

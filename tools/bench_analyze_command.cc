@@ -15,8 +15,9 @@
 //   dressed subject (§4.4): a subject at rest under a loose layer (the waist and the arms pushed
 //     out along the normals), projected onto the varying-posture database's posture-invariant
 //     space (15 components) and rebuilt from the dressed body; height, arm length, leg length and
-//     waist girth against the undressed truth (the seed's Table 1), beside measuring the dressed
-//     body itself.
+//     waist girth against the undressed truth (the seed's Table 1: the first three in
+//     dressed_measurement_error_mm, the waist, under the loose layer, apart), beside measuring the
+//     dressed body itself.
 // Prints a summary and writes DIR/bench_analyze.json.
 
 #include <algorithm>
@@ -399,8 +400,10 @@ int RunBenchAnalyze(const BenchAnalyzeArgs& a) {
   std::vector<MakeHumanBody> rest_bodies(bodies.begin(), bodies.begin() + plan.varying_subjects);
   const JointRegressor jr = JointRegressor::Learn(rest_bodies, gen->TemplateBody());
   json dressed = json::array();
-  double dressed_sum = 0, dressed_direct_sum = 0;
-  int dressed_count = 0;
+  // Height, arm and leg length (the seed's Table 1 less the waist, which the loose layer covers),
+  // and the waist on its own.
+  double dressed_sum = 0, dressed_direct_sum = 0, waist_sum = 0, waist_direct_sum = 0;
+  int dressed_count = 0, waist_count = 0;
   for (int d = 0; d < plan.dressed_subjects; ++d) {
     std::mt19937_64 rng(a.seed * 104729 + 1000 + d);
     absl::StatusOr<MakeHumanBody> body = gen->MakeBody(gen->SampleSubject(rng));
@@ -427,9 +430,15 @@ int RunBenchAnalyze(const BenchAnalyzeArgs& a) {
       row[(*truth)[q].first] = {{"truth_m", (*truth)[q].second},
                                 {"estimate_m", (*est)[q].second},
                                 {"dressed_m", (*direct)[q].second}};
-      dressed_sum += e;
-      dressed_direct_sum += e_direct;
-      ++dressed_count;
+      if ((*truth)[q].first == "waist_girth") {
+        waist_sum += e;
+        waist_direct_sum += e_direct;
+        ++waist_count;
+      } else {
+        dressed_sum += e;
+        dressed_direct_sum += e_direct;
+        ++dressed_count;
+      }
     }
     row["vertex_error_mm"] = 1000 * AlignedMeanDistance(placed, body->vertices);
     row["dressed_vertex_error_mm"] = 1000 * AlignedMeanDistance(dressed_body, body->vertices);
@@ -468,6 +477,8 @@ int RunBenchAnalyze(const BenchAnalyzeArgs& a) {
       {"dressed_measurement_error_mm", 1000 * dressed_sum / std::max(dressed_count, 1)},
       {"dressed_direct_measurement_error_mm",
        1000 * dressed_direct_sum / std::max(dressed_count, 1)},
+      {"dressed_waist_error_mm", 1000 * waist_sum / std::max(waist_count, 1)},
+      {"dressed_direct_waist_error_mm", 1000 * waist_direct_sum / std::max(waist_count, 1)},
       {"dressed", dressed},
       {"analysis_meshes", m},
       {"analysis_seconds", analysis_seconds},
@@ -480,7 +491,8 @@ int RunBenchAnalyze(const BenchAnalyzeArgs& a) {
       "G(10): local %.2f mm  standard %.2f mm   S(10): local %.2f mm  standard %.2f mm\n"
       "repose %.2f mm (part by part %.2f mm; X in its own posture %.2f mm), %.2f s per "
       "reconstruction of %d vertices\n"
-      "dressed: measurement error %.1f mm (the dressed body itself %.1f mm)\n"
+      "dressed: height, arm and leg length %.1f mm off (the dressed body itself %.1f mm), waist "
+      "%.1f mm (%.1f mm)\n"
       "analysis of %d meshes %.1f s; whole benchmark %.1f s\n",
       out["posture_spread_ratio_local"].get<double>(),
       out["posture_spread_ratio_standard"].get<double>(), out["components_95_local"].get<int>(),
@@ -493,8 +505,9 @@ int RunBenchAnalyze(const BenchAnalyzeArgs& a) {
       out["repose_error_mm"].get<double>(), out["repose_part_error_mm"].get<double>(),
       out["repose_own_posture_mm"].get<double>(), out["reconstruction_seconds"].get<double>(), nv,
       out["dressed_measurement_error_mm"].get<double>(),
-      out["dressed_direct_measurement_error_mm"].get<double>(), m, analysis_seconds,
-      Seconds(t_start));
+      out["dressed_direct_measurement_error_mm"].get<double>(),
+      out["dressed_waist_error_mm"].get<double>(),
+      out["dressed_direct_waist_error_mm"].get<double>(), m, analysis_seconds, Seconds(t_start));
   std::cout << out.dump(2) << "\n";
   return 0;
 }

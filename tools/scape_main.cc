@@ -1,17 +1,21 @@
 // `scape`: the offline tool. Its subcommands, one file each (tools/command.h):
-//   scape tube-model --out M.scape        writes a tube test model (any mesh size)
-//   scape info --model M.scape            prints the model's sizes, skeleton and metadata as JSON
-//   scape synthesize --model M.scape ...  synthesizes one body, writes the mesh, prints JSON
-//   scape database --source S --out DIR   writes a procedural or MakeHuman body database
-//   scape learn --out M.scape ...         learns a SCAPE model from a database, writes a JSON
-//   report scape bench learn | eval | fit        benchmarks that print figures and write JSON scape
-//   preview --mesh F ... --out P.png  flat-shaded views of meshes, for looking at them scape synth
-//   [overlay] ...             synthetic captures scape fit | evaluate | register       fits of a
-//   capture folder, their accuracy, the floor scape capture import ...              a capture
-//   folder from a calibration and masks
+//   scape tube-model --out M.scape          a tube test model (any mesh size)
+//   scape info --model M.scape              the model's sizes, skeleton and metadata as JSON
+//   scape synthesize --model M.scape ...    one body: the mesh, and JSON
+//   scape database --source S --out DIR     a procedural or MakeHuman body database
+//   scape learn --out M.scape ...           a SCAPE model learned from a database, a JSON report
+//   scape bench learn | eval | fit | analyze  benchmarks that print figures and write JSON
+//   scape preview --mesh F ... --out P.png  flat-shaded views of meshes, for looking at them
+//   scape synth [overlay] ...               synthetic captures
+//   scape fit | evaluate | register         fits of a capture folder, their accuracy, the floor
+//   scape capture import ...                a capture folder from a calibration and masks
+//   scape analyze --database DB --out DIR   posture-invariant shape analysis of a database
+// Results go to stdout (JSON), the log to stderr.
+#include <memory>
 #include <string>
 #include <vector>
 
+#include <spdlog/sinks/stdout_color_sinks.h>
 #include <spdlog/spdlog.h>
 #include <CLI/CLI.hpp>
 
@@ -21,6 +25,9 @@ namespace scape::tools {
 namespace {
 
 int Main(int argc, char** argv) {
+  // The log on stderr, so that stdout holds only the JSON a command prints.
+  spdlog::set_default_logger(std::make_shared<spdlog::logger>(
+      "", std::make_shared<spdlog::sinks::stderr_color_sink_mt>()));
   CLI::App app{"scape: learn SCAPE body models, synthesize bodies and captures, fit and evaluate"};
   app.require_subcommand(1);
   std::string log_level = "info";

@@ -163,6 +163,9 @@ absl::StatusOr<ShapeSpaceQuality> MeasureQuality(const Eigen::MatrixXd& samples,
   const Eigen::MatrixXd shifted = samples.rowwise() - full_mean;
   const Eigen::MatrixXd raw_gram = shifted * shifted.transpose();
   const Eigen::RowVectorXd total = samples.colwise().sum();
+  // Each sample as a contiguous vector (a row of the column-major matrix is strided).
+  std::vector<Eigen::VectorXd> vectors(m);
+  for (int i = 0; i < m; ++i) vectors[i] = samples.row(i).transpose();
   std::vector<std::vector<double>> errors(k_max, std::vector<double>(m));
   const auto leave_out = [&](int j) {
     std::vector<int> rows;
@@ -192,7 +195,7 @@ absl::StatusOr<ShapeSpaceQuality> MeasureQuality(const Eigen::MatrixXd& samples,
       axes.col(k) -= u.col(k).sum() * mean;
       axes.col(k).normalize();
     }
-    const Eigen::VectorXd x = samples.row(j).transpose();
+    const Eigen::VectorXd& x = vectors[j];
     const Eigen::VectorXd coefficients = axes.transpose() * (x - mean);
     Eigen::VectorXd projection = mean;
     for (int k = 0; k < k_max; ++k) {
@@ -203,6 +206,7 @@ absl::StatusOr<ShapeSpaceQuality> MeasureQuality(const Eigen::MatrixXd& samples,
   ParallelFor(m, leave_out);
   for (int k = 0; k < k_max; ++k) finish(errors[k], std::sqrt(m - 1.0), &q.generalization, k);
   // Specificity: the random weights drawn in order, the nearest samples found on two threads.
+
   std::mt19937_64 rng(options.seed);
   std::uniform_real_distribution<double> uniform(-std::sqrt(3.0), std::sqrt(3.0));
   for (int k = 0; k < k_max; ++k) {
@@ -215,8 +219,7 @@ absl::StatusOr<ShapeSpaceQuality> MeasureQuality(const Eigen::MatrixXd& samples,
     ParallelFor(options.specificity_samples, [&](int r) {
       const Eigen::VectorXd shape = full->FromWeights(weights[r]);
       double best = std::numeric_limits<double>::infinity();
-      for (int i = 0; i < m; ++i)
-        best = std::min(best, distance(shape, samples.row(i).transpose()));
+      for (int i = 0; i < m; ++i) best = std::min(best, distance(shape, vectors[i]));
       nearest[r] = best;
     });
     finish(nearest, std::sqrt(static_cast<double>(options.specificity_samples)), &q.specificity, k);
