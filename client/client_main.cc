@@ -267,7 +267,9 @@ int RunStream(ScapeClient& client, const InputFlags& in, const FitFlags& fit,
   if (!write_error.ok()) return Fail(write_error);
   auto summary = (*writer)->Finish({{"capture", in.input.capture}, {"out", out.out.out}});
   if (!summary.ok()) return Fail(summary.status());
-  const double seconds = std::chrono::duration<double>(SteadyClock::now() - t0).count();
+  // The stream's wall time, without the daemon's making of the shape at the close.
+  const double seconds = std::chrono::duration<double>(SteadyClock::now() - t0).count() -
+                         (stats->shape ? stats->shape->seconds() : 0.0);
   (*summary)["wall_seconds"] = seconds;
   (*summary)["frames_per_second"] = seconds > 0 ? n / seconds : 0;
   (*summary)["servers"] = stats->servers;
