@@ -66,65 +66,78 @@ grpc::ServerUnaryReactor* HandleCloseSession(DaemonState* state,
                                              const v1::CloseSessionRequest* request,
                                              v1::CloseSessionResponse* response) {
   auto log = std::make_shared<CallLog>(state, "CloseSession", context);
-  if (Status s = Admit(state, context, false); !s.ok()) return Reply(context, *log, s);
+  const int shape_frames = request->posture_invariant_shape_frames();
+  if (Status s = Admit(state, context, shape_frames > 0); !s.ok()) return Reply(context, *log, s);
   if (absl::Status st = CheckId(request->session_id(), "session_id"); !st.ok())
     return Reply(context, *log, ToGrpcStatus(st));
-  const int shape_frames = request->posture_invariant_shape_frames();
   if (shape_frames < 0 || shape_frames > Session::kMaxShapeFrames)
     return Reply(context, *log,
                  Status(grpc::StatusCode::INVALID_ARGUMENT,
                         absl::StrCat("posture_invariant_shape_frames: ", shape_frames,
                                      " is outside [0, ", Session::kMaxShapeFrames, "]")));
-  if (shape_frames > 0) {
-    // Left open when there is nothing to make the shape from.
-    auto open = state->sessions.Find(request->session_id());
-    if (!open.ok()) return Reply(context, *log, ToGrpcStatus(open.status()));
-    if ((*open)->frames_fitted() == 0)
-      return Reply(context, *log,
-                   Status(grpc::StatusCode::FAILED_PRECONDITION,
-                          absl::StrCat("session ", request->session_id(),
-                                       " has fitted no frame: no posture-invariant shape")));
-  }
-  auto session = state->sessions.Close(request->session_id());
-  if (!session.ok()) return Reply(context, *log, ToGrpcStatus(session.status()));
-  response->set_frames_fitted((*session)->frames_fitted());
-  if (shape_frames == 0)
+  if (shape_frames == 0) {
+    auto session = state->sessions.Close(request->session_id());
+    if (!session.ok()) return Reply(context, *log, ToGrpcStatus(session.status()));
+    response->set_frames_fitted((*session)->frames_fitted());
     return Reply(context, *log, Status::OK, absl::StrCat("session=", request->session_id()));
-  // The shape takes a reconstruction per frame: off the call's thread.
+  }
+  // The shape first, from the open session, which is closed only once the shape is made.
+  auto open = state->sessions.Find(request->session_id());
+  if (!open.ok()) return Reply(context, *log, ToGrpcStatus(open.status()));
+  if ((*open)->frames_fitted() == 0)
+    return Reply(context, *log,
+                 Status(grpc::StatusCode::FAILED_PRECONDITION,
+                        absl::StrCat("session ", request->session_id(),
+                                     " has fitted no frame: no posture-invariant shape")));
+  // A reconstruction per frame, as heavy as a fit: in a fit slot, on the fitting executor.
+  bool slot = false;
+  if (Status s = TakeFitSlot(state, &slot); !s.ok()) return Reply(context, *log, s);
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  std::shared_ptr<Session> s = *session;
-  const bool posted = state->prep_executor->NewStrand()->Post([state, response, reactor, log, s,
-                                                               shape_frames] {
-    const auto t0 = std::chrono::steady_clock::now();
-    absl::StatusOr<SequenceShape> shape = s->PostureInvariantShape(shape_frames);
-    if (!shape.ok()) {
-      reactor->Finish(log->Done(ToGrpcStatus(shape.status())));
-      return;
-    }
-    v1::SequenceShape* out = response->mutable_posture_invariant_shape();
-    out->set_frames(shape->frames);
-    if (shape->measured) {
-      for (const auto& [name, v] : MeasurementList(shape->measurements)) {
-        v1::Measurement* m = out->add_measurements();
-        m->set_name(name);
-        m->set_value(v);
-      }
-      for (const auto& [name, v] : MeasurementList(shape->spread)) {
-        v1::Measurement* m = out->add_spread();
-        m->set_name(name);
-        m->set_value(v);
-      }
-    }
-    out->set_variation_mm(shape->variation_mm);
-    out->set_variation_sd_mm(shape->variation_sd_mm);
-    out->mutable_vertices()->Reserve(static_cast<int>(shape->vertices.size()));
-    for (Eigen::Index v = 0; v < shape->vertices.rows(); ++v)
-      for (int k = 0; k < 3; ++k) out->add_vertices(static_cast<float>(shape->vertices(v, k)));
-    out->set_seconds(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
-    reactor->Finish(
-        log->Done(Status::OK, absl::StrCat("session=", s->id(), " shape_frames=", shape->frames)));
-  });
-  if (!posted) reactor->Finish(log->Done(ShuttingDown()));
+  std::shared_ptr<Session> s = *open;
+  const bool posted =
+      state->fit_executor->NewStrand()->Post([state, response, reactor, log, s, shape_frames] {
+        const auto t0 = std::chrono::steady_clock::now();
+        absl::StatusOr<SequenceShape> shape = s->PostureInvariantShape(shape_frames);
+        const double seconds =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        state->slots.Release();
+        if (!shape.ok()) {
+          reactor->Finish(log->Done(ToGrpcStatus(shape.status())));
+          return;
+        }
+        auto closed = state->sessions.Close(s->id());
+        if (!closed.ok()) {
+          reactor->Finish(log->Done(ToGrpcStatus(closed.status())));
+          return;
+        }
+        response->set_frames_fitted(s->frames_fitted());
+        v1::SequenceShape* out = response->mutable_posture_invariant_shape();
+        out->set_frames(shape->frames);
+        if (shape->measured) {
+          for (const auto& [name, v] : MeasurementList(shape->measurements)) {
+            v1::Measurement* m = out->add_measurements();
+            m->set_name(name);
+            m->set_value(v);
+          }
+          for (const auto& [name, v] : MeasurementList(shape->spread)) {
+            v1::Measurement* m = out->add_spread();
+            m->set_name(name);
+            m->set_value(v);
+          }
+        }
+        out->set_variation_mm(shape->variation_mm);
+        out->set_variation_sd_mm(shape->variation_sd_mm);
+        out->mutable_vertices()->Reserve(static_cast<int>(shape->vertices.size()));
+        for (Eigen::Index v = 0; v < shape->vertices.rows(); ++v)
+          for (int k = 0; k < 3; ++k) out->add_vertices(static_cast<float>(shape->vertices(v, k)));
+        out->set_seconds(seconds);
+        reactor->Finish(log->Done(
+            Status::OK, absl::StrCat("session=", s->id(), " shape_frames=", shape->frames)));
+      });
+  if (!posted) {
+    state->slots.Release();
+    reactor->Finish(log->Done(ShuttingDown()));
+  }
   return reactor;
 }
 

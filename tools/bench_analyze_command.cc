@@ -21,7 +21,6 @@
 // Prints a summary and writes DIR/bench_analyze.json.
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -31,7 +30,6 @@
 #include <mutex>
 #include <random>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include <nlohmann/json.hpp>
@@ -44,6 +42,7 @@
 #include "core/geometry/mesh_preview.h"
 #include "core/measure/measurements.h"
 #include "core/util/log.h"
+#include "core/util/parallel_for.h"
 #include "tools/analysis_report.h"
 #include "tools/command.h"
 
@@ -80,22 +79,15 @@ double AlignedMeanDistance(const Vertices& a, const Vertices& b) {
 }
 
 // Runs f(i) for i in [0, n) on two threads; the first error wins.
-absl::Status ParallelFor(int n, const std::function<absl::Status(int)>& f) {
-  std::atomic<int> next{0};
+absl::Status ParallelForStatus(int n, const std::function<absl::Status(int)>& f) {
   std::mutex mu;
   absl::Status first;
-  const auto work = [&] {
-    for (int i; (i = next++) < n;) {
-      absl::Status s = f(i);
-      if (!s.ok()) {
-        std::lock_guard<std::mutex> lock(mu);
-        if (first.ok()) first = s;
-      }
-    }
-  };
-  std::thread other(work);
-  work();
-  other.join();
+  ParallelFor(n, 2, [&](int i) {
+    absl::Status s = f(i);
+    if (s.ok()) return;
+    std::lock_guard<std::mutex> lock(mu);
+    if (first.ok()) first = s;
+  });
   return first;
 }
 
@@ -235,7 +227,7 @@ int RunBenchAnalyze(const BenchAnalyzeArgs& a) {
   std::vector<std::vector<Vertices>> posed(plan.varying_subjects);
   std::vector<Vertices> standard_posture(plan.standard_subjects);
   const Clock::time_point t_gen = Clock::now();
-  absl::Status gs = ParallelFor(subjects, [&](int s) -> absl::Status {
+  absl::Status gs = ParallelForStatus(subjects, [&](int s) -> absl::Status {
     std::mt19937_64 rng(a.seed * 1000003 + s);
     absl::StatusOr<MakeHumanBody> body = gen->MakeBody(gen->SampleSubject(rng));
     if (!body.ok()) return body.status();
@@ -308,12 +300,12 @@ int RunBenchAnalyze(const BenchAnalyzeArgs& a) {
       for (int v = 0; v < nv; ++v)
         if (vertex_part[v] == p) members.push_back(v);
       if (members.size() < 3) continue;
-      Vertices a(members.size(), 3), b(members.size(), 3);
+      Vertices got(members.size(), 3), want(members.size(), 3);
       for (size_t k = 0; k < members.size(); ++k) {
-        a.row(k) = r->vertices.row(members[k]);
-        b.row(k) = bodies[x].vertices.row(members[k]);
+        got.row(k) = r->vertices.row(members[k]);
+        want.row(k) = bodies[x].vertices.row(members[k]);
       }
-      part_sum += AlignedMeanDistance(a, b);
+      part_sum += AlignedMeanDistance(got, want);
       ++part_count;
     }
     repose_part[pr] = part_sum / std::max(part_count, 1);
@@ -352,7 +344,7 @@ int RunBenchAnalyze(const BenchAnalyzeArgs& a) {
   constexpr int kK = 10;
   const int k = std::min(kK, av->local.NumComponents());
   std::vector<double> g_local(plan.generalization_meshes), s_local(plan.specificity_shapes);
-  absl::Status qs = ParallelFor(plan.generalization_meshes, [&](int t) -> absl::Status {
+  absl::Status qs = ParallelForStatus(plan.generalization_meshes, [&](int t) -> absl::Status {
     const int i = t * m / plan.generalization_meshes;
     Eigen::MatrixXd others(m - 1, av->features.local.cols());
     for (int r = 0, o = 0; r < m; ++r)
@@ -369,7 +361,7 @@ int RunBenchAnalyze(const BenchAnalyzeArgs& a) {
     return absl::OkStatus();
   });
   if (!qs.ok()) return Fail(qs);
-  qs = ParallelFor(plan.specificity_shapes, [&](int t) -> absl::Status {
+  qs = ParallelForStatus(plan.specificity_shapes, [&](int t) -> absl::Status {
     std::mt19937_64 rng(a.seed * 7919 + t);
     std::uniform_real_distribution<double> u(-std::sqrt(3.0), std::sqrt(3.0));
     Eigen::VectorXd w(k);

@@ -139,26 +139,35 @@ absl::StatusOr<Fitted> FitCapture(std::shared_ptr<const ScapeModel> model, const
   }
   json e = extra;
   if (search.shape_frames > 0 && !writer->frames().empty()) {
-    std::vector<BodyParams> params;
-    for (const FrameFitResult& f : writer->frames()) params.push_back(f.params);
-    SequenceShapeOptions so;
-    so.max_frames = search.shape_frames;
-    SCAPE_ASSIGN_OR_RETURN(auto synth, Synthesizer::Create(model));
+    // A shape that cannot be made leaves the fit whole: its error goes into the summary.
     const auto t0 = std::chrono::steady_clock::now();
-    SCAPE_ASSIGN_OR_RETURN(const SequenceShape shape,
-                           PostureInvariantSequenceShape(*synth, params, so));
-    e["posture_invariant_shape"] = SequenceShapeJson(shape);
-    e["posture_invariant_shape"]["seconds"] =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    spdlog::info(
-        "posture-invariant shape of {} frames: height {:.3f} m (sd {:.1f} mm), shape "
-        "variation {:.1f} +- {:.1f} mm",
-        shape.frames, shape.measurements.height, 1000 * shape.spread.height, shape.variation_mm,
-        shape.variation_sd_mm);
-    if (!out.empty()) {
-      const std::string path = (fs::path(out) / "posture_invariant_shape.ply").string();
-      SCAPE_RETURN_IF_ERROR(WriteMesh(path, {shape.vertices, model->template_mesh.faces}));
-      e["posture_invariant_shape"]["mesh"] = "posture_invariant_shape.ply";
+    const auto made = [&]() -> absl::StatusOr<SequenceShape> {
+      std::vector<BodyParams> params;
+      for (const FrameFitResult& f : writer->frames()) params.push_back(f.params);
+      SequenceShapeOptions so;
+      so.max_frames = search.shape_frames;
+      SCAPE_ASSIGN_OR_RETURN(auto synth, Synthesizer::Create(model));
+      return PostureInvariantSequenceShape(*synth, params, so);
+    }();
+    absl::Status written = made.status();
+    if (made.ok()) {
+      e["posture_invariant_shape"] = SequenceShapeJson(*made);
+      e["posture_invariant_shape"]["seconds"] =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      spdlog::info(
+          "posture-invariant shape of {} frames: height {:.3f} m (sd {:.1f} mm), shape "
+          "variation {:.1f} +- {:.1f} mm",
+          made->frames, made->measurements.height, 1000 * made->spread.height, made->variation_mm,
+          made->variation_sd_mm);
+      if (!out.empty()) {
+        const std::string path = (fs::path(out) / "posture_invariant_shape.ply").string();
+        written = WriteMesh(path, {made->vertices, model->template_mesh.faces});
+        if (written.ok()) e["posture_invariant_shape"]["mesh"] = "posture_invariant_shape.ply";
+      }
+    }
+    if (!written.ok()) {
+      spdlog::warn("no posture-invariant shape: {}", std::string(written.message()));
+      e["posture_invariant_shape_error"] = std::string(written.message());
     }
   }
   Fitted result;

@@ -40,7 +40,9 @@ struct SearchArgs : FitFlags {
   std::string renderer = "cpu";
   std::string start;  // a JSON line (frames.jsonl) the first frame starts from
   // The sequence's posture-invariant shape (core/measure/sequence_shape.h) from this many of its
-  // frames (0: none): in the summary and, with an output folder, as posture_invariant_shape.ply.
+  // frames (0: none): in the summary and, with an output folder, as posture_invariant_shape.ply;
+  // when it cannot be made, the fit is kept and the summary says why
+  // (posture_invariant_shape_error).
   int shape_frames = 0;
 
   // The fit flags (all of them), then --cold, --renderer, --fps, --start and

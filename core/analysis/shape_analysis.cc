@@ -1,16 +1,16 @@
 #include "core/analysis/shape_analysis.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <map>
-#include <thread>
+#include <numbers>
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 
 #include "absl/strings/str_cat.h"
 #include "core/geometry/mesh_ops.h"
+#include "core/util/parallel_for.h"
 
 namespace scape {
 
@@ -56,28 +56,21 @@ absl::StatusOr<ShapeFeatures> ComputeShapeFeatures(const LaplaceTopology& topolo
   out.standard.resize(m, 3 * n);
   out.scales.resize(m);
   std::vector<absl::Status> status(m);
-  std::atomic<int> next{0};
-  const auto work = [&] {
-    for (int i; (i = next++) < m;) {
-      absl::StatusOr<LocalOffsets> omega = LocalCoordinates(topology, meshes[i]);
-      if (!omega.ok()) {
-        status[i] = omega.status();
-        continue;
-      }
-      absl::StatusOr<MeanGeodesic> scale =
-          MeanGeodesicDistance({meshes[i], topology.faces}, options.scale_sources, options.seed);
-      if (!scale.ok()) {
-        status[i] = scale.status();
-        continue;
-      }
-      out.scales[i] = *scale;
-      out.local.row(i) = LocalFeature(*omega, scale->mean).transpose();
+  ParallelFor(m, options.threads, [&](int i) {
+    absl::StatusOr<LocalOffsets> omega = LocalCoordinates(topology, meshes[i]);
+    if (!omega.ok()) {
+      status[i] = omega.status();
+      return;
     }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < std::min(options.threads, m); ++t) pool.emplace_back(work);
-  work();
-  for (std::thread& t : pool) t.join();
+    absl::StatusOr<MeanGeodesic> scale =
+        MeanGeodesicDistance({meshes[i], topology.faces}, options.scale_sources, options.seed);
+    if (!scale.ok()) {
+      status[i] = scale.status();
+      return;
+    }
+    out.scales[i] = *scale;
+    out.local.row(i) = LocalFeature(*omega, scale->mean).transpose();
+  });
   for (int i = 0; i < m; ++i)
     if (!status[i].ok())
       return absl::InvalidArgumentError(absl::StrCat(name(i), ": ", status[i].message()));
@@ -152,8 +145,10 @@ std::vector<double> PostureChangeDeg(const Vertices& a, const Vertices& b,
     if (vertex_part[v] >= 0 && vertex_part[v] < parts)
       members[vertex_part[v]].push_back(static_cast<int>(v));
   std::vector<Eigen::Matrix3d> rotation(parts, Eigen::Matrix3d::Identity());
+  std::vector<bool> valid(parts, false);
   for (int p = 0; p < parts; ++p) {
     if (members[p].size() < 3) continue;
+    valid[p] = true;
     Vertices pa(members[p].size(), 3), pb(members[p].size(), 3);
     for (size_t k = 0; k < members[p].size(); ++k) {
       pa.row(k) = a.row(members[p][k]);
@@ -163,9 +158,9 @@ std::vector<double> PostureChangeDeg(const Vertices& a, const Vertices& b,
   }
   std::vector<double> deg(parts, 0.0);
   for (int p = 0; p < parts; ++p)
-    if (parent[p] >= 0)
-      deg[p] =
-          Eigen::AngleAxisd(rotation[p] * rotation[parent[p]].transpose()).angle() * 180.0 / M_PI;
+    if (parent[p] >= 0 && valid[p] && valid[parent[p]])
+      deg[p] = Eigen::AngleAxisd(rotation[p] * rotation[parent[p]].transpose()).angle() * 180.0 /
+               std::numbers::pi;
   return deg;
 }
 
@@ -183,13 +178,17 @@ absl::StatusOr<SubjectShape> PostureInvariantShape(const LaplaceTopology& topolo
     absl::StatusOr<LocalOffsets> omega = LocalCoordinates(topology, meshes[i]);
     if (!omega.ok())
       return absl::InvalidArgumentError(absl::StrCat("mesh ", i, ": ", omega.status().message()));
-    absl::StatusOr<MeanGeodesic> scale = MeanGeodesicDistance(
-        {meshes[i], topology.faces}, options.scale_sources, options.scale_seed);
-    if (!scale.ok())
-      return absl::InvalidArgumentError(absl::StrCat("mesh ", i, ": ", scale.status().message()));
+    double scale = 0;
+    if (rescale) {
+      absl::StatusOr<MeanGeodesic> g = MeanGeodesicDistance(
+          {meshes[i], topology.faces}, options.scale_sources, options.scale_seed);
+      if (!g.ok())
+        return absl::InvalidArgumentError(absl::StrCat("mesh ", i, ": ", g.status().message()));
+      scale = g->mean;
+    }
     mean += *omega;
     omegas.push_back(*std::move(omega));
-    scales.push_back(scale->mean);
+    scales.push_back(scale);
   }
   mean /= static_cast<double>(meshes.size());
   SubjectShape out;

@@ -56,7 +56,7 @@ absl::StatusOr<ShapeFeatures> ComputeShapeFeatures(const LaplaceTopology& topolo
 
 // Within- over between-subject variance of the first k normalized weights of `space`: rows of
 // `features` belong to subjects subject[i] (each subject with at least two rows, at least two
-// subjects). Within: the mean over subjects of the squared distance of a row's weights to its
+// subjects). Within: the mean over all rows of the squared distance of a row's weights to its
 // subject's mean weights; between: the mean squared distance of the subjects' mean weights to
 // their mean. 0 when every subject's rows agree; large when the weights follow posture.
 absl::StatusOr<double> PostureSpreadRatio(const ShapeSpace& space, const Eigen::MatrixXd& features,
@@ -68,7 +68,8 @@ int ComponentsFor(const QualityCurve& compactness, double fraction);
 
 // Each part's rotation relative to its parent part between two meshes of one correspondence, in
 // degrees: per part p with a parent (parent[p] >= 0), the angle of R_p · R_parent⁻¹, R the best
-// rotation of the part's vertices (vertex_part) of `a` onto `b`. One entry per part, 0 for roots.
+// rotation of the part's vertices (vertex_part) of `a` onto `b`. One entry per part; 0 for roots
+// and where the part or its parent holds fewer than 3 vertices.
 std::vector<double> PostureChangeDeg(const Vertices& a, const Vertices& b,
                                      const std::vector<int>& vertex_part,
                                      const std::vector<int>& parent);

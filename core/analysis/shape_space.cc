@@ -1,17 +1,16 @@
 #include "core/analysis/shape_space.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <limits>
 #include <random>
-#include <thread>
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 
 #include "absl/strings/str_cat.h"
 #include "core/geometry/mesh_ops.h"
+#include "core/util/parallel_for.h"
 
 namespace scape {
 namespace {
@@ -39,17 +38,6 @@ ShapeSpace FromGram(const Eigen::MatrixXd& centred, const Eigen::MatrixXd& gram,
 }
 
 Eigen::VectorXd RowMean(const Eigen::MatrixXd& x) { return x.colwise().mean().transpose(); }
-
-// f(i) for i in [0, n) on two threads.
-void ParallelFor(int n, const std::function<void(int)>& f) {
-  std::atomic<int> next{0};
-  const auto work = [&] {
-    for (int i; (i = next++) < n;) f(i);
-  };
-  std::thread other(work);
-  work();
-  other.join();
-}
 
 }  // namespace
 
@@ -126,9 +114,9 @@ absl::StatusOr<ShapeSpaceQuality> MeasureQuality(const Eigen::MatrixXd& samples,
   if (m < 3)
     return absl::InvalidArgumentError(
         absl::StrCat("shape space quality: needs at least 3 samples, got ", m));
-  if (options.max_components < 1 || options.specificity_samples < 1)
+  if (options.max_components < 1 || options.specificity_samples < 1 || options.threads < 1)
     return absl::InvalidArgumentError(
-        "shape space quality: max_components and specificity_samples must be >= 1");
+        "shape space quality: max_components, specificity_samples and threads must be >= 1");
   const int k_max = std::min(options.max_components, m - 2);
   auto full = LearnShapeSpace(samples, k_max);
   if (!full.ok()) return full.status();
@@ -156,8 +144,7 @@ absl::StatusOr<ShapeSpaceQuality> MeasureQuality(const Eigen::MatrixXd& samples,
     q.compactness.standard_error[k] = std::sqrt(2.0 / m) * q.compactness.value[k];
   }
   // Generalization: one Gram matrix, re-centred for each left-out sample; the left-out space's
-  // axes from the samples' products with its eigenvectors (no copy of the other samples). The
-  // samples are split over two threads.
+  // axes from the samples' products with its eigenvectors (no copy of the other samples).
   // Centred on the full mean first, to keep the Gram matrix's digits; re-centring is exact.
   const Eigen::RowVectorXd full_mean = samples.colwise().mean();
   const Eigen::MatrixXd shifted = samples.rowwise() - full_mean;
@@ -203,9 +190,9 @@ absl::StatusOr<ShapeSpaceQuality> MeasureQuality(const Eigen::MatrixXd& samples,
       errors[k][j] = distance(x, projection);
     }
   };
-  ParallelFor(m, leave_out);
+  ParallelFor(m, options.threads, leave_out);
   for (int k = 0; k < k_max; ++k) finish(errors[k], std::sqrt(m - 1.0), &q.generalization, k);
-  // Specificity: the random weights drawn in order, the nearest samples found on two threads.
+  // Specificity: the random weights drawn in order (the same for any number of threads).
 
   std::mt19937_64 rng(options.seed);
   std::uniform_real_distribution<double> uniform(-std::sqrt(3.0), std::sqrt(3.0));
@@ -216,7 +203,7 @@ absl::StatusOr<ShapeSpaceQuality> MeasureQuality(const Eigen::MatrixXd& samples,
       for (int i = 0; i <= k; ++i) w[i] = uniform(rng);
     }
     std::vector<double> nearest(options.specificity_samples);
-    ParallelFor(options.specificity_samples, [&](int r) {
+    ParallelFor(options.specificity_samples, options.threads, [&](int r) {
       const Eigen::VectorXd shape = full->FromWeights(weights[r]);
       double best = std::numeric_limits<double>::infinity();
       for (int i = 0; i < m; ++i) best = std::min(best, distance(shape, vectors[i]));

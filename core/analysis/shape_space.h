@@ -74,9 +74,9 @@ struct QualityOptions {
   int max_components = 20;        // K, >= 1 (capped at m − 2, what a left-out space can hold)
   int specificity_samples = 200;  // random shapes per k, >= 1
   uint64_t seed = 1;
+  int threads = 2;  // >= 1; `distance` is called from all of them
 };
-// The three measures of the rows of `samples` (m >= 3) for k = 1 … K, on two threads (`distance`
-// is called from both).
+// The three measures of the rows of `samples` (m >= 3) for k = 1 … K.
 absl::StatusOr<ShapeSpaceQuality> MeasureQuality(const Eigen::MatrixXd& samples,
                                                  const ShapeDistance& distance,
                                                  const QualityOptions& options = {});

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
+#include <string>
 
 #include "absl/strings/str_cat.h"
 #include "core/analysis/local_coordinates.h"
@@ -85,23 +87,23 @@ absl::StatusOr<SequenceShape> PostureInvariantSequenceShape(const Synthesizer& s
     variation.push_back(
         1000 * (AlignedOnto(one.vertices, out.vertices) - out.vertices).rowwise().norm().mean());
   }
-  // Standard deviations of each measurement over the frames, in MeasurementList's order.
+  // Standard deviations of each measurement over the frames, by name.
   const std::vector<std::pair<std::string, double>> names = MeasurementList(out.measurements);
-  std::vector<double> sd(names.size(), 0.0);
+  std::map<std::string, double> sd;
   for (size_t q = 0; q < names.size(); ++q) {
     double mean = 0, sq = 0;
     for (const auto& e : each) mean += e[q].second / each.size();
     for (const auto& e : each) sq += (e[q].second - mean) * (e[q].second - mean);
-    sd[q] = each.size() > 1 ? std::sqrt(sq / (each.size() - 1)) : 0.0;
+    sd[names[q].first] = each.size() > 1 ? std::sqrt(sq / (each.size() - 1)) : 0.0;
   }
   BodyMeasurements& s = out.spread;
-  s.height = sd[0];
-  s.arm_span = sd[1];
-  s.leg_length = sd[2];
-  s.chest_girth = sd[3];
-  s.waist_girth = sd[4];
-  s.hip_girth = sd[5];
-  s.volume = sd[6];
+  s.height = sd.at("height");
+  s.arm_span = sd.at("arm_span");
+  s.leg_length = sd.at("leg_length");
+  s.chest_girth = sd.at("chest_girth");
+  s.waist_girth = sd.at("waist_girth");
+  s.hip_girth = sd.at("hip_girth");
+  s.volume = sd.at("volume");
   double mean = 0, sq = 0;
   for (const double x : variation) mean += x / variation.size();
   for (const double x : variation) sq += (x - mean) * (x - mean);
