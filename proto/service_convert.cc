@@ -49,6 +49,16 @@ void Append(const Eigen::Ref<const Eigen::VectorXd>& v, Repeated* out) {
   for (int i = 0; i < v.size(); ++i) out->Add(v[i]);
 }
 
+// Appends (name, value) measurements to a repeated Measurement field.
+void AddMeasurements(const std::vector<std::pair<std::string, double>>& list,
+                     google::protobuf::RepeatedPtrField<v1::Measurement>* out) {
+  for (const auto& [name, value] : list) {
+    v1::Measurement* m = out->Add();
+    m->set_name(name);
+    m->set_value(value);
+  }
+}
+
 }  // namespace
 
 absl::StatusOr<CameraRig> RigFromProto(const v1::Rig& rig, const std::string& field,
@@ -298,6 +308,19 @@ void FitOptionsToProto(const SequenceFitOptions& o, v1::FitOptions* out) {
   out->set_cold_restarts(o.cold_restarts);
 }
 
+void SequenceShapeToProto(const SequenceShape& shape, v1::SequenceShape* out) {
+  out->set_frames(shape.frames);
+  if (shape.measured) {
+    AddMeasurements(MeasurementList(shape.measurements), out->mutable_measurements());
+    AddMeasurements(MeasurementList(shape.spread), out->mutable_spread());
+  }
+  out->set_variation_mm(shape.variation_mm);
+  out->set_variation_sd_mm(shape.variation_sd_mm);
+  out->mutable_vertices()->Reserve(static_cast<int>(shape.vertices.size()));
+  for (Eigen::Index v = 0; v < shape.vertices.rows(); ++v)
+    for (int k = 0; k < 3; ++k) out->add_vertices(static_cast<float>(shape.vertices(v, k)));
+}
+
 void FrameFitToProto(const FrameFitResult& fit, v1::FrameResult* out) {
   out->set_index(fit.frame);
   out->set_timestamp_s(fit.timestamp_s);
@@ -309,11 +332,7 @@ void FrameFitToProto(const FrameFitResult& fit, v1::FrameResult* out) {
     j->set_y(p.y());
     j->set_z(p.z());
   }
-  for (const auto& [name, value] : fit.measurements) {
-    v1::Measurement* m = out->add_measurements();
-    m->set_name(name);
-    m->set_value(value);
-  }
+  AddMeasurements(fit.measurements, out->mutable_measurements());
   for (size_t v = 0; v < fit.per_view.size(); ++v) {
     v1::ViewScore* s = out->add_views();
     s->set_camera(v < fit.views.size() ? fit.views[v] : "");

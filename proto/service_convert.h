@@ -13,6 +13,7 @@
 #include "core/body/scape_model.h"
 #include "core/camera/camera.h"
 #include "core/fit/sequence_fitter.h"
+#include "core/measure/sequence_shape.h"
 #include "scape/v1/fitting_service.pb.h"
 
 namespace scape {
@@ -54,6 +55,10 @@ absl::StatusOr<SequenceFitOptions> FitOptionsFromProto(const v1::FitOptions& opt
                                                        const std::string& field);
 // The options in force as a message (every field set); return_* are left as they are in `out`.
 void FitOptionsToProto(const SequenceFitOptions& options, v1::FitOptions* out);
+
+// A sequence's posture-invariant shape as a message (measurements and spread only when measured;
+// `seconds` is left as it is in `out`).
+void SequenceShapeToProto(const SequenceShape& shape, v1::SequenceShape* out);
 
 // One frame's fit as a result message (without vertices and silhouettes).
 void FrameFitToProto(const FrameFitResult& fit, v1::FrameResult* out);

@@ -112,24 +112,7 @@ grpc::ServerUnaryReactor* HandleCloseSession(DaemonState* state,
         }
         response->set_frames_fitted(s->frames_fitted());
         v1::SequenceShape* out = response->mutable_posture_invariant_shape();
-        out->set_frames(shape->frames);
-        if (shape->measured) {
-          for (const auto& [name, v] : MeasurementList(shape->measurements)) {
-            v1::Measurement* m = out->add_measurements();
-            m->set_name(name);
-            m->set_value(v);
-          }
-          for (const auto& [name, v] : MeasurementList(shape->spread)) {
-            v1::Measurement* m = out->add_spread();
-            m->set_name(name);
-            m->set_value(v);
-          }
-        }
-        out->set_variation_mm(shape->variation_mm);
-        out->set_variation_sd_mm(shape->variation_sd_mm);
-        out->mutable_vertices()->Reserve(static_cast<int>(shape->vertices.size()));
-        for (Eigen::Index v = 0; v < shape->vertices.rows(); ++v)
-          for (int k = 0; k < 3; ++k) out->add_vertices(static_cast<float>(shape->vertices(v, k)));
+        SequenceShapeToProto(*shape, out);
         out->set_seconds(seconds);
         reactor->Finish(log->Done(
             Status::OK, absl::StrCat("session=", s->id(), " shape_frames=", shape->frames)));

@@ -72,10 +72,7 @@ struct Plan {
 // The mean distance (metres) of `a`'s vertices to `b`'s after the rigid motion that best maps
 // `a` onto `b`.
 double AlignedMeanDistance(const Vertices& a, const Vertices& b) {
-  const Rigid3d b_from_a = RigidAlignment(a, b);
-  const Vertices moved =
-      (a * b_from_a.rotation.transpose()).rowwise() + b_from_a.translation.transpose();
-  return (moved - b).rowwise().norm().mean();
+  return (AlignedOnto(a, b) - b).rowwise().norm().mean();
 }
 
 // Runs f(i) for i in [0, n) on two threads; the first error wins.
@@ -273,6 +270,14 @@ int RunBenchAnalyze(const BenchAnalyzeArgs& a) {
   ReconstructOptions ro;
   ro.lbfgs_iterations = 50;
   ro.scale_seed = a.seed;
+  // Each part's vertices (parts of at least 3).
+  std::vector<std::vector<int>> part_members;
+  for (int p = 0; p < kNumHumanParts; ++p) {
+    std::vector<int> members;
+    for (int v = 0; v < nv; ++v)
+      if (vertex_part[v] == p) members.push_back(v);
+    if (members.size() >= 3) part_members.push_back(std::move(members));
+  }
   // Repose (§4.1), one pair at a time so that the time is one reconstruction's.
   std::vector<double> repose(plan.repose_pairs), repose_posture(plan.repose_pairs),
       repose_part(plan.repose_pairs), repose_seconds(plan.repose_pairs);
@@ -294,26 +299,13 @@ int RunBenchAnalyze(const BenchAnalyzeArgs& a) {
     repose_posture[pr] = AlignedMeanDistance(x_posed, bodies[x].vertices);
     // Part by part, each aligned on its own: the shape without the limbs' placement.
     double part_sum = 0;
-    int part_count = 0;
-    for (int p = 0; p < kNumHumanParts; ++p) {
-      std::vector<int> members;
-      for (int v = 0; v < nv; ++v)
-        if (vertex_part[v] == p) members.push_back(v);
-      if (members.size() < 3) continue;
-      Vertices got(members.size(), 3), want(members.size(), 3);
-      for (size_t k = 0; k < members.size(); ++k) {
-        got.row(k) = r->vertices.row(members[k]);
-        want.row(k) = bodies[x].vertices.row(members[k]);
-      }
-      part_sum += AlignedMeanDistance(got, want);
-      ++part_count;
-    }
-    repose_part[pr] = part_sum / std::max(part_count, 1);
+    for (const std::vector<int>& members : part_members)
+      part_sum += AlignedMeanDistance(r->vertices(members, Eigen::all),
+                                      bodies[x].vertices(members, Eigen::all));
+    repose_part[pr] = part_sum / std::max<size_t>(part_members.size(), 1);
     if (pr == 0) {
       // X in its posture, T, the reconstruction and X at rest, from the front and the side.
-      const Rigid3d onto = RigidAlignment(r->vertices, bodies[x].vertices);
-      const Vertices placed =
-          (r->vertices * onto.rotation.transpose()).rowwise() + onto.translation.transpose();
+      const Vertices placed = AlignedOnto(r->vertices, bodies[x].vertices);
       PreviewOptions po;
       po.view_width = 200;
       po.view_height = 300;
@@ -407,9 +399,7 @@ int RunBenchAnalyze(const BenchAnalyzeArgs& a) {
         ProjectOntoSpace(av->local, av->topology, dressed_body, 15, dressed_body, o);
     if (!estimate.ok()) return Fail(estimate.status());
     // The estimate stands where the dressed body stood (the reconstruction is free to move).
-    const Rigid3d onto = RigidAlignment(*estimate, dressed_body);
-    const Vertices placed =
-        (*estimate * onto.rotation.transpose()).rowwise() + onto.translation.transpose();
+    const Vertices placed = AlignedOnto(*estimate, dressed_body);
     auto truth = Table1(body->vertices, templ, skeleton, jr);
     auto est = Table1(placed, templ, skeleton, jr);
     auto direct = Table1(dressed_body, templ, skeleton, jr);

@@ -149,12 +149,7 @@ std::vector<double> PostureChangeDeg(const Vertices& a, const Vertices& b,
   for (int p = 0; p < parts; ++p) {
     if (members[p].size() < 3) continue;
     valid[p] = true;
-    Vertices pa(members[p].size(), 3), pb(members[p].size(), 3);
-    for (size_t k = 0; k < members[p].size(); ++k) {
-      pa.row(k) = a.row(members[p][k]);
-      pb.row(k) = b.row(members[p][k]);
-    }
-    rotation[p] = RigidAlignment(pa, pb).rotation;
+    rotation[p] = RigidAlignment(a(members[p], Eigen::all), b(members[p], Eigen::all)).rotation;
   }
   std::vector<double> deg(parts, 0.0);
   for (int p = 0; p < parts; ++p)

@@ -81,9 +81,7 @@ absl::StatusOr<std::vector<Vertices>> GeneralizedProcrustes(const std::vector<Ve
   Vertices mean = meshes[0];
   for (int it = 0; it < iterations; ++it) {
     for (size_t i = 0; i < meshes.size(); ++i) {
-      const Rigid3d mean_from_mesh = RigidAlignment(meshes[i], mean);
-      aligned[i] = (meshes[i] * mean_from_mesh.rotation.transpose()).rowwise() +
-                   mean_from_mesh.translation.transpose();
+      aligned[i] = AlignedOnto(meshes[i], mean);
     }
     Vertices next = Vertices::Zero(mean.rows(), 3);
     for (const Vertices& a : aligned) next += a;
@@ -117,9 +115,15 @@ absl::StatusOr<ShapeSpaceQuality> MeasureQuality(const Eigen::MatrixXd& samples,
   if (options.max_components < 1 || options.specificity_samples < 1 || options.threads < 1)
     return absl::InvalidArgumentError(
         "shape space quality: max_components, specificity_samples and threads must be >= 1");
+  if (!samples.allFinite())
+    return absl::InvalidArgumentError("shape space quality: a sample has a non-finite entry");
   const int k_max = std::min(options.max_components, m - 2);
-  auto full = LearnShapeSpace(samples, k_max);
-  if (!full.ok()) return full.status();
+  // One Gram matrix for the space of all samples and every left-out one; centred on the full mean,
+  // to keep its digits (re-centring the left-out ones is exact).
+  const Eigen::RowVectorXd full_mean = samples.colwise().mean();
+  const Eigen::MatrixXd shifted = samples.rowwise() - full_mean;
+  const Eigen::MatrixXd raw_gram = shifted * shifted.transpose();
+  const ShapeSpace full = FromGram(shifted, raw_gram, full_mean.transpose(), k_max);
   ShapeSpaceQuality q;
   const auto finish = [](const std::vector<double>& values, double divisor, QualityCurve* curve,
                          int k) {
@@ -139,16 +143,12 @@ absl::StatusOr<ShapeSpaceQuality> MeasureQuality(const Eigen::MatrixXd& samples,
   // Compactness.
   double cumulative = 0;
   for (int k = 0; k < k_max; ++k) {
-    cumulative += k < full->NumComponents() ? full->variances[k] : 0.0;
-    q.compactness.value[k] = full->total_variance > 0 ? cumulative / full->total_variance : 1.0;
+    cumulative += k < full.NumComponents() ? full.variances[k] : 0.0;
+    q.compactness.value[k] = full.total_variance > 0 ? cumulative / full.total_variance : 1.0;
     q.compactness.standard_error[k] = std::sqrt(2.0 / m) * q.compactness.value[k];
   }
-  // Generalization: one Gram matrix, re-centred for each left-out sample; the left-out space's
+  // Generalization: the Gram matrix re-centred for each left-out sample; the left-out space's
   // axes from the samples' products with its eigenvectors (no copy of the other samples).
-  // Centred on the full mean first, to keep the Gram matrix's digits; re-centring is exact.
-  const Eigen::RowVectorXd full_mean = samples.colwise().mean();
-  const Eigen::MatrixXd shifted = samples.rowwise() - full_mean;
-  const Eigen::MatrixXd raw_gram = shifted * shifted.transpose();
   const Eigen::RowVectorXd total = samples.colwise().sum();
   // Each sample as a contiguous vector (a row of the column-major matrix is strided).
   std::vector<Eigen::VectorXd> vectors(m);
@@ -204,7 +204,7 @@ absl::StatusOr<ShapeSpaceQuality> MeasureQuality(const Eigen::MatrixXd& samples,
     }
     std::vector<double> nearest(options.specificity_samples);
     ParallelFor(options.specificity_samples, options.threads, [&](int r) {
-      const Eigen::VectorXd shape = full->FromWeights(weights[r]);
+      const Eigen::VectorXd shape = full.FromWeights(weights[r]);
       double best = std::numeric_limits<double>::infinity();
       for (int i = 0; i < m; ++i) best = std::min(best, distance(shape, vectors[i]));
       nearest[r] = best;

@@ -23,6 +23,14 @@ Rigid3d RigidAlignment(const Vertices& from, const Vertices& to) {
   return to_from_from;
 }
 
+Vertices Transformed(const Rigid3d& b_from_a, const Vertices& v) {
+  return (v * b_from_a.rotation.transpose()).rowwise() + b_from_a.translation.transpose();
+}
+
+Vertices AlignedOnto(const Vertices& from, const Vertices& to) {
+  return Transformed(RigidAlignment(from, to), from);
+}
+
 Eigen::Matrix<int, Eigen::Dynamic, 2, Eigen::RowMajor> UniqueEdges(const Faces& faces) {
   std::vector<std::pair<int, int>> edges;
   edges.reserve(static_cast<size_t>(faces.rows()) * 3);

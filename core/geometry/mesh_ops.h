@@ -15,6 +15,10 @@ namespace scape {
 // the rows of `to` in least squares (Kabsch: the SVD of the centred cross-covariance). Both #P by 3
 // with the same #P >= 1.
 Rigid3d RigidAlignment(const Vertices& from, const Vertices& to);
+// The rows of `v` moved by `b_from_a` (#P by 3).
+Vertices Transformed(const Rigid3d& b_from_a, const Vertices& v);
+// `from` moved by RigidAlignment(from, to): onto `to` as well as a rigid motion takes it.
+Vertices AlignedOnto(const Vertices& from, const Vertices& to);
 
 // Undirected edges, one row per edge (#E by 2, first index < second), sorted lexicographically.
 Eigen::Matrix<int, Eigen::Dynamic, 2, Eigen::RowMajor> UniqueEdges(const Faces& faces);

@@ -11,15 +11,6 @@
 #include "core/geometry/mesh_ops.h"
 
 namespace scape {
-namespace {
-
-// `v` moved rigidly onto `onto` (same correspondence).
-Vertices AlignedOnto(const Vertices& v, const Vertices& onto) {
-  const Rigid3d m = RigidAlignment(v, onto);
-  return (v * m.rotation.transpose()).rowwise() + m.translation.transpose();
-}
-
-}  // namespace
 
 absl::Status SequenceShapeOptions::Validate() const {
   if (max_frames < 1)

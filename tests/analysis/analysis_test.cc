@@ -26,8 +26,7 @@ Vertices Moved(const Vertices& v, const Eigen::Matrix3d& r, const Eigen::Vector3
 
 // The largest distance between corresponding vertices after the best rigid motion of `a` onto `b`.
 double RigidlyAlignedMaxError(const Vertices& a, const Vertices& b) {
-  const Rigid3d b_from_a = RigidAlignment(a, b);
-  return (Moved(a, b_from_a.rotation, b_from_a.translation) - b).rowwise().norm().maxCoeff();
+  return (AlignedOnto(a, b) - b).rowwise().norm().maxCoeff();
 }
 
 // An ellipsoid with a bump: a shape that is not the sphere's, on the sphere's faces.

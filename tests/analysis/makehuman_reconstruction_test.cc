@@ -11,6 +11,7 @@
 #include "core/analysis/geodesic.h"
 #include "core/analysis/local_coordinates.h"
 #include "core/analysis/reconstruct.h"
+#include "core/analysis/shape_analysis.h"
 #include "core/body/human_skeleton.h"
 #include "core/databases/makehuman.h"
 #include "core/geometry/mesh_ops.h"
@@ -23,10 +24,7 @@ std::string DataDir() { return testing::SharedDir() + "/makehuman"; }
 
 // Per-vertex distances (metres) of `a` to `b` after the best rigid motion of `a` onto `b`.
 Eigen::VectorXd AlignedDistances(const Vertices& a, const Vertices& b) {
-  const Rigid3d b_from_a = RigidAlignment(a, b);
-  const Vertices moved =
-      (a * b_from_a.rotation.transpose()).rowwise() + b_from_a.translation.transpose();
-  return (moved - b).rowwise().norm();
+  return (AlignedOnto(a, b) - b).rowwise().norm();
 }
 
 TEST(PostureInvariantReconstructionTest, MakeHumanSubjectXInThePostureOfT) {
@@ -62,16 +60,11 @@ TEST(PostureInvariantReconstructionTest, MakeHumanSubjectXInThePostureOfT) {
   EXPECT_LT(r->energy, r->fixed_point_energy);
 
   // Per part (the one most of a vertex's faces belong to): its vertices.
-  std::vector<std::map<int, int>> votes(t.template_mesh.NumVertices());
-  for (Eigen::Index f = 0; f < faces.rows(); ++f)
-    for (int k = 0; k < 3; ++k) ++votes[faces(f, k)][t.face_part[f]];
+  const std::vector<int> vertex_part =
+      VertexParts(faces, t.face_part, t.template_mesh.NumVertices());
   std::map<int, std::vector<int>> parts;
-  for (size_t v = 0; v < votes.size(); ++v) {
-    int part = 0, most = 0;
-    for (const auto& [p, n] : votes[v])
-      if (n > most) most = n, part = p;
-    parts[part].push_back(static_cast<int>(v));
-  }
+  for (size_t v = 0; v < vertex_part.size(); ++v)
+    parts[vertex_part[v]].push_back(static_cast<int>(v));
   const auto rows = [](const Vertices& x, const std::vector<int>& m) {
     Vertices out(m.size(), 3);
     for (size_t k = 0; k < m.size(); ++k) out.row(k) = x.row(m[k]);

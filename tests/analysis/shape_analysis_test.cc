@@ -31,8 +31,7 @@ Vertices Stretched(const TriMesh& sphere, double sx, double sz) {
 }
 
 double AlignedMax(const Vertices& a, const Vertices& b) {
-  const Rigid3d m = RigidAlignment(a, b);
-  return (Moved(a, m.rotation, m.translation) - b).rowwise().norm().maxCoeff();
+  return (AlignedOnto(a, b) - b).rowwise().norm().maxCoeff();
 }
 
 TEST(ShapeFeaturesTest, RigidMotionsChangeNeitherSpaceAndBadInputIsNamed) {

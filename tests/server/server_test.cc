@@ -287,9 +287,7 @@ TEST_F(DaemonTest, StreamingASyntheticSequenceRecoversIt) {
   Vertices got(model->NumVertices(), 3);
   for (int v = 0; v < model->NumVertices(); ++v)
     got.row(v) << shape.vertices(3 * v), shape.vertices(3 * v + 1), shape.vertices(3 * v + 2);
-  const Rigid3d onto = RigidAlignment(got, rest_truth.vertices);
-  const Vertices placed =
-      (got * onto.rotation.transpose()).rowwise() + onto.translation.transpose();
+  const Vertices placed = AlignedOnto(got, rest_truth.vertices);
   EXPECT_LT((placed - rest_truth.vertices).rowwise().norm().mean(), 0.02);
 
   const v1::Metrics m = GetMetrics(*stub_);
