@@ -33,10 +33,13 @@ find_package(benchmark REQUIRED)
 find_package(Threads REQUIRED)
 # Ceres (core/analysis only: the L-BFGS gradient solver and jets).
 find_package(Ceres REQUIRED)
+# toml++ (Pose2Sim calibrations) and tinygltf (animated glTF results).
+find_package(tomlplusplus 3 REQUIRED)
+find_package(TinyGLTF REQUIRED)
 # gRPC (the daemon, the client and their stubs only; core and render never see it).
 find_package(gRPC CONFIG REQUIRED)
 find_program(SCAPE_GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d videoio)
 
 enable_testing()
 include(GoogleTest)

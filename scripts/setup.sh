@@ -10,6 +10,12 @@
 #   nlohmann-json3-dev  JSON manifests, reports and results
 #   libmetis-dev        METIS nested-dissection ordering: least fill for the synthesis factorization
 #   libceres-dev        Ceres' L-BFGS gradient solver and its jets (the shape analysis' reconstruction)
+#   libtomlplusplus-dev TOML parsing: Pose2Sim's Calib.toml calibrations
+#   libtinygltf-dev     glTF 2.0 binaries: the animated results Blender and browsers open
+#   python3-grpcio python3-protobuf python3-numpy python3-pil
+#                       the Python client (client/python) and its generated stubs; PIL decodes and
+#                       encodes its PNG masks
+#   chromium            headless browser: the test that opens the fit report page
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -30,6 +36,9 @@ PACKAGES=(
   libspdlog-dev libabsl-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   nlohmann-json3-dev libcli11-dev libmetis-dev libceres-dev
+  libtomlplusplus-dev libtinygltf-dev
+  python3-grpcio python3-protobuf python3-numpy python3-pil
+  chromium
 )
 
 missing=()

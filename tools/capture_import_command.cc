@@ -1,102 +1,110 @@
-// `scape capture import --projections P.txt --masks 'dir/WD2_{camera}_00020_segmented.png'
-// --width W --height H [--unit-scale s] [--up x,y,z] [--center] [--scale f] [--frame F] --out DIR`:
-// a capture folder (core/capture/capture.h) from a projection-matrix calibration and a mask per
-// camera (e.g. the thu-wd real capture).
-#include <filesystem>
+// `scape capture import`: a capture folder (core/capture/capture.h) from a recorded sequence in the
+// layouts of the common multi-view tools (core/capture/capture_import.h):
+//   scape capture import --calibration calib.txt|Calib.toml|rig.json|intri.yml [--extri extri.yml]
+//                        | --easymocap DIR
+//                        --masks PATTERN | --images PATTERN --backgrounds PATTERN
+//                        | --videos PATTERN --backgrounds PATTERN
+//                        [--first F] [--last L] [--step S] [--frame N] [--width W --height H]
+//                        [--mask-threshold T] [--invert-masks] [--allow-missing]
+//                        [--unit-scale s] [--up x,y,z] [--origin file|floor|cameras] [--center]
+//                        [--scale f] [--overwrite] --out DIR
+// Patterns hold {camera} and, for sequences, {frame} or {frame:06d}. Prints the import's summary.
 #include <memory>
 #include <string>
 #include <vector>
 
 #include <nlohmann/json.hpp>
-#include <opencv2/imgproc.hpp>
 
-#include "absl/strings/str_cat.h"
-#include "absl/strings/str_replace.h"
-#include "core/camera/rig_io.h"
-#include "core/capture/capture.h"
-#include "core/silhouette/silhouette.h"
-#include "core/util/status_macros.h"
+#include "core/capture/capture_import.h"
 #include "tools/command.h"
 #include "tools/fitting.h"
 
 namespace scape::tools {
 namespace {
 
-using nlohmann::json;
-namespace fs = std::filesystem;
-
 struct ImportArgs {
-  std::string projections, masks, out;
-  int width = 0, height = 0, frame = 0;
-  double unit_scale = 1.0, scale = 1.0;
+  CaptureImportOptions options;
   std::vector<double> up;
+  double unit_scale = 0;
+  std::string origin;
   bool center = false;
 };
 
-absl::StatusOr<json> RunImport(const ImportArgs& a) {
-  ProjectionRigOptions o;
-  o.unit_scale = a.unit_scale;
-  o.width = a.width;
-  o.height = a.height;
-  o.center_horizontally = a.center;
+absl::StatusOr<nlohmann::json> RunImport(ImportArgs a) {
+  CaptureImportOptions& o = a.options;
   if (!a.up.empty()) {
     if (a.up.size() != 3) return absl::InvalidArgumentError("--up: expected x,y,z");
     o.up = Eigen::Vector3d(a.up[0], a.up[1], a.up[2]);
   }
-  if (!(a.scale > 0 && a.scale <= 1))
-    return absl::InvalidArgumentError("--scale: expected a factor in (0, 1]");
-  if (a.masks.find("{camera}") == std::string::npos)
-    return absl::InvalidArgumentError("--masks: the pattern needs {camera} where the name goes");
-  SCAPE_ASSIGN_OR_RETURN(CameraRig full, ReadProjectionRig(a.projections, o));
-  CameraRig rig = full;
-  for (Camera& c : rig.cameras) c = c.Scaled(a.scale);
-  std::vector<cv::Mat> masks;
-  int found = 0;
-  for (const Camera& c : full.cameras) {
-    const std::string path = absl::StrReplaceAll(a.masks, {{"{camera}", c.name}});
-    if (!fs::exists(path)) {
-      masks.emplace_back();
-      continue;
-    }
-    SCAPE_ASSIGN_OR_RETURN(cv::Mat m, LoadSilhouette(path, c));
-    if (a.scale < 1) {
-      cv::Mat small;
-      const Camera& s = rig.cameras[masks.size()];
-      cv::resize(m, small, cv::Size(s.width, s.height), 0, 0, cv::INTER_AREA);
-      m = small > 127;
-    }
-    masks.push_back(m);
-    ++found;
+  if (a.unit_scale != 0) o.unit_scale = a.unit_scale;
+  if (a.center && !a.origin.empty() && a.origin != "cameras")
+    return absl::InvalidArgumentError("--center is --origin cameras: give one of them");
+  if (a.center) a.origin = "cameras";
+  if (a.origin == "file") {
+    o.origin = CaptureImportOptions::Origin::kFile;
+  } else if (a.origin == "floor") {
+    o.origin = CaptureImportOptions::Origin::kFloor;
+  } else if (a.origin == "cameras") {
+    o.origin = CaptureImportOptions::Origin::kCameras;
+  } else if (!a.origin.empty()) {
+    return absl::InvalidArgumentError("--origin: expected file, floor or cameras");
   }
-  if (found == 0) return absl::NotFoundError(absl::StrCat("--masks: no file matches ", a.masks));
-  SCAPE_RETURN_IF_ERROR(WriteCaptureRig(a.out, rig));
-  SCAPE_RETURN_IF_ERROR(WriteCaptureFrame(a.out, rig, a.frame, masks));
-  return json{{"capture", a.out},
-              {"cameras", rig.NumCameras()},
-              {"masks", found},
-              {"width", rig.cameras[0].width},
-              {"height", rig.cameras[0].height}};
+  return ImportCapture(o);
 }
 
 }  // namespace
 
 Command AddCaptureImportCommand(CLI::App& app) {
   auto a = std::make_shared<ImportArgs>();
+  CaptureImportOptions& o = a->options;
   CLI::App* capture = app.add_subcommand("capture", "capture folders");
   capture->require_subcommand(1);
   CLI::App* imp = capture->add_subcommand(
-      "import", "a capture folder from a projection-matrix calibration and one mask per camera");
-  imp->add_option("--projections", a->projections, "calibration text (K, dist, [R|t] blocks)")
-      ->required();
-  imp->add_option("--masks", a->masks, "mask path pattern with {camera}")->required();
-  imp->add_option("--width", a->width, "image width, pixels")->required();
-  imp->add_option("--height", a->height, "image height, pixels")->required();
-  imp->add_option("--unit-scale", a->unit_scale, "metres per file unit")->capture_default_str();
-  imp->add_option("--up", a->up, "world up in file coordinates x,y,z")->delimiter(',');
-  imp->add_flag("--center", a->center, "centre the cameras horizontally on the origin");
-  imp->add_option("--scale", a->scale, "image scale factor in (0, 1]")->capture_default_str();
-  imp->add_option("--frame", a->frame, "frame number")->capture_default_str();
-  imp->add_option("--out", a->out, "capture folder to write")->required();
+      "import",
+      "a capture folder from a recorded sequence: a calibration and masks, or colour pictures or "
+      "videos with background plates");
+  imp->add_option("--calibration,--projections", o.calibration,
+                  "text (P, K+[R|t] or one-line K R t per camera), Pose2Sim Calib.toml, rig.json, "
+                  "or OpenCV intri.yml with --extri");
+  imp->add_option("--extri", o.extri, "OpenCV extri.yml (with an intri.yml calibration)");
+  imp->add_option("--easymocap", o.easymocap,
+                  "EasyMocap folder: intri.yml, extri.yml, mask/<camera>/ or images/<camera>/ "
+                  "with background/<camera>.<ext>");
+  imp->add_option("--masks", o.masks,
+                  "mask pattern with {camera} and {frame} or {frame:06d} (PNG, PBM/PGM, JPG; "
+                  "foreground brighter than --mask-threshold)");
+  imp->add_option("--images", o.images, "colour picture pattern (with --backgrounds)");
+  imp->add_option("--videos", o.videos, "one video per camera, pattern with {camera}");
+  imp->add_option("--backgrounds", o.backgrounds, "background plate pattern with {camera}");
+  imp->add_option("--first", o.first, "first frame number kept (default: the first found)");
+  imp->add_option("--last", o.last, "last frame number kept (default: the last found)");
+  imp->add_option("--step", o.step, "keep every step-th frame from the first")
+      ->capture_default_str();
+  imp->add_option("--frame", o.frame, "frame number of a pattern without {frame}")
+      ->capture_default_str();
+  imp->add_option("--width", o.width, "image width, pixels (default: each camera's first picture)");
+  imp->add_option("--height", o.height, "image height, pixels");
+  imp->add_option("--mask-threshold", o.threshold, "masks: foreground is grey > T (0..254)")
+      ->capture_default_str();
+  imp->add_flag("--invert-masks", o.invert, "masks: foreground is dark (grey <= T)");
+  imp->add_option("--background-threshold", o.background.threshold,
+                  "background subtraction: colour distance of the foreground")
+      ->capture_default_str();
+  imp->add_flag("--allow-missing", o.allow_missing,
+                "a missing picture becomes a dropped view instead of an error");
+  imp->add_option("--unit-scale", a->unit_scale,
+                  "metres per file unit (default: the calibration's, else from the visual hull)");
+  imp->add_option("--up", a->up,
+                  "world up in file coordinates x,y,z (default: the calibration's, else from the "
+                  "cameras)")
+      ->delimiter(',');
+  imp->add_option("--origin", a->origin,
+                  "file, floor (under the first frame's subject) or cameras (their centroid); "
+                  "default: the calibration's, floor for text calibrations");
+  imp->add_flag("--center", a->center, "same as --origin cameras");
+  imp->add_option("--scale", o.scale, "image scale factor in (0, 1]")->capture_default_str();
+  imp->add_flag("--overwrite", o.overwrite, "replace an existing capture folder");
+  imp->add_option("--out", o.out, "capture folder to write")->required();
   Command c;
   c.app = imp;
   c.run = [a] { return PrintJsonOrFailFitting(RunImport(*a)); };

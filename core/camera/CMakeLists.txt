@@ -2,4 +2,4 @@
 scape_add_library(NAME scape_camera
   SRCS camera.cc rig_io.cc rig_transforms.cc
   PUBLIC_LINK_LIBS scape_geometry opencv_core
-  PRIVATE_LINK_LIBS opencv_calib3d nlohmann_json::nlohmann_json)
+  PRIVATE_LINK_LIBS opencv_calib3d nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)

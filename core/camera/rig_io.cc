@@ -10,6 +10,7 @@
 #include <utility>
 #include <vector>
 
+#include <toml++/toml.h>
 #include <Eigen/Dense>
 #include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
@@ -337,7 +338,11 @@ struct TextBlock {
   std::string name;
   int line = 0;  // 1-based line of the header
   std::vector<double> numbers;
+  bool one_line = false;  // the name and its numbers on one line ("cam0 p00 p01 ... p23")
 };
+
+// Fewest numbers after a name for a line to be a one-line camera (a 3×4 P has 12).
+constexpr int kOneLineMinNumbers = 12;
 
 // True when `line` is a row of two or more numbers (then they are appended to `numbers`).
 bool ParseNumberRow(absl::string_view line, std::vector<double>* numbers) {
@@ -368,10 +373,26 @@ absl::StatusOr<std::vector<TextBlock>> SplitTextBlocks(const std::string& text) 
         return absl::InvalidArgumentError(
             absl::StrCat("line ", line_number, ": numbers before the first camera name line"));
       }
+      if (blocks.back().one_line) {
+        return absl::InvalidArgumentError(
+            absl::StrCat("line ", line_number, ": numbers after camera '", blocks.back().name,
+                         "', which has its numbers on its own line"));
+      }
       blocks.back().numbers.insert(blocks.back().numbers.end(), row.begin(), row.end());
-    } else {
-      blocks.push_back(TextBlock{std::string(line), line_number, {}});
+      continue;
     }
+    // "name n1 n2 ...": a camera on one line when the rest of the line is a row of numbers.
+    const size_t space = line.find_first_of(" \t,;");
+    if (space != absl::string_view::npos) {
+      std::vector<double> rest;
+      if (ParseNumberRow(line.substr(space), &rest) &&
+          static_cast<int>(rest.size()) >= kOneLineMinNumbers) {
+        blocks.push_back(
+            TextBlock{std::string(line.substr(0, space)), line_number, std::move(rest), true});
+        continue;
+      }
+    }
+    blocks.push_back(TextBlock{std::string(line), line_number, {}});
   }
   if (blocks.empty()) return absl::InvalidArgumentError("no camera blocks");
   return blocks;
@@ -427,6 +448,19 @@ absl::Status ParseKRtBlock(const std::vector<double>& v, Camera* camera) {
     for (int c = 0; c < 3; ++c) R(r, c) = v[rt + 4 * r + c];
     camera->cam_from_world.translation[r] = v[rt + 4 * r + 3];
   }
+  SCAPE_ASSIGN_OR_RETURN(camera->cam_from_world.rotation, SnapRotation(R, "R"));
+  return absl::OkStatus();
+}
+
+// K (3×3), R (3×3), t (3), each row-major: the one-line layout of 21 numbers.
+absl::Status ParseOneLineKRt(const std::vector<double>& v, Camera* camera) {
+  Eigen::Matrix3d R;
+  for (int i = 0; i < 9; ++i) {
+    camera->K(i / 3, i % 3) = v[i];
+    R(i / 3, i % 3) = v[9 + i];
+  }
+  camera->dist.setZero();
+  for (int i = 0; i < 3; ++i) camera->cam_from_world.translation[i] = v[18 + i];
   SCAPE_ASSIGN_OR_RETURN(camera->cam_from_world.rotation, SnapRotation(R, "R"));
   return absl::OkStatus();
 }
@@ -578,23 +612,23 @@ absl::Status ProjectionRigOptions::Validate() const {
   return absl::OkStatus();
 }
 
-absl::StatusOr<CameraRig> ReadProjectionRig(const std::string& path,
-                                            const ProjectionRigOptions& options,
-                                            Similarity3* world_from_file) {
-  SCAPE_RETURN_IF_ERROR(options.Validate());
+absl::StatusOr<std::vector<Camera>> ReadProjectionCameras(const std::string& path) {
   SCAPE_ASSIGN_OR_RETURN(const std::string text, ReadFileBytes(path));
   auto blocks = SplitTextBlocks(text);
   if (!blocks.ok()) return Prefixed(path, blocks.status());
-  CameraRig file_rig;
+  std::vector<Camera> cameras;
   for (const TextBlock& block : *blocks) {
     Camera camera;
     camera.name = block.name;
-    camera.width = options.width;
-    camera.height = options.height;
     const int n = static_cast<int>(block.numbers.size());
     absl::Status status;
     if (n == 12) {
       status = DecomposeProjection(block.numbers, &camera);
+    } else if (block.one_line && n == 21) {
+      status = ParseOneLineKRt(block.numbers, &camera);
+    } else if (block.one_line) {
+      status = absl::InvalidArgumentError(
+          absl::StrCat("expected 12 numbers (3×4 P) or 21 (K, R, t) after the name; got ", n));
     } else if (n == 21 || n == 23 || n == 25 || n == 26) {
       status = ParseKRtBlock(block.numbers, &camera);
     } else {
@@ -606,7 +640,25 @@ absl::StatusOr<CameraRig> ReadProjectionRig(const std::string& path,
     if (!status.ok()) {
       return Prefixed(absl::StrCat(path, ":", block.line, ": camera '", block.name, "'"), status);
     }
-    file_rig.cameras.push_back(std::move(camera));
+    for (const Camera& other : cameras) {
+      if (other.name == camera.name)
+        return absl::InvalidArgumentError(
+            absl::StrCat(path, ":", block.line, ": camera '", block.name, "' given twice"));
+    }
+    cameras.push_back(std::move(camera));
+  }
+  return cameras;
+}
+
+absl::StatusOr<CameraRig> ReadProjectionRig(const std::string& path,
+                                            const ProjectionRigOptions& options,
+                                            Similarity3* world_from_file) {
+  SCAPE_RETURN_IF_ERROR(options.Validate());
+  CameraRig file_rig;
+  SCAPE_ASSIGN_OR_RETURN(file_rig.cameras, ReadProjectionCameras(path));
+  for (Camera& camera : file_rig.cameras) {
+    camera.width = options.width;
+    camera.height = options.height;
   }
 
   Similarity3 sim;
@@ -626,6 +678,94 @@ absl::StatusOr<CameraRig> ReadProjectionRig(const std::string& path,
   rig.up = Eigen::Vector3d::UnitZ();
   SCAPE_RETURN_IF_ERROR(Prefixed(path, rig.Validate()));
   if (world_from_file != nullptr) *world_from_file = sim;
+  return rig;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Pose2Sim's Calib.toml.
+
+namespace {
+
+// The numbers of a TOML array (nested arrays flattened, row-major), or an error naming `key`.
+absl::StatusOr<std::vector<double>> TomlNumbers(const toml::table& camera, const std::string& key,
+                                                size_t count) {
+  const toml::array* array = camera[key].as_array();
+  if (array == nullptr) return absl::InvalidArgumentError(key + ": missing or not an array");
+  std::vector<double> numbers;
+  for (const toml::node& element : *array) {
+    if (const toml::array* row = element.as_array(); row != nullptr) {
+      for (const toml::node& x : *row) {
+        const std::optional<double> v = x.value<double>();
+        if (!v) return absl::InvalidArgumentError(key + ": expected numbers");
+        numbers.push_back(*v);
+      }
+      continue;
+    }
+    const std::optional<double> v = element.value<double>();
+    if (!v) return absl::InvalidArgumentError(key + ": expected numbers");
+    numbers.push_back(*v);
+  }
+  if (numbers.size() != count)
+    return absl::InvalidArgumentError(
+        absl::StrCat(key, ": expected ", count, " numbers, got ", numbers.size()));
+  for (const double x : numbers)
+    if (!std::isfinite(x)) return absl::InvalidArgumentError(key + ": not finite");
+  return numbers;
+}
+
+absl::StatusOr<Camera> ReadPose2SimCamera(const toml::table& t, const std::string& section) {
+  Camera camera;
+  camera.name = t["name"].value_or(section);
+  if (t["fisheye"].value_or(false))
+    return absl::InvalidArgumentError("fisheye: the fisheye lens model is not supported");
+  SCAPE_ASSIGN_OR_RETURN(const std::vector<double> size, TomlNumbers(t, "size", 2));
+  camera.width = static_cast<int>(std::lround(size[0]));
+  camera.height = static_cast<int>(std::lround(size[1]));
+  SCAPE_ASSIGN_OR_RETURN(const std::vector<double> k, TomlNumbers(t, "matrix", 9));
+  for (int i = 0; i < 9; ++i) camera.K(i / 3, i % 3) = k[i];
+  const toml::array* d = t["distortions"].as_array();
+  const size_t num_dist = d == nullptr ? 0 : d->size();
+  if (num_dist != 0 && num_dist != 4 && num_dist != 5)
+    return absl::InvalidArgumentError(
+        absl::StrCat("distortions: expected 4 or 5 numbers (k1 k2 p1 p2 [k3]), got ", num_dist));
+  if (num_dist > 0) {
+    SCAPE_ASSIGN_OR_RETURN(const std::vector<double> dist, TomlNumbers(t, "distortions", num_dist));
+    for (size_t i = 0; i < num_dist; ++i) camera.dist[static_cast<int>(i)] = dist[i];
+  }
+  SCAPE_ASSIGN_OR_RETURN(const std::vector<double> r, TomlNumbers(t, "rotation", 3));
+  SCAPE_ASSIGN_OR_RETURN(const std::vector<double> tr, TomlNumbers(t, "translation", 3));
+  cv::Mat rmat;
+  cv::Rodrigues(cv::Mat(cv::Vec3d(r[0], r[1], r[2])), rmat);
+  cv::cv2eigen(rmat, camera.cam_from_world.rotation);
+  camera.cam_from_world.translation = Eigen::Vector3d(tr[0], tr[1], tr[2]);
+  return camera;
+}
+
+}  // namespace
+
+absl::StatusOr<CameraRig> ReadPose2SimRig(const std::string& path) {
+  SCAPE_ASSIGN_OR_RETURN(const std::string text, ReadFileBytes(path));
+  toml::table root;
+  try {
+    root = toml::parse(text, path);
+  } catch (const toml::parse_error& e) {
+    const toml::source_position at = e.source().begin;
+    return absl::InvalidArgumentError(absl::StrCat(path, ":", at.line, ":", at.column,
+                                                   ": not TOML: ", std::string(e.description())));
+  }
+  CameraRig rig;
+  for (const auto& [key, node] : root) {
+    const std::string section(key.str());
+    if (section == "metadata") continue;
+    const toml::table* table = node.as_table();
+    if (table == nullptr) continue;
+    auto camera = ReadPose2SimCamera(*table, section);
+    if (!camera.ok()) return Prefixed(absl::StrCat(path, ": [", section, "]"), camera.status());
+    rig.cameras.push_back(*std::move(camera));
+  }
+  if (rig.cameras.empty())
+    return absl::InvalidArgumentError(path + ": no camera sections (expected [name] tables)");
+  SCAPE_RETURN_IF_ERROR(Prefixed(path, rig.Validate()));
   return rig;
 }
 

@@ -69,21 +69,37 @@ struct ProjectionRigOptions {
   absl::Status Validate() const;
 };
 
-// Reads a text file of camera blocks. Each block starts with a header line holding the camera's
-// name (any line that is not a row of two or more numbers, e.g. "0" or "cam07"; the name is the
-// trimmed line), followed by whitespace-separated numbers; blank lines and lines starting with '#'
-// are skipped. The block's layout is told by its count of numbers:
+// Reads a text file of camera blocks. A camera is either a block or one line. Each block starts
+// with a header line holding the camera's name (any line that is not a row of two or more numbers,
+// e.g. "0" or "cam07"; the name is the trimmed line), followed by whitespace-separated numbers;
+// blank lines and lines starting with '#' are skipped. The block's layout is told by its count of
+// numbers:
 //   12:          a 3×4 projection matrix P = λ K [R|t] (row-major, any scale λ ≠ 0), decomposed
 //   with
 //                cv::decomposeProjectionMatrix into K (K(2,2) = 1, fx, fy > 0), a proper R and t;
 //   21 + n:      K (3×3 row-major), n ∈ {0, 2, 4, 5} distortion coefficients (k1 k2 [p1 p2 [k3]]),
 //                then the 3×4 extrinsics [R|t] (row-major, cam_from_file, X_cam = R·X + t) — the
 //                format of thu-wd's calibParamsI.txt (n = 2).
+// A one-line camera is its name followed by 12 or more numbers on the same line:
+//   12:          P as above;
+//   21:          K (3×3), R (3×3), t (3), each row-major (cam_from_file).
 // Rotations within 1e-4 of orthonormal are snapped to the nearest rotation. The file frame is then
 // mapped to the world by `options` (scale, up → +Z, centring); `world_from_file` (optional)
 // receives that similarity, for mapping file-frame points.
 absl::StatusOr<CameraRig> ReadProjectionRig(const std::string& path,
                                             const ProjectionRigOptions& options,
                                             Similarity3* world_from_file = nullptr);
+
+// The cameras of such a text file in its own frame and units, in file order, with their image size
+// unset (0 × 0) and not validated: for callers that take the sizes and the world frame from
+// elsewhere (core/capture/capture_import.h). Errors name the file, the line and the camera.
+absl::StatusOr<std::vector<Camera>> ReadProjectionCameras(const std::string& path);
+
+// Reads Pose2Sim's Calib.toml: one table per camera (`[cam_01]`, any name but `metadata`) with
+// `name` (default: the table's name), `size` [width, height] (pixels), `matrix` K (3×3, nested
+// rows), `distortions` (k1 k2 p1 p2 [k3]), `rotation` (Rodrigues vector, cam_from_world),
+// `translation` (metres, cam_from_world) and `fisheye` (must be false). The world is the file's
+// (up +Z). Errors name the file and the table; a TOML syntax error names the line and column.
+absl::StatusOr<CameraRig> ReadPose2SimRig(const std::string& path);
 
 }  // namespace scape

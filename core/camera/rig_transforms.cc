@@ -1,5 +1,6 @@
 #include "core/camera/rig_transforms.h"
 
+#include <algorithm>
 #include <cmath>
 #include <utility>
 
@@ -60,6 +61,62 @@ CameraRig MakeRingRig(int count, double radius, double camera_height, const Eige
     rig.cameras.push_back(std::move(camera));
   }
   return rig;
+}
+
+absl::StatusOr<UpEstimate> EstimateUp(const CameraRig& rig, double snap_deg) {
+  if (rig.cameras.empty()) return absl::InvalidArgumentError("up from the cameras: no cameras");
+  Eigen::Vector3d image_up = Eigen::Vector3d::Zero();
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  for (const Camera& c : rig.cameras) {
+    image_up -= c.cam_from_world.rotation.row(1).transpose();
+    centroid += c.Center();
+  }
+  image_up /= rig.NumCameras();
+  centroid /= rig.NumCameras();
+  if (!(image_up.norm() > 0.3))
+    return absl::InvalidArgumentError(absl::StrFormat(
+        "up from the cameras: their image-up directions disagree (mean length %.2f); give the up "
+        "direction",
+        image_up.norm()));
+  image_up.normalize();
+  // Level cameras (no roll) have the world's up in the plane of their image-up and optical axes,
+  // perpendicular to their image x-axis: up is the direction most nearly perpendicular to all the
+  // x-axes, the tie (cameras all facing one way) broken toward the mean image-up.
+  Eigen::Matrix3d scatter = -1e-3 * rig.NumCameras() * image_up * image_up.transpose();
+  for (const Camera& c : rig.cameras) {
+    const Eigen::Vector3d x = c.cam_from_world.rotation.row(0).transpose();
+    scatter += x * x.transpose();
+  }
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eigen(scatter);
+  Eigen::Vector3d level = eigen.eigenvectors().col(0);
+  image_up = level.dot(image_up) < 0 ? Eigen::Vector3d(-level) : level;
+  constexpr double kDeg = M_PI / 180.0;
+  UpEstimate out;
+  out.up = image_up;
+  out.method = "image up";
+  if (rig.NumCameras() >= 3) {
+    Eigen::MatrixXd centred(rig.NumCameras(), 3);
+    for (int i = 0; i < rig.NumCameras(); ++i)
+      centred.row(i) = (rig.cameras[i].Center() - centroid).transpose();
+    const Eigen::JacobiSVD<Eigen::MatrixXd> svd(centred, Eigen::ComputeThinV);
+    const Eigen::Vector3d s = svd.singularValues();
+    Eigen::Vector3d normal = svd.matrixV().col(2);
+    if (normal.dot(image_up) < 0) normal = -normal;
+    const double angle = std::acos(std::clamp(normal.dot(image_up), -1.0, 1.0)) / kDeg;
+    if (s[2] < 0.25 * s[1] && s[1] > 0.25 * s[0] && angle < 30.0) {
+      out.up = normal;
+      out.method = "camera ring";
+      out.agreement_deg = angle;
+    }
+  }
+  for (int axis = 0; axis < 3; ++axis) {
+    const double c = out.up[axis];
+    if (std::acos(std::min(1.0, std::abs(c))) < snap_deg * kDeg) {
+      out.up = Eigen::Vector3d::Unit(axis) * (c > 0 ? 1.0 : -1.0);
+      out.snapped_to = absl::StrCat(c > 0 ? "+" : "-", std::string(1, "XYZ"[axis]));
+    }
+  }
+  return out;
 }
 
 }  // namespace scape
