@@ -146,6 +146,7 @@ absl::StatusOr<std::unique_ptr<ResultWriter>> ResultWriter::Create(const OutputO
   oo.overlays = options.overlays;
   oo.bvh = options.bvh;
   oo.fps = options.fps;
+  oo.report = options.report;
   oo.count_failures = true;
   SCAPE_ASSIGN_OR_RETURN(w->output_, FitOutputWriter::Create(oo));
   return w;

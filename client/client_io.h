@@ -58,6 +58,7 @@ absl::StatusOr<v1::Frame> ReadFrame(const LocalSequence& sequence, int i, double
 struct OutputOptions {
   std::string out;  // folder; "" = write nothing
   bool meshes = false, bvh = false, overlays = false;
+  bool report = false;  // report.html (fit_report.h); needs overlays for its contact sheet
   double fps = 30;  // BVH frame rate
   // What the requests must ask for to produce these outputs.
   void Request(v1::FitOptions* options, bool evaluate) const;

@@ -105,8 +105,8 @@ struct InputFlags {
   }
 };
 
-// With --out: frames.jsonl, meshes/, motion.bvh and summary.json (as `scape fit`), overlays/ on
-// request.
+// With --out: frames.jsonl, meshes/, motion.bvh, motion.glb, measurements.csv and summary.json
+// (as `scape fit`), overlays/ and report.html on request.
 struct OutputFlags {
   OutputOptions out;
   bool no_evaluate = false, no_meshes = false, no_bvh = false;
@@ -116,12 +116,15 @@ struct OutputFlags {
     c->add_flag("--no-meshes", no_meshes, "no meshes/<frame>.ply");
     c->add_flag("--no-bvh", no_bvh, "no motion.bvh");
     c->add_flag("--overlays", out.overlays, "write overlays/<frame>/<camera>.png");
+    c->add_flag("--report", out.report,
+                "write report.html (figures, charts, measurements, overlays; implies --overlays)");
     c->add_flag("--no-evaluate", no_evaluate, "skip the accuracy against ground_truth.json");
   }
   // After parsing.
   void Resolve() {
     out.meshes = !out.out.empty() && !no_meshes;
     out.bvh = !out.out.empty() && !no_bvh;
+    out.overlays = out.overlays || out.report;
   }
 };
 

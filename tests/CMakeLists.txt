@@ -59,7 +59,9 @@ scape_test(NAME fit_test LABEL unit
 scape_test(NAME sequence_test LABEL integration SRCS fit/sequence_fitter_test.cc
   LINK scape_fit scape_capture scape_databases)
 scape_test(NAME synth_test LABEL unit SRCS synth/noise_test.cc synth/motion_test.cc LINK scape_synth)
-scape_test(NAME capture_test LABEL unit SRCS capture/capture_test.cc capture/fit_json_test.cc
+scape_test(NAME capture_test LABEL unit
+  SRCS capture/capture_test.cc capture/capture_import_test.cc capture/fit_json_test.cc
+       capture/fit_output_test.cc
   LINK scape_capture scape_databases)
 scape_test(NAME render_test LABEL unit SRCS render/osmesa_renderer_test.cc
   LINK scape_render scape_databases)

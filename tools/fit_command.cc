@@ -1,11 +1,12 @@
 // `scape fit`: fits a capture folder frame by frame (seed: scape-shape-and-pose-from-images §4
 // and §6).
 //
-//   scape fit --model M.scape --capture DIR --out DIR [search options] [--overlays] [--format
-//   ply|obj]
+//   scape fit --model M.scape --capture DIR --out DIR [search options] [--overlays] [--report]
+//   [--format ply|obj]
 //     writes the output folder of core/capture/fit_output.h: DIR/frames.jsonl (one
 //     FrameFitToJson line per frame), DIR/meshes/<frame>.<format>, DIR/motion.bvh,
-//     DIR/summary.json, DIR/overlays/<frame>/<camera>.png with --overlays; prints the summary
+//     DIR/motion.glb, DIR/measurements.csv, DIR/summary.json, DIR/overlays/<frame>/<camera>.png
+//     with --overlays, DIR/report.html with --report; prints the summary
 #include <memory>
 #include <string>
 
@@ -27,6 +28,7 @@ struct FitArgs {
   std::string model = "out/default.scape";
   std::string capture, out, format = "ply";
   bool overlays = false;
+  bool report = false;
   SearchArgs search;
 };
 
@@ -36,8 +38,9 @@ absl::StatusOr<json> RunFit(const FitArgs& a) {
   SCAPE_ASSIGN_OR_RETURN(const Capture cap, ReadCapture(a.capture, /*load_masks=*/true));
   if (cap.frames.empty()) return absl::InvalidArgumentError(absl::StrCat(a.capture, ": no frames"));
   const json extra = {{"capture", a.capture}, {"model", a.model}, {"out", a.out}};
-  SCAPE_ASSIGN_OR_RETURN(Fitted f, FitCapture(model, cap, a.search, a.out, a.format, a.overlays,
-                                              /*summary=*/true, extra));
+  SCAPE_ASSIGN_OR_RETURN(Fitted f,
+                         FitCapture(model, cap, a.search, a.out, a.format, a.overlays || a.report,
+                                    /*summary=*/true, extra, a.report));
   return std::move(f.summary);
 }
 
@@ -55,6 +58,9 @@ Command AddFitCommand(CLI::App& app) {
   fit->add_flag(
       "--overlays", a->overlays,
       "write overlays/<frame>/<camera>.png (yellow both, red image only, blue body only)");
+  fit->add_flag("--report", a->report,
+                "write report.html: figures, per-frame charts, measurements and the overlays' "
+                "contact sheet (implies --overlays)");
   a->search.Add(fit);
   Command c;
   c.app = fit;

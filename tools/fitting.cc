@@ -75,7 +75,7 @@ absl::StatusOr<std::optional<FrameAccuracy>> Compare(const Capture& cap, const F
 absl::StatusOr<Fitted> FitCapture(std::shared_ptr<const ScapeModel> model, const Capture& cap,
                                   const SearchArgs& search, const std::string& out,
                                   const std::string& format, bool overlays, bool summary,
-                                  const json& extra) {
+                                  const json& extra, bool report) {
   SCAPE_ASSIGN_OR_RETURN(auto renderer, MakeRenderer(search.renderer, "--renderer"));
   SCAPE_ASSIGN_OR_RETURN(auto fitter,
                          SequenceFitter::Create(model, cap.rig, renderer, search.Options()));
@@ -89,6 +89,7 @@ absl::StatusOr<Fitted> FitCapture(std::shared_ptr<const ScapeModel> model, const
   oo.overlays = overlays;
   oo.fps = search.fps;
   oo.summary = summary;
+  oo.report = report;
   SCAPE_ASSIGN_OR_RETURN(std::unique_ptr<FitOutputWriter> writer, FitOutputWriter::Create(oo));
   if (!search.start.empty()) {
     SCAPE_ASSIGN_OR_RETURN(const std::string text, ReadFileBytes(search.start));

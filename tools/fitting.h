@@ -64,11 +64,12 @@ absl::StatusOr<std::optional<FrameAccuracy>> Compare(const Capture& cap, const F
 
 // Fits every frame of a capture, a line of figures per frame on the log. Writes the output folder
 // (core/capture/fit_output.h; meshes in `format`, ply or obj) under `out` when it is not empty,
-// summary.json with `extra`'s keys when `summary` is set.
+// summary.json with `extra`'s keys when `summary` is set, report.html when `report` is.
 absl::StatusOr<Fitted> FitCapture(std::shared_ptr<const ScapeModel> model, const Capture& cap,
                                   const SearchArgs& search, const std::string& out,
                                   const std::string& format, bool overlays, bool summary = false,
-                                  const nlohmann::json& extra = nlohmann::json::object());
+                                  const nlohmann::json& extra = nlohmann::json::object(),
+                                  bool report = false);
 
 // `scape register`'s options.
 struct RegisterArgs {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <filesystem>
+#include <fstream>
 
 #include <opencv2/imgcodecs.hpp>
 
@@ -9,6 +10,8 @@
 #include "absl/strings/str_format.h"
 #include "core/body/bvh.h"
 #include "core/capture/fit_json.h"
+#include "core/capture/fit_report.h"
+#include "core/capture/gltf_export.h"
 #include "core/geometry/mesh_io.h"
 #include "core/silhouette/silhouette.h"
 #include "core/util/status_macros.h"
@@ -110,6 +113,15 @@ absl::Status FitOutputWriter::Add(const FrameFitResult& fit, const TriMesh* mesh
       }
     }
   }
+  if (options_.gltf && !options_.folder.empty()) {
+    if (mesh == nullptr || (!vertices_.empty() && mesh->NumVertices() != vertices_[0].rows())) {
+      all_meshes_ = false;
+      vertices_.clear();
+    } else if (all_meshes_) {
+      if (vertices_.empty()) faces_ = mesh->faces;
+      vertices_.push_back(mesh->vertices);
+    }
+  }
   if (accuracy) accuracy_.push_back(*accuracy);
   frames_.push_back(fit);
   return absl::OkStatus();
@@ -144,12 +156,56 @@ absl::StatusOr<json> FitOutputWriter::Finish(
     SCAPE_RETURN_IF_ERROR(
         WriteBvh(Path("motion.bvh"), *skeleton, rest_joints, motion, 1.0 / options_.fps));
   }
-  if (!options_.summary) return summary;
-  const std::string path = Path("summary.json");
-  std::ofstream f(path);
-  f << summary.dump(2) << "\n";
-  if (!f) return absl::InternalError(path + ": cannot write");
+  if (options_.gltf && all_meshes_ && !vertices_.empty()) {
+    std::vector<double> times;
+    for (const FrameFitResult& f : frames_)
+      times.push_back((f.frame - frames_[0].frame) / options_.fps);
+    for (size_t k = 1; k < times.size(); ++k)
+      if (!(times[k] > times[k - 1])) {  // frames out of order: keyframes one frame apart
+        for (size_t i = 0; i < times.size(); ++i) times[i] = i / options_.fps;
+        break;
+      }
+    SCAPE_RETURN_IF_ERROR(WriteAnimatedGlb(Path("motion.glb"), faces_, vertices_, times));
+  }
+  if (options_.csv && !frames_.empty()) SCAPE_RETURN_IF_ERROR(WriteMeasurementsCsv());
+  if (options_.summary) {
+    const std::string path = Path("summary.json");
+    std::ofstream f(path);
+    f << summary.dump(2) << "\n";
+    if (!f) return absl::InternalError(path + ": cannot write");
+  }
+  if (options_.report) SCAPE_RETURN_IF_ERROR(WriteFitReport(options_.folder, frames_, summary));
   return summary;
+}
+
+absl::Status FitOutputWriter::WriteMeasurementsCsv() const {
+  std::vector<std::string> names;
+  for (const FrameFitResult& f : frames_)
+    for (const auto& [name, v] : f.measurements)
+      if (std::find(names.begin(), names.end(), name) == names.end()) names.push_back(name);
+  std::string text = "frame,timestamp_s";
+  for (const std::string& n : names) absl::StrAppend(&text, ",", n);
+  text += "\n";
+  for (const FrameFitResult& f : frames_) {
+    absl::StrAppend(&text, f.frame, ",", absl::StrFormat("%.6f", f.timestamp_s));
+    for (const std::string& n : names) {
+      const auto it = std::find_if(f.measurements.begin(), f.measurements.end(),
+                                   [&](const auto& m) { return m.first == n; });
+      text += ",";
+      if (it != f.measurements.end()) absl::StrAppend(&text, absl::StrFormat("%.6f", it->second));
+    }
+    text += "\n";
+  }
+  const std::string path = Path("measurements.csv"), temp = path + ".tmp";
+  {
+    std::ofstream f(temp, std::ios::binary);
+    f << text;
+    if (!f) return absl::InternalError(temp + ": cannot write");
+  }
+  std::error_code ec;
+  fs::rename(temp, path, ec);
+  if (ec) return absl::InternalError(absl::StrCat(path, ": cannot rename: ", ec.message()));
+  return absl::OkStatus();
 }
 
 }  // namespace scape

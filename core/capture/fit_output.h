@@ -7,7 +7,12 @@
 //   overlays/<frame:06d>/<camera>.png  the fitted silhouette over the observed one (BGR, as
 //                                      SilhouetteOverlay draws it)
 //   motion.bvh                         the motion on the sequence's skeleton (WriteBvh)
+//   motion.glb                         the fitted meshes as an animated glTF 2.0 binary
+//                                      (gltf_export.h), one keyframe per frame
+//   measurements.csv                   one row per frame: frame, timestamp_s, then each
+//                                      measurement (metres, m³) in the frames' order of names
 //   summary.json                       FitSummaryJson of the frames, with the caller's keys
+//   report.html                        optional: the page of fit_report.h
 
 #include <fstream>
 #include <memory>
@@ -54,6 +59,9 @@ struct FitOutputOptions {
   bool bvh = true;                  // motion.bvh, when Finish is given the skeleton
   double fps = 30;                  // frames per second of the BVH, > 0
   bool summary = true;              // summary.json
+  bool gltf = true;                 // motion.glb, when frames were given meshes
+  bool csv = true;                  // measurements.csv
+  bool report = false;              // report.html (with overlays, its contact sheet)
   // Frames may fail (AddFailure): the summary counts them as failed_frames.
   bool count_failures = false;
 };
@@ -82,7 +90,9 @@ class FitOutputWriter {
 
   // Flushes frames.jsonl, writes motion.bvh (when bvh is set, `skeleton` is not null and a frame
   // was added: the frames' bodies on the skeleton with joints `rest_joints` (#joints × 3, world,
-  // metres, the sequence's shape in the rest pose)) and summary.json (when summary is set).
+  // metres, the sequence's shape in the rest pose)), motion.glb (when gltf is set and every frame
+  // had a mesh; keyframes at (frame − first frame) / fps seconds), measurements.csv,
+  // summary.json (when summary is set) and report.html (when report is set).
   // Returns the summary: FitSummaryJson (and failed_frames with count_failures) with `extra`'s
   // keys added.
   absl::StatusOr<nlohmann::json> Finish(
@@ -97,11 +107,15 @@ class FitOutputWriter {
  private:
   FitOutputWriter() = default;
   std::string Path(const std::string& name) const;
+  absl::Status WriteMeasurementsCsv() const;
 
   FitOutputOptions options_;
   std::ofstream jsonl_;
   std::vector<FrameFitResult> frames_;
   std::vector<FrameAccuracy> accuracy_;
+  Faces faces_;                     // of the frames' meshes (gltf)
+  std::vector<Vertices> vertices_;  // each frame's mesh, while every frame has one (gltf)
+  bool all_meshes_ = true;
   int failed_ = 0;
 };
 

@@ -12,7 +12,13 @@ trap 'rm -rf "$dir"' EXIT
   --out "$dir/cap" > /dev/null
 search=(--particles 40 --layers 6 --track-particles 30 --track-layers 3 --betas 2 --refine-sweeps 1)
 "$scape" --log-level warn fit --model "$dir/m.scape" --capture "$dir/cap" --out "$dir/fit" \
-  "${search[@]}" --cold-restarts 1 --overlays --format obj > "$dir/fit.json"
+  "${search[@]}" --cold-restarts 1 --report --format obj > "$dir/fit.json"
+# --report: the page, with the overlays it implies; the animated glTF and the measurements' CSV.
+grep -q 'id="chart-precision"' "$dir/fit/report.html"
+test -s "$dir/fit/overlays/000000/cam00.png"
+head -c 4 "$dir/fit/motion.glb" | grep -q glTF
+head -1 "$dir/fit/measurements.csv" | grep -q '^frame,timestamp_s,height,'
+[ "$(wc -l < "$dir/fit/measurements.csv")" -eq 3 ]
 # What it prints is the summary it writes.
 python3 - "$dir/fit.json" "$dir/fit/summary.json" "$dir/cap" "$dir/fit" <<'PY'
 import json, sys
