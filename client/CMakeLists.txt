@@ -16,3 +16,4 @@ set_property(GLOBAL APPEND PROPERTY SCAPE_LIBRARIES scape_fit_flags)
 
 add_executable(scape-client client_main.cc)
 target_link_libraries(scape-client PRIVATE scape_client scape_fit_flags CLI11::CLI11)
+add_subdirectory(python)

@@ -39,6 +39,7 @@ void FitReactor::OnDone() {
 }
 
 void FitReactor::Prepare() {
+  started_at_ = SteadyClock::now();
   auto frames = DecodeFrames(state_, request_->frames(), setup_.rig);
   if (!frames.ok()) return Complete(ToGrpcStatus(frames.status()));
   frames_ = std::move(*frames);
@@ -67,7 +68,7 @@ void FitReactor::FitTask(size_t i) {
 void FitReactor::Complete(Status s) {
   if (s.ok() && cancel_.load()) s = Status(StatusCode::CANCELLED, "the call was cancelled");
   if (s.ok()) {
-    response_->set_seconds(0);
+    response_->set_seconds(SecondsSince(started_at_));
     const size_t bytes = response_->ByteSizeLong();
     if (bytes > static_cast<size_t>(state_->config.max_message_bytes))
       s = Status(StatusCode::RESOURCE_EXHAUSTED,

@@ -52,6 +52,7 @@ class FitReactor final : public grpc::ServerUnaryReactor {
   std::vector<DecodedFrame> frames_;
   std::shared_ptr<Session> session_;
   std::shared_ptr<StrandExecutor::Strand> strand_;
+  SteadyClock::time_point started_at_;  // when the frames began decoding
   SteadyClock::time_point ready_at_;
 };
 

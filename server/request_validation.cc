@@ -101,7 +101,7 @@ absl::StatusOr<DecodedFrame> DecodeFrame(const v1::Frame& frame, const CameraRig
       return Bad(f, absl::StrCat(png.size(), " bytes, at most ", max_image_bytes, " are allowed"));
     if (absl::Status s = CheckPngHeader(png, camera, f); !s.ok()) return s;
     absl::StatusOr<cv::Mat> mask =
-        DecodeSilhouette(png, camera, f, /*require_single_channel=*/true);
+        DecodeSilhouette(png, camera, f, /*require_single_channel=*/true, /*threshold=*/0);
     if (!mask.ok()) return mask.status();
     any_foreground = any_foreground || cv::countNonZero(*mask) > 0;
     out.masks[c] = std::move(*mask);
