@@ -81,4 +81,4 @@ status=0
 wait "$pid" || status=$?
 pid=
 [[ $status -eq 0 ]] || { echo "daemon_demo.sh: scaped exited $status after SIGTERM" >&2; exit 1; }
-echo "daemon_demo.sh: wrote $OUT/daemon (frames.jsonl, meshes/, motion.bvh, overlays/, summary.json)"
+echo "daemon_demo.sh: wrote $OUT/daemon (frames.jsonl, meshes/, motion.bvh, motion.glb, measurements.csv, overlays/, summary.json)"

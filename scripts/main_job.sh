@@ -45,5 +45,6 @@ PY
 scripts/daemon_demo.sh "$BUILD_DIR" "$OUT"
 echo "main_job.sh: learned $OUT/default.scape (report $OUT/default_report.json);" \
   "wrote $OUT/body.ply, $OUT/body.png, a synthetic capture in $OUT/capture and its fit in" \
-  "$OUT/fit (frames.jsonl, meshes/, overlays/, motion.bvh, posture_invariant_shape.ply) and" \
+  "$OUT/fit (frames.jsonl, meshes/, overlays/, motion.bvh, motion.glb, measurements.csv," \
+  "posture_invariant_shape.ply) and" \
   "through scaped in $OUT/daemon"

@@ -40,12 +40,6 @@ constexpr double kSnapTolerance = 1e-4;
 // R_ and Rot_ of one camera must agree to this angle, radians.
 constexpr double kRotationAgreement = 1e-5;
 
-// The same status with `prefix: ` in front of its message.
-absl::Status Prefixed(absl::string_view prefix, const absl::Status& status) {
-  if (status.ok()) return status;
-  return absl::Status(status.code(), absl::StrCat(prefix, ": ", status.message()));
-}
-
 double OrthogonalityError(const Eigen::Matrix3d& R) {
   return (R.transpose() * R - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
 }

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <regex>
 #include <set>
@@ -23,6 +22,7 @@
 #include "core/camera/rig_io.h"
 #include "core/camera/rig_transforms.h"
 #include "core/capture/capture.h"
+#include "core/util/file_io.h"
 #include "core/util/status_macros.h"
 
 namespace scape {
@@ -33,11 +33,6 @@ using nlohmann::json;
 
 // An image size that no camera has: marks a camera whose size comes from its first picture.
 constexpr int kSizeFromPictures = 1 << 20;
-
-absl::Status Prefixed(const std::string& prefix, const absl::Status& status) {
-  if (status.ok()) return status;
-  return absl::Status(status.code(), absl::StrCat(prefix, ": ", status.message()));
-}
 
 // ---------------------------------------------------------------------------------------------
 // Path patterns.
@@ -168,10 +163,8 @@ absl::StatusOr<FileCalibration> ReadCalibration(const CaptureImportOptions& o) {
   std::error_code ec;
   if (!fs::is_regular_file(path, ec))
     return absl::NotFoundError(absl::StrCat(path, ": no such calibration file"));
-  const std::optional<cv::Size> size =
-      o.width > 0 && o.height > 0
-          ? std::optional<cv::Size>(cv::Size(o.width, o.height))
-          : std::optional<cv::Size>(cv::Size(kSizeFromPictures, kSizeFromPictures));
+  const cv::Size size =
+      o.width > 0 ? cv::Size(o.width, o.height) : cv::Size(kSizeFromPictures, kSizeFromPictures);
   if (!o.extri.empty() || ext == ".yml" || ext == ".yaml" || ext == ".xml") {
     if (o.extri.empty())
       return absl::InvalidArgumentError(
@@ -182,15 +175,11 @@ absl::StatusOr<FileCalibration> ReadCalibration(const CaptureImportOptions& o) {
     if (ExtriStatesUp(o.extri)) cal.stated_up = rig.up;
     cal.states_units = true;
     cal.states_origin = true;
-  } else if (ext == ".toml") {
-    SCAPE_ASSIGN_OR_RETURN(CameraRig rig, ReadPose2SimRig(path));
-    cal.format = "pose2sim";
-    cal.cameras = std::move(rig.cameras);
-    cal.stated_up = rig.up;
-    cal.states_units = cal.states_origin = true;
-  } else if (ext == ".json") {
-    SCAPE_ASSIGN_OR_RETURN(CameraRig rig, ReadRigJson(path));
-    cal.format = "rig.json";
+  } else if (ext == ".toml" || ext == ".json") {
+    // Both state the world: up, metres, origin.
+    SCAPE_ASSIGN_OR_RETURN(CameraRig rig,
+                           ext == ".toml" ? ReadPose2SimRig(path) : ReadRigJson(path));
+    cal.format = ext == ".toml" ? "pose2sim" : "rig.json";
     cal.cameras = std::move(rig.cameras);
     cal.stated_up = rig.up;
     cal.states_units = cal.states_origin = true;
@@ -198,11 +187,10 @@ absl::StatusOr<FileCalibration> ReadCalibration(const CaptureImportOptions& o) {
     SCAPE_ASSIGN_OR_RETURN(cal.cameras, ReadProjectionCameras(path));
     cal.format = "text";
     for (Camera& c : cal.cameras) {
-      c.width = size->width;
-      c.height = size->height;
+      c.width = size.width;
+      c.height = size.height;
     }
   }
-  // A flag's size applies to every camera the calibration gave no size.
   return cal;
 }
 
@@ -242,20 +230,6 @@ cv::Mat To8Bit(const cv::Mat& image) {
   return out;
 }
 
-// The mask of a picture: the grey level (mean of the channels) against the threshold.
-cv::Mat Threshold(const cv::Mat& picture, int threshold, bool invert) {
-  cv::Mat grey = To8Bit(picture);
-  if (grey.channels() == 3) {
-    cv::Mat f;
-    grey.convertTo(f, CV_32FC3);
-    cv::transform(f, grey, cv::Matx13f(1.f / 3, 1.f / 3, 1.f / 3));
-    grey.convertTo(grey, CV_8U);
-  }
-  cv::Mat mask;
-  cv::threshold(grey, mask, threshold, 255, invert ? cv::THRESH_BINARY_INV : cv::THRESH_BINARY);
-  return mask;
-}
-
 // Where one camera's pictures come from.
 struct CameraSource {
   std::map<int, std::string> files;  // masks, images: frame → file
@@ -263,29 +237,25 @@ struct CameraSource {
   cv::Mat plate;                     // images, videos: the background plate (8-bit)
 };
 
-class SequenceReader {
- public:
-  SequenceReader(const CaptureImportOptions& o, SourceKind kind) : o_(o), kind_(kind) {}
-
-  // The mask of `picture` for camera `camera` (size already checked).
-  absl::StatusOr<cv::Mat> MaskOf(const cv::Mat& picture, const CameraSource& source,
-                                 const std::string& what) const {
-    if (kind_ == SourceKind::kMasks) return Threshold(picture, o_.threshold, o_.invert);
-    const cv::Mat frame = To8Bit(picture);
-    if (frame.channels() != source.plate.channels() || frame.size() != source.plate.size())
-      return absl::InvalidArgumentError(
-          absl::StrCat(what, ": ", frame.cols, "x", frame.rows, " with ", frame.channels(),
-                       " channels, but the background plate is ", source.plate.cols, "x",
-                       source.plate.rows, " with ", source.plate.channels()));
-    auto mask = SubtractBackground(frame, source.plate, o_.background);
-    if (!mask.ok()) return Prefixed(what, mask.status());
-    return *mask;
+// The mask of a picture (its size already checked): thresholded when the pictures are masks,
+// else segmented against the camera's background plate. `what` names it in errors.
+absl::StatusOr<cv::Mat> MaskOf(const cv::Mat& picture, SourceKind kind, const CameraSource& source,
+                               const CaptureImportOptions& o, const std::string& what) {
+  if (kind == SourceKind::kMasks) {
+    cv::Mat mask = ThresholdSilhouette(picture, o.threshold);
+    if (o.invert) cv::bitwise_not(mask, mask);
+    return mask;
   }
-
- private:
-  const CaptureImportOptions& o_;
-  SourceKind kind_;
-};
+  const cv::Mat frame = To8Bit(picture);
+  if (frame.channels() != source.plate.channels() || frame.size() != source.plate.size())
+    return absl::InvalidArgumentError(
+        absl::StrCat(what, ": ", frame.cols, "x", frame.rows, " with ", frame.channels(),
+                     " channels, but the background plate is ", source.plate.cols, "x",
+                     source.plate.rows, " with ", source.plate.channels()));
+  auto mask = SubtractBackground(frame, source.plate, o.background);
+  if (!mask.ok()) return Prefixed(what, mask.status());
+  return *mask;
+}
 
 absl::Status CheckSize(const cv::Mat& picture, Camera* camera, const std::string& what) {
   if (camera->width == kSizeFromPictures) {
@@ -582,7 +552,6 @@ absl::StatusOr<nlohmann::json> ImportCapture(const CaptureImportOptions& given) 
 
   // Videos: the frames are the pictures' indices, known once read. Each video is read once, its
   // masks written as they come; the first kept frame's are held for the world frame.
-  SequenceReader reader(o, kind);
   const int video_start = o.first >= 0 ? o.first : 0;
   std::vector<std::set<int>> video_frames(cal.cameras.size());
   std::vector<cv::Mat> first_masks(cal.cameras.size());
@@ -606,7 +575,7 @@ absl::StatusOr<nlohmann::json> ImportCapture(const CaptureImportOptions& given) 
         const std::string what =
             absl::StrCat("camera '", name, "', frame ", f, " (", sources[c].video, ")");
         SCAPE_RETURN_IF_ERROR(CheckSize(picture, &cal.cameras[c], what));
-        SCAPE_ASSIGN_OR_RETURN(cv::Mat mask, reader.MaskOf(picture, sources[c], what));
+        SCAPE_ASSIGN_OR_RETURN(cv::Mat mask, MaskOf(picture, kind, sources[c], o, what));
         if (video_frames[c].empty()) first_masks[c] = mask;
         video_frames[c].insert(f);
         SCAPE_RETURN_IF_ERROR(write_mask(c, f, std::move(mask)));
@@ -637,7 +606,7 @@ absl::StatusOr<nlohmann::json> ImportCapture(const CaptureImportOptions& given) 
     if (!picture.ok())
       return Prefixed(absl::StrCat("camera '", name, "', frame ", f), picture.status());
     SCAPE_RETURN_IF_ERROR(CheckSize(*picture, &cal.cameras[c], what));
-    return reader.MaskOf(*picture, sources[c], what);
+    return MaskOf(*picture, kind, sources[c], o, what);
   };
   // A missing picture: an error, or a dropped view.
   json dropped = json::array();
@@ -795,11 +764,7 @@ absl::StatusOr<nlohmann::json> ImportCapture(const CaptureImportOptions& given) 
                   {"width", scaled.cameras[0].width},
                   {"height", scaled.cameras[0].height},
                   {"world", world}};
-  {
-    std::ofstream f(temp / "import.json");
-    f << summary.dump(1) << "\n";
-    if (!f) return absl::InternalError((temp / "import.json").string() + ": cannot write");
-  }
+  SCAPE_RETURN_IF_ERROR(WriteFileBytes((temp / "import.json").string(), summary.dump(1) + "\n"));
   if (fs::exists(out, ec)) fs::remove_all(out, ec);
   if (ec) return absl::InternalError(absl::StrCat(o.out, ": cannot replace: ", ec.message()));
   fs::rename(temp, out, ec);

@@ -9,11 +9,6 @@ namespace {
 
 using nlohmann::json;
 
-absl::Status Prefixed(const std::string& prefix, const absl::Status& status) {
-  if (status.ok()) return status;
-  return absl::Status(status.code(), absl::StrCat(prefix, ": ", status.message()));
-}
-
 }  // namespace
 
 template <typename Json>

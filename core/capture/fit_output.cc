@@ -14,6 +14,7 @@
 #include "core/capture/gltf_export.h"
 #include "core/geometry/mesh_io.h"
 #include "core/silhouette/silhouette.h"
+#include "core/util/file_io.h"
 #include "core/util/status_macros.h"
 
 namespace scape {
@@ -196,16 +197,7 @@ absl::Status FitOutputWriter::WriteMeasurementsCsv() const {
     }
     text += "\n";
   }
-  const std::string path = Path("measurements.csv"), temp = path + ".tmp";
-  {
-    std::ofstream f(temp, std::ios::binary);
-    f << text;
-    if (!f) return absl::InternalError(temp + ": cannot write");
-  }
-  std::error_code ec;
-  fs::rename(temp, path, ec);
-  if (ec) return absl::InternalError(absl::StrCat(path, ": cannot rename: ", ec.message()));
-  return absl::OkStatus();
+  return WriteFileAtomically(Path("measurements.csv"), text);
 }
 
 }  // namespace scape

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
-#include <fstream>
 #include <map>
 #include <numeric>
 
@@ -14,6 +13,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_replace.h"
+#include "core/util/file_io.h"
 
 namespace scape {
 namespace {
@@ -223,18 +223,7 @@ absl::Status WriteFitReport(const std::string& folder, const std::vector<FrameFi
                   "<script>document.body.dataset.loaded = String(document.querySelectorAll("
                   "'svg.chart').length);</script>\n</body></html>\n");
 
-  const fs::path path = fs::path(folder) / "report.html";
-  const fs::path temp = fs::path(folder) / "report.html.tmp";
-  {
-    std::ofstream f(temp, std::ios::binary);
-    f << html;
-    if (!f) return absl::InternalError(temp.string() + ": cannot write");
-  }
-  std::error_code ec;
-  fs::rename(temp, path, ec);
-  if (ec)
-    return absl::InternalError(absl::StrCat(path.string(), ": cannot rename: ", ec.message()));
-  return absl::OkStatus();
+  return WriteFileAtomically((fs::path(folder) / "report.html").string(), html);
 }
 
 }  // namespace scape

@@ -19,6 +19,12 @@ absl::StatusOr<cv::Mat> ToMask(const cv::Mat& image, const Camera& camera, const
     return absl::InvalidArgumentError(absl::StrCat(what, ": ", image.cols, "x", image.rows,
                                                    " pixels, camera '", camera.name, "' is ",
                                                    camera.width, "x", camera.height));
+  return ThresholdSilhouette(image, threshold);
+}
+
+}  // namespace
+
+cv::Mat ThresholdSilhouette(const cv::Mat& image, int threshold) {
   cv::Mat grey = image;
   if (image.channels() > 1) {
     std::vector<cv::Mat> ch;
@@ -37,8 +43,6 @@ absl::StatusOr<cv::Mat> ToMask(const cv::Mat& image, const Camera& camera, const
   if (mask.type() != CV_8UC1) mask.convertTo(mask, CV_8UC1);
   return mask;
 }
-
-}  // namespace
 
 absl::StatusOr<cv::Mat> LoadSilhouette(const std::string& path, const Camera& camera,
                                        int threshold) {

@@ -21,6 +21,10 @@
 
 namespace scape {
 
+// The foreground of a picture of any channel count and of 8 or 16 bits: its grey level (the mean of
+// the channels, 16-bit scaled to 0..255) above `threshold`; CV_8UC1, 255 = foreground.
+cv::Mat ThresholdSilhouette(const cv::Mat& image, int threshold = 127);
+
 // Reads a silhouette PNG (any channel count or depth; grey = the mean of the channels) and
 // thresholds it (> threshold is foreground). Errors name the file: unreadable, or a size other than
 // the camera's.

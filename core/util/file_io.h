@@ -15,4 +15,8 @@ absl::StatusOr<std::string> ReadFileBytes(const std::string& path);
 // writing fails; the message names the file.
 absl::Status WriteFileBytes(const std::string& path, const std::string& bytes);
 
+// WriteFileBytes to `path`.tmp, then renamed to `path`: a reader never sees a half-written file.
+// Errors as WriteFileBytes's, or Internal naming the path when the rename fails.
+absl::Status WriteFileAtomically(const std::string& path, const std::string& bytes);
+
 }  // namespace scape

@@ -2,6 +2,8 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/string_view.h"
 
 // Returns the status of `expr` from the enclosing function when it is not OK.
 #define SCAPE_RETURN_IF_ERROR(expr)                \
@@ -21,3 +23,14 @@
   auto tmp = (expr);                                 \
   if (!tmp.ok()) return std::move(tmp).status();     \
   lhs = std::move(tmp).value()
+
+namespace scape {
+
+// The same status with `prefix: ` in front of its message (OK stays OK): errors that name where
+// they happened ("calib.txt:12: camera '3': ...").
+inline absl::Status Prefixed(absl::string_view prefix, const absl::Status& status) {
+  if (status.ok()) return status;
+  return absl::Status(status.code(), absl::StrCat(prefix, ": ", status.message()));
+}
+
+}  // namespace scape
