@@ -36,7 +36,7 @@ PACKAGES=(
   libspdlog-dev libabsl-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   nlohmann-json3-dev libcli11-dev libmetis-dev libceres-dev
-  libtomlplusplus-dev libtinygltf-dev
+  libtomlplusplus-dev libtinygltf-dev libnanoflann-dev
   python3-grpcio python3-protobuf python3-numpy python3-pil
   chromium
 )

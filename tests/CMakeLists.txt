@@ -38,6 +38,9 @@ scape_test(NAME camera_test LABEL unit SRCS camera/camera_test.cc LINK scape_cam
 scape_test(NAME raster_test LABEL unit SRCS raster/cpu_rasterizer_test.cc
   LINK scape_raster scape_databases)
 scape_test(NAME silhouette_test LABEL unit SRCS silhouette/silhouette_test.cc LINK scape_silhouette scape_body)
+scape_test(NAME register_test LABEL unit
+  SRCS register/nonrigid_registration_test.cc register/scan_registration_test.cc
+  LINK scape_register scape_learn scape_databases)
 scape_test(NAME body_test LABEL unit
   SRCS body/bvh_test.cc body/skeleton_test.cc body/human_skeleton_test.cc body/synthesizer_test.cc
        body/scape_model_test.cc
@@ -76,6 +79,8 @@ scape_script_test(NAME synth_cli LABEL integration
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/synth_cli_test.sh $<TARGET_FILE:scape>)
 scape_script_test(NAME analyze_cli LABEL integration
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/analyze_cli_test.sh $<TARGET_FILE:scape>)
+scape_script_test(NAME register_cli LABEL integration
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/register_cli_test.sh $<TARGET_FILE:scape>)
 scape_script_test(NAME fit_cli LABEL slow
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/fit_cli_test.sh $<TARGET_FILE:scape>)
 add_subdirectory(server)

@@ -65,5 +65,7 @@ Command AddCaptureImportCommand(CLI::App& app);
 Command AddBenchFitCommand(CLI::App& bench);
 // `scape bench analyze` on the `bench` subcommand (tools/bench_analyze_command.cc).
 Command AddBenchAnalyzeCommand(CLI::App& bench);
+// `scape bench register` on the `bench` subcommand (tools/bench_register_command.cc).
+Command AddBenchRegisterCommand(CLI::App& bench);
 
 }  // namespace scape::tools

@@ -53,6 +53,7 @@ int Main(int argc, char** argv) {
   commands.push_back(AddBenchFitCommand(*bench));
   commands.push_back(AddAnalyzeCommand(app));
   commands.push_back(AddBenchAnalyzeCommand(*bench));
+  commands.push_back(AddBenchRegisterCommand(*bench));
 
   CLI11_PARSE(app, argc, argv);
   spdlog::set_level(spdlog::level::from_str(log_level));

@@ -21,14 +21,14 @@ absl::Status MeshRegistrationOptions::Validate() const {
     return absl::InvalidArgumentError("MeshRegistrationOptions.threads must be >= 1");
   if (!(tolerance_m >= 0))
     return absl::InvalidArgumentError("MeshRegistrationOptions.tolerance_m must be >= 0");
+  if (!(point_weight >= 0 && point_weight <= 1))
+    return absl::InvalidArgumentError("MeshRegistrationOptions.point_weight must be in [0, 1]");
   return absl::OkStatus();
 }
 
-absl::StatusOr<MeshRegistrationResult> RegisterToMesh(const Synthesizer& synthesizer,
-                                                      const Vertices& target,
-                                                      const BodyParams& start,
-                                                      const MeshRegistrationOptions& options,
-                                                      ForkJoinTeam* pool) {
+absl::StatusOr<MeshRegistrationResult> RegisterToMesh(
+    const Synthesizer& synthesizer, const Vertices& target, const BodyParams& start,
+    const MeshRegistrationOptions& options, ForkJoinTeam* pool, const Vertices* target_normals) {
   SCAPE_RETURN_IF_ERROR(options.Validate());
   const ScapeModel& model = synthesizer.model();
   const Skeleton& skel = model.skeleton;
@@ -38,6 +38,10 @@ absl::StatusOr<MeshRegistrationResult> RegisterToMesh(const Synthesizer& synthes
                                                    " vertices, the model ", nv));
   if (!target.allFinite())
     return absl::InvalidArgumentError("RegisterToMesh: the target has non-finite coordinates");
+  if (target_normals != nullptr && (target_normals->rows() != nv || !target_normals->allFinite()))
+    return absl::InvalidArgumentError(
+        absl::StrCat("RegisterToMesh: the target normals have ", target_normals->rows(),
+                     " rows or non-finite entries, the model ", nv, " vertices"));
   const int nd = skel.NumPoseDofs();
   if (start.body_pose.size() != nd)
     return absl::InvalidArgumentError(absl::StrCat("RegisterToMesh: the start has ",
@@ -57,15 +61,30 @@ absl::StatusOr<MeshRegistrationResult> RegisterToMesh(const Synthesizer& synthes
 
   MeshRegistrationResult out;
   const Eigen::Map<const Eigen::VectorXd> t(target.data(), 3 * nv);
-  // Residuals of a body (synthesized vertices minus the target's, flattened row by row).
+  // The residual vector of a body's vertices: their offsets from the target's, flattened row by
+  // row (3·#V); with normals, each vertex's plane distance first (#V), then the weighted offsets.
+  const bool planes = target_normals != nullptr;
+  const double pw = planes ? options.point_weight : 1.0;
+  auto residual_of = [&](const Vertices& v) {
+    const Eigen::VectorXd offset = Eigen::Map<const Eigen::VectorXd>(v.data(), 3 * nv) - t;
+    if (!planes) return offset;
+    Eigen::VectorXd r(4 * nv);
+    for (int i = 0; i < nv; ++i) r[i] = target_normals->row(i).dot(offset.segment<3>(3 * i));
+    r.tail(3 * nv) = pw * offset;
+    return r;
+  };
   auto residual = [&](const Eigen::VectorXd& x, Eigen::VectorXd* r) -> absl::Status {
     BodyMesh body;
     SCAPE_RETURN_IF_ERROR(synthesizer.Synthesize(layout.FromVector(x), &body));
-    *r = Eigen::Map<const Eigen::VectorXd>(body.vertices.data(), 3 * nv) - t;
+    *r = residual_of(body.vertices);
     ++out.syntheses;
     return absl::OkStatus();
   };
-  auto rms = [nv](const Eigen::VectorXd& r) { return std::sqrt(r.squaredNorm() / nv); };
+  // Point-to-point figures from a residual vector.
+  auto offsets = [&](const Eigen::VectorXd& r) -> Eigen::VectorXd {
+    return planes ? Eigen::VectorXd(r.tail(3 * nv) / std::max(pw, 1e-12)) : r;
+  };
+  auto rms = [&](const Eigen::VectorXd& r) { return std::sqrt(offsets(r).squaredNorm() / nv); };
 
   Eigen::VectorXd x = layout.ToVector(start).cwiseMax(lower).cwiseMin(upper);
   Eigen::VectorXd r;
@@ -74,7 +93,7 @@ absl::StatusOr<MeshRegistrationResult> RegisterToMesh(const Synthesizer& synthes
   double cost = r.squaredNorm();
 
   constexpr double kStep = 1e-6;  // forward-difference step: metres, radians, σ
-  Eigen::MatrixXd jacobian(3 * nv, d);
+  Eigen::MatrixXd jacobian(planes ? 4 * nv : 3 * nv, d);
   std::vector<absl::Status> column_status(threads);
   // Levenberg–Marquardt written out rather than Ceres's: parameters held at a bound leave the
   // step here (an active set), where Ceres projects full steps onto the bounds, which converges
@@ -94,8 +113,7 @@ absl::StatusOr<MeshRegistrationResult> RegisterToMesh(const Synthesizer& synthes
           column_status[w] = s;
           return;
         }
-        jacobian.col(c) =
-            (Eigen::Map<const Eigen::VectorXd>(body.vertices.data(), 3 * nv) - t - r) / h;
+        jacobian.col(c) = (residual_of(body.vertices) - r) / h;
       }
     });
     for (const absl::Status& s : column_status) SCAPE_RETURN_IF_ERROR(s);
@@ -117,7 +135,7 @@ absl::StatusOr<MeshRegistrationResult> RegisterToMesh(const Synthesizer& synthes
     }
     const double floor = 1e-12 * std::max(1.0, af.diagonal().maxCoeff());
     bool accepted = false;
-    const double before = rms(r);
+    const double before = std::sqrt(cost / nv);
     for (int attempt = 0; attempt < 12 && !accepted; ++attempt) {
       Eigen::MatrixXd m = af;
       m.diagonal().array() += lambda * af.diagonal().array() + floor;
@@ -139,12 +157,13 @@ absl::StatusOr<MeshRegistrationResult> RegisterToMesh(const Synthesizer& synthes
       }
     }
     out.iterations = it + 1;
-    if (!accepted || before - rms(r) < options.tolerance_m) break;
+    if (!accepted || before - std::sqrt(cost / nv) < options.tolerance_m) break;
   }
   out.params = layout.FromVector(x);
   out.rms_m = rms(r);
   double sum = 0;
-  for (int v = 0; v < nv; ++v) sum += r.segment<3>(3 * v).norm();
+  const Eigen::VectorXd off = offsets(r);
+  for (int v = 0; v < nv; ++v) sum += off.segment<3>(3 * v).norm();
   out.mean_m = sum / nv;
   return out;
 }

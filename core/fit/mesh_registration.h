@@ -22,6 +22,9 @@ struct MeshRegistrationOptions {
   int threads = 1;      // threads computing the Jacobian's columns, >= 1
   // Stops when an accepted step lowers the RMS vertex distance by less than this, metres.
   double tolerance_m = 1e-6;
+  // With target normals: the weight of the point-to-point residual beside the point-to-plane one,
+  // in [0, 1] (a little keeps the body from sliding along flat regions).
+  double point_weight = 0.3;
   absl::Status Validate() const;
 };
 
@@ -36,12 +39,17 @@ struct MeshRegistrationResult {
 
 // Registers `synthesizer`'s model to `target` (#V by 3, the model's vertex order), starting from
 // `start` (its pose must have the skeleton's DOF count; its betas may be shorter than
-// options.betas). Runs the Jacobian on `pool` when given (>= options.threads threads). Errors:
-// bad options, a target of another size or with non-finite entries, a bad start.
+// options.betas). Runs the Jacobian on `pool` when given (>= options.threads threads). With
+// `target_normals` (#V by 3, unit, or zero rows for no plane term) each vertex's residual is its
+// distance to the target's tangent plane plus options.point_weight times its point-to-point
+// offset (closest-point targets of a scan: the body may slide along the surface, which converges
+// faster); the RMS and mean figures stay point to point. Errors: bad options, a target (or
+// normals) of another size or with non-finite entries, a bad start.
 absl::StatusOr<MeshRegistrationResult> RegisterToMesh(const Synthesizer& synthesizer,
                                                       const Vertices& target,
                                                       const BodyParams& start,
                                                       const MeshRegistrationOptions& options,
-                                                      ForkJoinTeam* pool = nullptr);
+                                                      ForkJoinTeam* pool = nullptr,
+                                                      const Vertices* target_normals = nullptr);
 
 }  // namespace scape

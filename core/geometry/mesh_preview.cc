@@ -35,6 +35,11 @@ cv::Mat RenderMeshPreview(const std::vector<TriMesh>& meshes,
     const std::vector<int>* labels =
         row < static_cast<int>(face_labels.size()) && !face_labels[row].empty() ? &face_labels[row]
                                                                                 : nullptr;
+    const std::vector<double>* heat =
+        row < static_cast<int>(o.face_heat.size()) &&
+                static_cast<int>(o.face_heat[row].size()) == m.NumFaces()
+            ? &o.face_heat[row]
+            : nullptr;
     for (int view = 0; view < nviews; ++view) {
       const double a = o.view_angles_deg[view] * std::numbers::pi / 180.0;
       // Camera looks along its +Y; world rotated about Z so that the body's front faces it.
@@ -64,6 +69,11 @@ cv::Mat RenderMeshPreview(const std::vector<TriMesh>& meshes,
           color = cv::Scalar(255 * shade * (0.4 + 0.6 * std::abs(std::sin(6.2832 * hue))),
                              255 * shade * (0.4 + 0.6 * std::abs(std::sin(6.2832 * (hue + 0.33)))),
                              255 * shade * (0.4 + 0.6 * std::abs(std::sin(6.2832 * (hue + 0.66)))));
+        }
+        if (heat != nullptr) {
+          const double t = std::clamp((*heat)[f], 0.0, 1.0);
+          color = cv::Scalar(255 * shade * (1 - t), 255 * shade * (1 - std::abs(2 * t - 1)),
+                             255 * shade * t);
         }
         cv::Point pts[3];
         for (int k = 0; k < 3; ++k) {

@@ -18,6 +18,10 @@ struct PreviewOptions {
   int view_height = 450;  // pixels
   // Views about the +Z (up) axis, degrees: 0 looks at the front (along −Y onto a body facing +Y).
   std::vector<double> view_angles_deg = {0, 90, 180, 35};
+  // Per mesh, per face, a value in [0, 1] painted from blue (0) through green to red (1), e.g. an
+  // error map; a mesh whose row is missing or not one per face keeps the labels' colours or the
+  // grey.
+  std::vector<std::vector<double>> face_heat;
 };
 
 // Paints each mesh (one row per mesh) in each view (one column per view), all at one scale, into a
