@@ -1,19 +1,19 @@
-// `scape bench register [--quick] --out DIR [--makehuman-data DIR] [--seed S]`: correspondence
-// between databases of different topology (seed: kinematic-consensus-correspondence §3.1–§3.2)
-// measured against known truth. The source database is MakeHuman's topology: the template subject
-// in a set of postures (rest and sampled). The target database is other MakeHuman subjects in
-// sampled postures, each remeshed isotropically to about 6,500 vertices, so that its vertices
-// share nothing with the source's; where a source vertex belongs on a target is known (that
-// subject's own vertex in that posture, projected onto the remeshed surface). Markers are the
-// template's farthest-point sample of vertices with, on each target, their true positions (the
-// seed places them by hand).
-//   pairwise: each target registered (§3.1, the seed's schedule) from its most similar source
-//     scan κ(t) (the nearest centred marker vector: the distance in the markers' full PCA space);
-//   large posture: each target registered from its least similar source scan;
-//   speed: the template registered to one subject remeshed to about 50,000 vertices.
-// Correspondence error of a source vertex: the distance between the target point nearest its
-// registered position and its true position. Pictures (DIR/*.png): source, target and the result
-// coloured by that error (blue 0, red ≥ 20 mm), for the best and the worst pair.
+// `scape bench register [--quick] --out DIR [--makehuman-data DIR] [--seed S] [--markers L]
+// [--portion F]`: correspondence between databases of different topology (seed:
+// kinematic-consensus-correspondence §3.1–§3.2) against known truth. The source database is
+// MakeHuman's topology: the template subject at rest, in half of the targets' postures and in new
+// sampled ones. The target database is other MakeHuman subjects in sampled postures in another
+// topology: the template remeshed once to about 6,500 vertices, each new vertex bound to its point
+// on the template's surface, so that every target scan is in that topology (inner
+// correspondence, as the seed's MPI database). Where a source vertex belongs on a target is known
+// (that subject's own vertex in that posture, projected onto the target). Markers are the
+// template's farthest-point sample with, on each target, their true positions (the seed places
+// them by hand). RegisterWithConsensus gives both the pairwise correspondences (each target from
+// its κ(t)) and the consensus one; "large posture" is the half of the targets farthest from their
+// κ(t). Speed: the template registered to one subject remeshed to about 50,000 vertices.
+// Correspondence error of a source vertex: the distance between its correspondent on the target
+// and its true position. Pictures (DIR/best_pair.png, DIR/worst_pair.png, by pairwise error):
+// source, target, pairwise and consensus correspondents coloured by error (blue 0, red >= 20 mm).
 // Prints a summary and writes DIR/bench_register.json.
 
 #include <algorithm>
@@ -34,6 +34,7 @@
 #include "core/geometry/mesh_ops.h"
 #include "core/geometry/mesh_preview.h"
 #include "core/geometry/remesh.h"
+#include "core/register/consensus_registration.h"
 #include "core/register/nonrigid_registration.h"
 #include "core/register/surface_index.h"
 #include "core/util/log.h"
@@ -59,6 +60,7 @@ struct BenchRegisterArgs {
   int markers = 64;
   // Iterations of the marker stage and of each data stage of the seed's schedule.
   int marker_iterations = 6, data_iterations = 6;
+  double portion = 1.0;  // best fraction of pairs in the joint fit
 };
 
 struct Plan {
@@ -84,27 +86,16 @@ Eigen::VectorXd MarkerFeature(const Vertices& markers) {
   return Eigen::Map<const Eigen::VectorXd>(c.data(), c.size());
 }
 
-// A remeshing of `mesh` to about `vertices` vertices (closed surface: F ≈ 2V, equilateral faces).
+// A remeshing of `mesh` to about `vertices` vertices: equilateral faces with F ≈ 2V give the edge
+// length, then one correction of it by the square root of the count's ratio.
 absl::StatusOr<TriMesh> RemeshTo(const TriMesh& mesh, int vertices) {
   RemeshOptions o;
   o.target_edge_length = std::sqrt(4 * SurfaceArea(mesh) / (std::sqrt(3.0) * 2 * vertices));
   o.iterations = 8;
+  SCAPE_ASSIGN_OR_RETURN(TriMesh first, IsotropicRemesh(mesh, o));
+  o.target_edge_length *= std::sqrt(static_cast<double>(first.NumVertices()) / vertices);
   return IsotropicRemesh(mesh, o);
 }
-
-struct Target {
-  TriMesh mesh;            // remeshed
-  Vertices truth;          // #V_source by 3: each source vertex's true point, on `mesh`
-  Vertices marker_points;  // L by 3
-  std::unique_ptr<SurfaceIndex> index;
-  std::string name;
-};
-
-struct PairResult {
-  int source = 0, target = 0;
-  Eigen::VectorXd error;  // per source vertex, metres
-  NonrigidResult fit;
-};
 
 double Mean(const Eigen::VectorXd& e) { return e.size() ? e.mean() : 0; }
 double Percentile(Eigen::VectorXd e, double q) {
@@ -124,7 +115,7 @@ std::vector<double> FaceHeat(const Faces& faces, const Eigen::VectorXd& error) {
 int RunBenchRegister(const BenchRegisterArgs& a) {
   const auto t_start = Clock::now();
   const Plan plan =
-      a.quick ? Plan{3, 2, 6, a.markers, 6500, 50000} : Plan{6, 4, 12, a.markers, 6500, 50000};
+      a.quick ? Plan{3, 3, 8, a.markers, 6500, 50000} : Plan{6, 4, 16, a.markers, 6500, 50000};
   auto gen = MakeHumanGenerator::Load(a.makehuman_data);
   if (!gen.ok()) return Fail(gen.status());
   std::filesystem::create_directories(a.out);
@@ -138,115 +129,121 @@ int RunBenchRegister(const BenchRegisterArgs& a) {
     return m;
   };
 
-  // Source database: the template subject at rest and in sampled postures.
-  std::mt19937_64 rng(a.seed);
-  std::vector<Vertices> sources{templ.vertices};
-  while (static_cast<int>(sources.size()) < plan.source_postures) {
-    auto v = gen->PoseBody(templ, gen->SamplePose(rng));
-    if (!v.ok()) return Fail(v.status());
-    sources.push_back(*v);
+  // Target topology: the template body remeshed once, each new vertex bound to the point of the
+  // template's surface it lies on (face, barycentric), so that every subject in every posture is
+  // a target scan in that topology (a database in inner correspondence, as the seed's MPI).
+  auto remeshed = RemeshTo(TriMesh{templ.vertices, faces}, plan.target_vertices);
+  if (!remeshed.ok()) return Fail(remeshed.status());
+  auto templ_index = SurfaceIndex::Build(TargetSurface{templ.vertices, {}, faces}, "template");
+  if (!templ_index.ok()) return Fail(templ_index.status());
+  SurfacePoints binding;
+  binding.face.resize(remeshed->NumVertices());
+  binding.barycentric.resize(remeshed->NumVertices(), 3);
+  for (int j = 0; j < remeshed->NumVertices(); ++j) {
+    SurfaceMatch m;
+    templ_index->Closest(remeshed->vertices.row(j).transpose(), Eigen::Vector3d::UnitZ(), -2, &m,
+                         16);
+    binding.face[j] = std::max(m.face, 0);
+    binding.barycentric.row(j) = m.barycentric.transpose();
   }
 
-  // Target database: other subjects in sampled postures, remeshed.
-  std::vector<Target> targets;
+  // Targets: other subjects in sampled postures. Sources: the template subject at rest, in the
+  // first half of the target postures (those targets have a source in their posture), and in new
+  // sampled postures.
+  std::mt19937_64 rng(a.seed);
+  ScanSet sources{faces, {templ.vertices}}, target_set{remeshed->faces, {}};
+  std::vector<Vertices> truths, target_markers;
+  std::vector<std::string> names;
   const auto t_targets = Clock::now();
+  std::vector<MakeHumanPose> target_poses;
   for (int s = 0; s < plan.subjects; ++s) {
     auto body = gen->MakeBody(gen->SampleSubject(rng));
     if (!body.ok()) return Fail(body.status());
     for (int p = 0; p < plan.postures_per_subject; ++p) {
-      auto posed = gen->PoseBody(*body, gen->SamplePose(rng));
+      target_poses.push_back(gen->SamplePose(rng));
+      auto posed = gen->PoseBody(*body, target_poses.back());
       if (!posed.ok()) return Fail(posed.status());
-      auto remeshed = RemeshTo(TriMesh{*posed, faces}, plan.target_vertices);
-      if (!remeshed.ok()) return Fail(remeshed.status());
-      Target t;
-      t.name = absl::StrCat("subject", s, "_posture", p);
-      t.mesh = std::move(*remeshed);
-      auto index = SurfaceIndex::Build(TargetSurface{t.mesh.vertices, {}, t.mesh.faces}, t.name);
+      Vertices scan = binding.On(*posed, faces);
+      auto index = SurfaceIndex::Build(TargetSurface{scan, {}, remeshed->faces}, "target");
       if (!index.ok()) return Fail(index.status());
-      t.index = std::make_unique<SurfaceIndex>(std::move(*index));
-      t.truth.resize(nv, 3);
+      Vertices truth(nv, 3);
       const Vertices normals = VertexNormals(TriMesh{*posed, faces});
       for (int i = 0; i < nv; ++i) {
         SurfaceMatch m;
-        t.index->Closest(posed->row(i).transpose(), normals.row(i).transpose(), 0.0, &m, 16);
-        t.truth.row(i) = m.point.transpose();
+        index->Closest(posed->row(i).transpose(), normals.row(i).transpose(), 0.0, &m, 16);
+        truth.row(i) = m.point.transpose();
       }
-      t.marker_points = markers_of(*posed);
-      targets.push_back(std::move(t));
+      truths.push_back(std::move(truth));
+      target_markers.push_back(markers_of(*posed));
+      target_set.scans.push_back(std::move(scan));
+      names.push_back(absl::StrCat("subject", s, "_posture", p));
     }
   }
-  CoreLog().info("bench register: {} targets of about {} vertices in {:.1f} s", targets.size(),
-                 plan.target_vertices, Seconds(t_targets));
+  for (size_t t = 0; t < target_poses.size() / 2; ++t) {
+    auto v = gen->PoseBody(templ, target_poses[t]);
+    if (!v.ok()) return Fail(v.status());
+    sources.scans.push_back(*v);
+  }
+  while (static_cast<int>(sources.scans.size()) < plan.source_postures) {
+    auto v = gen->PoseBody(templ, gen->SamplePose(rng));
+    if (!v.ok()) return Fail(v.status());
+    sources.scans.push_back(*v);
+  }
+  CoreLog().info("bench register: {} targets of {} vertices, {} source scans, in {:.1f} s",
+                 target_set.scans.size(), remeshed->NumVertices(), sources.scans.size(),
+                 Seconds(t_targets));
 
-  // κ(t) and the least similar source by marker vectors.
-  std::vector<Eigen::VectorXd> source_features;
-  for (const Vertices& v : sources) source_features.push_back(MarkerFeature(markers_of(v)));
-  NonrigidOptions options;
-  options.threads = a.threads;
-  options.stages = SeedSchedule();
-  for (size_t k = 0; k < options.stages.size(); ++k)
-    options.stages[k].iterations = k == 0 ? a.marker_iterations : a.data_iterations;
-  const auto register_pair = [&](int s, int t) -> absl::StatusOr<PairResult> {
-    std::vector<RegistrationMarker> markers;
-    for (size_t l = 0; l < marker_vertices.size(); ++l)
-      markers.push_back({marker_vertices[l], targets[t].marker_points.row(l).transpose()});
-    PairResult r;
-    r.source = s;
-    r.target = t;
-    SCAPE_ASSIGN_OR_RETURN(
-        r.fit, RegisterNonrigid(TriMesh{sources[s], faces}, *targets[t].index, markers, options));
-    r.error.resize(nv);
-    for (int i = 0; i < nv; ++i) {
-      SurfaceMatch m;
-      targets[t].index->Closest(r.fit.vertices.row(i).transpose(), Eigen::Vector3d::UnitZ(), -2, &m,
-                                16);
-      r.error[i] = (m.point - targets[t].truth.row(i).transpose()).norm();
-    }
-    return r;
-  };
-  std::vector<PairResult> pairwise, large;
-  json pairs = json::array();
-  double seconds_sum = 0;
-  for (int t = 0; t < static_cast<int>(targets.size()); ++t) {
-    const Eigen::VectorXd f = MarkerFeature(targets[t].marker_points);
-    int nearest = 0, farthest = 0;
-    for (int s = 0; s < static_cast<int>(sources.size()); ++s) {
-      const double d = (source_features[s] - f).norm();
-      if (d < (source_features[nearest] - f).norm()) nearest = s;
-      if (d > (source_features[farthest] - f).norm()) farthest = s;
-    }
-    for (int which = 0; which < 2; ++which) {
-      const int s = which == 0 ? nearest : farthest;
-      auto r = register_pair(s, t);
-      if (!r.ok()) return Fail(r.status());
-      seconds_sum += r->fit.seconds;
-      pairs.push_back({{"target", targets[t].name},
-                       {"source_posture", s},
-                       {"kind", which == 0 ? "nearest" : "large_posture"},
-                       {"posture_distance_m", (source_features[s] - f).norm()},
-                       {"correspondence_error_mm", 1000 * Mean(r->error)},
-                       {"correspondence_error_p95_mm", 1000 * Percentile(r->error, 0.95)},
-                       {"scan_distance_rms_mm", 1000 * r->fit.rms_m},
-                       {"seconds", r->fit.seconds}});
-      CoreLog().info("bench register: {} from source {} ({}): {:.2f} mm (p95 {:.2f}), {:.1f} s",
-                     targets[t].name, s, which == 0 ? "nearest" : "large posture",
-                     1000 * Mean(r->error), 1000 * Percentile(r->error, 0.95), r->fit.seconds);
-      (which == 0 ? pairwise : large).push_back(std::move(*r));
-    }
+  ConsensusOptions co;
+  co.registration.threads = a.threads;
+  co.registration.stages = SeedSchedule();
+  for (size_t k = 0; k < co.registration.stages.size(); ++k)
+    co.registration.stages[k].iterations = k == 0 ? a.marker_iterations : a.data_iterations;
+  co.portion = a.portion;
+  auto cr = RegisterWithConsensus(sources, target_set, marker_vertices, target_markers, co);
+  if (!cr.ok()) return Fail(cr.status());
+  const int nt = static_cast<int>(target_set.scans.size());
+
+  // Errors per target: the pairwise and the consensus correspondents against the truth.
+  std::vector<Eigen::VectorXd> e_pairwise(nt), e_consensus(nt);
+  for (int t = 0; t < nt; ++t) {
+    e_pairwise[t] =
+        (cr->pairwise[t].On(target_set.scans[t], target_set.faces) - truths[t]).rowwise().norm();
+    e_consensus[t] =
+        (cr->consensus.On(target_set.scans[t], target_set.faces) - truths[t]).rowwise().norm();
   }
-  const auto pooled = [](const std::vector<PairResult>& rs) {
-    Eigen::Index n = 0;
-    for (const PairResult& r : rs) n += r.error.size();
-    Eigen::VectorXd all(n);
-    n = 0;
-    for (const PairResult& r : rs) {
-      all.segment(n, r.error.size()) = r.error;
-      n += r.error.size();
+  // Large posture differences: the targets farther than the median from their κ(t).
+  std::vector<double> kd = cr->kappa_distance_m;
+  std::nth_element(kd.begin(), kd.begin() + nt / 2, kd.end());
+  const double median_kappa = kd[nt / 2];
+  const auto pooled = [&](const std::vector<Eigen::VectorXd>& e, bool large_only) {
+    std::vector<double> all;
+    for (int t = 0; t < nt; ++t) {
+      if (large_only && cr->kappa_distance_m[t] < median_kappa) continue;
+      all.insert(all.end(), e[t].data(), e[t].data() + e[t].size());
     }
-    return all;
+    return Eigen::VectorXd(Eigen::Map<Eigen::VectorXd>(all.data(), all.size()));
   };
-  const Eigen::VectorXd e_pair = pooled(pairwise), e_large = pooled(large);
-  // Mean error per body part (each vertex in the part of its first face), pairwise and large.
+  const Eigen::VectorXd e_pair = pooled(e_pairwise, false), e_cons = pooled(e_consensus, false);
+  const Eigen::VectorXd e_pair_large = pooled(e_pairwise, true),
+                        e_cons_large = pooled(e_consensus, true);
+  json pairs = json::array();
+  for (int t = 0; t < nt; ++t) {
+    pairs.push_back(
+        {{"target", names[t]},
+         {"source_posture", cr->kappa[t]},
+         {"posture_distance_m", cr->kappa_distance_m[t]},
+         {"large_posture", cr->kappa_distance_m[t] >= median_kappa},
+         {"in_joint_fit", std::find(cr->used.begin(), cr->used.end(), t) != cr->used.end()},
+         {"pairwise_correspondence_error_mm", 1000 * Mean(e_pairwise[t])},
+         {"correspondence_error_mm", 1000 * Mean(e_consensus[t])}});
+    CoreLog().info(
+        "bench register: {} (source {}, {:.3f} m away): pairwise {:.2f} mm, consensus "
+        "{:.2f} mm",
+        names[t], cr->kappa[t], cr->kappa_distance_m[t], 1000 * Mean(e_pairwise[t]),
+        1000 * Mean(e_consensus[t]));
+  }
+
+  // Mean error per body part (each vertex in the part of its first face).
   std::vector<int> vertex_part(nv, 0);
   {
     const std::vector<int>& face_part = gen->Template().face_part;
@@ -255,43 +252,40 @@ int RunBenchRegister(const BenchRegisterArgs& a) {
       for (int k = 0; k < 3; ++k)
         if (!seen[faces(f, k)]) seen[faces(f, k)] = 1, vertex_part[faces(f, k)] = face_part[f];
   }
-  const auto part_errors = [&](const std::vector<PairResult>& rs) {
+  const auto part_errors = [&](const std::vector<Eigen::VectorXd>& e) {
     const std::vector<Joint>& joints = gen->Template().joints;
     std::vector<double> sum(joints.size(), 0);
     std::vector<int> count(joints.size(), 0);
-    for (const PairResult& r : rs)
-      for (int i = 0; i < nv; ++i) sum[vertex_part[i]] += r.error[i], ++count[vertex_part[i]];
+    for (const Eigen::VectorXd& et : e)
+      for (int i = 0; i < nv; ++i) sum[vertex_part[i]] += et[i], ++count[vertex_part[i]];
     json j = json::object();
     for (size_t p = 0; p < joints.size(); ++p)
       if (count[p] > 0) j[joints[p].name] = 1000 * sum[p] / count[p];
     return j;
   };
 
-  // Pictures of the best and the worst nearest-posture pair: source, target, result by error.
-  const auto picture = [&](const PairResult& r, const std::string& file) -> absl::Status {
+  // Pictures of the targets with the largest and smallest pairwise error: the source scan, the
+  // target, the pairwise and the consensus correspondents on the target coloured by their error.
+  const auto picture = [&](int t, const std::string& file) -> absl::Status {
     PreviewOptions po;
-    po.face_heat = {{}, {}, FaceHeat(faces, r.error)};
+    po.face_heat = {{}, {}, FaceHeat(faces, e_pairwise[t]), FaceHeat(faces, e_consensus[t])};
     return WriteMeshPreview(
         a.out + "/" + file,
-        {TriMesh{sources[r.source], faces}, targets[r.target].mesh, TriMesh{r.fit.vertices, faces}},
+        {TriMesh{sources.scans[cr->kappa[t]], faces},
+         TriMesh{target_set.scans[t], target_set.faces},
+         TriMesh{cr->pairwise[t].On(target_set.scans[t], target_set.faces), faces},
+         TriMesh{cr->consensus.On(target_set.scans[t], target_set.faces), faces}},
         {}, po);
   };
-  const auto by_error = [](const PairResult& x, const PairResult& y) {
-    return Mean(x.error) < Mean(y.error);
-  };
-  const auto all_pairs = [&] {
-    std::vector<const PairResult*> v;
-    for (const auto* set : {&pairwise, &large})
-      for (const PairResult& r : *set) v.push_back(&r);
-    return v;
-  }();
-  const PairResult& best = **std::min_element(all_pairs.begin(), all_pairs.end(),
-                                              [&](auto* x, auto* y) { return by_error(*x, *y); });
-  const PairResult& worst = **std::max_element(all_pairs.begin(), all_pairs.end(),
-                                               [&](auto* x, auto* y) { return by_error(*x, *y); });
+  int best = 0, worst = 0;
+  for (int t = 0; t < nt; ++t) {
+    if (Mean(e_pairwise[t]) < Mean(e_pairwise[best])) best = t;
+    if (Mean(e_pairwise[t]) > Mean(e_pairwise[worst])) worst = t;
+  }
   if (absl::Status s = picture(best, "best_pair.png"); !s.ok()) return Fail(s);
   if (absl::Status s = picture(worst, "worst_pair.png"); !s.ok()) return Fail(s);
 
+  NonrigidOptions options = co.registration;
   // Speed: the template onto one subject remeshed to about 50,000 vertices.
   std::mt19937_64 speed_rng(a.seed + 7);
   auto body = gen->MakeBody(gen->SampleSubject(speed_rng));
@@ -306,41 +300,42 @@ int RunBenchRegister(const BenchRegisterArgs& a) {
       RegisterNonrigid(TriMesh{templ.vertices, faces}, *dense_index, speed_markers, options);
   if (!speed.ok()) return Fail(speed.status());
 
-  const json out = {
-      {"benchmark", "register"},
-      {"quick", a.quick},
-      {"source_vertices", nv},
-      {"source_postures", sources.size()},
-      {"targets", targets.size()},
-      {"target_vertices_mean",
-       [&] {
-         double s = 0;
-         for (const Target& t : targets) s += t.mesh.NumVertices();
-         return s / std::max<size_t>(targets.size(), 1);
-       }()},
-      {"markers", plan.markers},
-      {"pairwise_correspondence_error_mm", 1000 * Mean(e_pair)},
-      {"pairwise_correspondence_error_p95_mm", 1000 * Percentile(e_pair, 0.95)},
-      {"large_posture_pairwise_correspondence_error_mm", 1000 * Mean(e_large)},
-      {"large_posture_pairwise_correspondence_error_p95_mm", 1000 * Percentile(e_large, 0.95)},
-      {"part_pairwise_correspondence_error_mm", part_errors(pairwise)},
-      {"part_large_posture_pairwise_correspondence_error_mm", part_errors(large)},
-      {"pair_seconds_mean", seconds_sum / std::max<size_t>(pairs.size(), 1)},
-      {"registration_seconds", speed->seconds},
-      {"registration_scan_vertices", dense->NumVertices()},
-      {"registration_threads", a.threads},
-      {"pairs", pairs},
-      {"seconds", Seconds(t_start)}};
+  const json out = {{"benchmark", "register"},
+                    {"quick", a.quick},
+                    {"source_vertices", nv},
+                    {"source_postures", sources.scans.size()},
+                    {"targets", nt},
+                    {"target_vertices", remeshed->NumVertices()},
+                    {"markers", plan.markers},
+                    {"portion", a.portion},
+                    {"pairs_in_joint_fit", cr->used.size()},
+                    {"correspondence_error_mm", 1000 * Mean(e_cons)},
+                    {"correspondence_error_p95_mm", 1000 * Percentile(e_cons, 0.95)},
+                    {"pairwise_correspondence_error_mm", 1000 * Mean(e_pair)},
+                    {"pairwise_correspondence_error_p95_mm", 1000 * Percentile(e_pair, 0.95)},
+                    {"large_posture_correspondence_error_mm", 1000 * Mean(e_cons_large)},
+                    {"large_posture_pairwise_correspondence_error_mm", 1000 * Mean(e_pair_large)},
+                    {"part_correspondence_error_mm", part_errors(e_consensus)},
+                    {"part_pairwise_correspondence_error_mm", part_errors(e_pairwise)},
+                    {"pairwise_seconds", cr->pairwise_seconds},
+                    {"joint_fit_seconds", cr->joint_seconds},
+                    {"registration_seconds", speed->seconds},
+                    {"registration_scan_vertices", dense->NumVertices()},
+                    {"registration_threads", a.threads},
+                    {"pairs", pairs},
+                    {"seconds", Seconds(t_start)}};
   if (absl::Status s = WriteJsonFile(a.out + "/bench_register.json", out); !s.ok()) return Fail(s);
   std::fprintf(stderr,
-               "pairwise correspondence: %.2f mm mean, %.2f mm p95 (%zu targets of ~%d vertices, "
-               "%d-vertex source)\n"
-               "large posture pairs: %.2f mm mean, %.2f mm p95\n"
+               "correspondence (%d targets of %d vertices, %d-vertex source, %zu source scans):\n"
+               "  consensus %.2f mm mean, %.2f mm p95; pairwise %.2f mm mean, %.2f mm p95\n"
+               "  large posture differences: consensus %.2f mm, pairwise %.2f mm\n"
                "registration of the %d-vertex template to a %d-vertex scan: %.2f s on %d threads\n"
                "whole benchmark %.1f s\n",
-               1000 * Mean(e_pair), 1000 * Percentile(e_pair, 0.95), targets.size(),
-               plan.target_vertices, nv, 1000 * Mean(e_large), 1000 * Percentile(e_large, 0.95), nv,
-               dense->NumVertices(), speed->seconds, a.threads, Seconds(t_start));
+               nt, remeshed->NumVertices(), nv, sources.scans.size(), 1000 * Mean(e_cons),
+               1000 * Percentile(e_cons, 0.95), 1000 * Mean(e_pair),
+               1000 * Percentile(e_pair, 0.95), 1000 * Mean(e_cons_large),
+               1000 * Mean(e_pair_large), nv, dense->NumVertices(), speed->seconds, a.threads,
+               Seconds(t_start));
   std::cout << out.dump(2) << "\n";
   return 0;
 }
@@ -363,6 +358,8 @@ Command AddBenchRegisterCommand(CLI::App& bench) {
       ->capture_default_str();
   cmd->add_option("--marker-iterations", a->marker_iterations,
                   "iterations of the marker stage (alpha = 0)")
+      ->capture_default_str();
+  cmd->add_option("--portion", a->portion, "best fraction of pairs in the consensus's joint fit")
       ->capture_default_str();
   cmd->add_option("--data-iterations", a->data_iterations,
                   "iterations of each data stage (alpha 0.5 ... 100)")

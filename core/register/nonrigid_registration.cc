@@ -92,11 +92,28 @@ std::vector<RegistrationStage> SeedSchedule() {
   return s;
 }
 
-absl::StatusOr<NonrigidResult> RegisterNonrigid(const TriMesh& source, const SurfaceIndex& target,
-                                                const std::vector<RegistrationMarker>& markers,
-                                                const NonrigidOptions& options) {
-  const auto start = std::chrono::steady_clock::now();
-  SCAPE_RETURN_IF_ERROR(options.Validate());
+struct LaplacianDeformer::State {
+  TriMesh source;
+  std::vector<std::vector<int>> ring;
+  SpMat lap, lap_t;
+  std::vector<double> ltl_values;  // β = 1 values of LᵀL in `system`'s pattern
+  Vertices delta;                  // rest Laplacian coordinates, #V by 3
+  SpMat system;                    // LᵀL + I's pattern; values rewritten per step
+  std::vector<double*> diagonal;
+  Eigen::SimplicialLDLT<SpMat> solver;
+  Eigen::VectorXd marker_count;
+  Vertices marker_sum;
+  Vertices x;
+  int threads = 1;
+};
+
+LaplacianDeformer::LaplacianDeformer(std::unique_ptr<State> s) : s_(std::move(s)) {}
+LaplacianDeformer::LaplacianDeformer(LaplacianDeformer&&) noexcept = default;
+LaplacianDeformer& LaplacianDeformer::operator=(LaplacianDeformer&&) noexcept = default;
+LaplacianDeformer::~LaplacianDeformer() = default;
+
+absl::StatusOr<LaplacianDeformer> LaplacianDeformer::Create(
+    const TriMesh& source, const std::vector<RegistrationMarker>& markers, int threads) {
   const int n = source.NumVertices();
   if (n < 4 || source.NumFaces() < 1)
     return absl::InvalidArgumentError(absl::StrCat("registration source: ", n, " vertices and ",
@@ -118,46 +135,92 @@ absl::StatusOr<NonrigidResult> RegisterNonrigid(const TriMesh& source, const Sur
     if (!markers[l].target.allFinite())
       return absl::InvalidArgumentError(absl::StrCat("marker ", l, ": non-finite target point"));
   }
+  if (threads < 1) return absl::InvalidArgumentError("threads must be >= 1");
+  auto s = std::make_unique<State>();
+  s->source = source;
+  s->threads = threads;
+  s->ring = VertexAdjacency(source.faces, n);
+  s->lap = UniformLaplacian(s->ring);
+  s->lap_t = s->lap.transpose();
+  const SpMat ltl = (s->lap_t * s->lap).pruned();
+  s->delta = s->lap * source.vertices;
+  // Marker counts and sums per vertex (several markers may share one).
+  s->marker_count = Eigen::VectorXd::Zero(n);
+  s->marker_sum = Vertices::Zero(n, 3);
+  for (const RegistrationMarker& m : markers) {
+    s->marker_count[m.source_vertex] += 1;
+    s->marker_sum.row(m.source_vertex) += m.target.transpose();
+  }
+  // The system matrix β·LᵀL + diag(α·w + γ·m + ε): one symbolic analysis, a numeric factorization
+  // per step. ε (relative to β) pins what no term holds (the translation of a marker-free,
+  // data-free stage; a vertex on no edge) to the current position.
+  SpMat identity(n, n);
+  identity.setIdentity();
+  s->system = ltl + identity;  // the pattern, with every diagonal entry present
+  s->system.makeCompressed();
+  s->ltl_values.resize(s->system.nonZeros());
+  s->diagonal.assign(n, nullptr);
+  for (int c = 0, k = 0; c < n; ++c)
+    for (SpMat::InnerIterator it(s->system, c); it; ++it, ++k) {
+      s->ltl_values[k] = it.value() - (it.row() == c ? 1.0 : 0.0);
+      if (it.row() == c) s->diagonal[c] = &it.valueRef();
+    }
+  s->solver.analyzePattern(s->system);
+  s->x = source.vertices;
+  return LaplacianDeformer(std::move(s));
+}
+
+const Vertices& LaplacianDeformer::vertices() const { return s_->x; }
+const Faces& LaplacianDeformer::faces() const { return s_->source.faces; }
+
+absl::StatusOr<double> LaplacianDeformer::Step(const RegistrationStage& stage,
+                                               const Vertices& closest,
+                                               const Eigen::VectorXd& weight) {
+  State& s = *s_;
+  const int n = s.source.NumVertices();
+  Vertices rotated(n, 3);  // T_i·δ_i
+  ForEachVertex(n, s.threads, [&](int i) {
+    rotated.row(i) =
+        (OneRingRotation(s.source.vertices, s.x, s.ring[i], i) * s.delta.row(i).transpose())
+            .transpose();
+  });
+  const double eps = 1e-8 * stage.beta;
+  double* dst = s.system.valuePtr();
+  for (int k = 0; k < s.system.nonZeros(); ++k) dst[k] = stage.beta * s.ltl_values[k];
+  Vertices rhs = stage.beta * (s.lap_t * rotated);
+  const bool data = stage.alpha > 0 && closest.rows() == n && weight.size() == n;
+  for (int i = 0; i < n; ++i) {
+    const double wd = data ? stage.alpha * weight[i] : 0.0, wm = stage.gamma * s.marker_count[i];
+    *s.diagonal[i] += wd + wm + eps;
+    if (data) rhs.row(i) += wd * closest.row(i);
+    rhs.row(i) += stage.gamma * s.marker_sum.row(i) + eps * s.x.row(i);
+  }
+  s.solver.factorize(s.system);
+  if (s.solver.info() != Eigen::Success)
+    return absl::InternalError("registration: the normal matrix is not positive definite");
+  Vertices next(n, 3);
+  for (int c = 0; c < 3; ++c) next.col(c) = s.solver.solve(Eigen::VectorXd(rhs.col(c)));
+  if (!next.allFinite()) return absl::InternalError("registration: the solve diverged");
+  const double move = (next - s.x).rowwise().norm().maxCoeff();
+  s.x = std::move(next);
+  return move;
+}
+
+absl::StatusOr<NonrigidResult> RegisterNonrigid(const TriMesh& source, const SurfaceIndex& target,
+                                                const std::vector<RegistrationMarker>& markers,
+                                                const NonrigidOptions& options) {
+  const auto start = std::chrono::steady_clock::now();
+  SCAPE_RETURN_IF_ERROR(options.Validate());
+  SCAPE_ASSIGN_OR_RETURN(LaplacianDeformer deformer,
+                         LaplacianDeformer::Create(source, markers, options.threads));
+  const int n = source.NumVertices();
   if (!options.vertex_weights.empty() && static_cast<int>(options.vertex_weights.size()) != n)
     return absl::InvalidArgumentError(absl::StrCat(
         "vertex_weights has ", options.vertex_weights.size(), " entries for ", n, " vertices"));
   const std::vector<RegistrationStage> stages =
       options.stages.empty() ? SeedSchedule() : options.stages;
 
-  const std::vector<std::vector<int>> ring = VertexAdjacency(source.faces, n);
-  const SpMat lap = UniformLaplacian(ring);
-  const SpMat lap_t = lap.transpose();
-  const SpMat ltl = (lap_t * lap).pruned();
-  const Vertices delta = lap * source.vertices;  // rest Laplacian coordinates, #V by 3
-
-  // Marker counts and sums per vertex (several markers may share one).
-  Eigen::VectorXd marker_count = Eigen::VectorXd::Zero(n);
-  Vertices marker_sum = Vertices::Zero(n, 3);
-  for (const RegistrationMarker& m : markers) {
-    marker_count[m.source_vertex] += 1;
-    marker_sum.row(m.source_vertex) += m.target.transpose();
-  }
-
-  // The system matrix β·LᵀL + diag(α·w + γ·m + ε): one symbolic analysis, a numeric factorization
-  // per iteration. ε (relative to β) pins what no term holds (the translation of a marker-free,
-  // data-free stage; a vertex on no edge) to the current position.
-  SpMat identity(n, n);
-  identity.setIdentity();
-  SpMat system = ltl + identity;  // the pattern, with every diagonal entry present
-  system.makeCompressed();
-  std::vector<double> ltl_values(system.nonZeros());
-  std::vector<double*> diagonal(n, nullptr);
-  for (int c = 0, k = 0; c < n; ++c)
-    for (SpMat::InnerIterator it(system, c); it; ++it, ++k) {
-      ltl_values[k] = it.value() - (it.row() == c ? 1.0 : 0.0);
-      if (it.row() == c) diagonal[c] = &it.valueRef();
-    }
-  Eigen::SimplicialLDLT<SpMat> solver;
-  solver.analyzePattern(system);
-
-  Vertices x = source.vertices;
-  Vertices rotated(n, 3);                             // T_i·δ_i
-  Vertices closest = x;                               // c_i
+  Vertices closest = source.vertices;                 // c_i
   Eigen::VectorXd weight = Eigen::VectorXd::Zero(n);  // w_i·ω_i
   std::vector<double> match_distance(n, 0.0);
   std::vector<uint8_t> found(n, 0), rim(n, 0);
@@ -165,6 +228,7 @@ absl::StatusOr<NonrigidResult> RegisterNonrigid(const TriMesh& source, const Sur
 
   // Closest compatible points of the current deformation and their weights.
   const auto update_matches = [&] {
+    const Vertices& x = deformer.vertices();
     const Vertices normals = VertexNormals(TriMesh{x, source.faces});
     ForEachVertex(n, options.threads, [&](int i) {
       SurfaceMatch m;
@@ -193,40 +257,16 @@ absl::StatusOr<NonrigidResult> RegisterNonrigid(const TriMesh& source, const Sur
 
   NonrigidResult result;
   for (const RegistrationStage& stage : stages) {
-    const double eps = 1e-8 * stage.beta;
     for (int it = 0; it < stage.iterations; ++it) {
       if (stage.alpha > 0) update_matches();
-      ForEachVertex(n, options.threads, [&](int i) {
-        rotated.row(i) =
-            (OneRingRotation(source.vertices, x, ring[i], i) * delta.row(i).transpose())
-                .transpose();
-      });
-      // Numeric values: β·LᵀL plus the diagonal terms.
-      {
-        double* dst = system.valuePtr();
-        for (int k = 0; k < system.nonZeros(); ++k) dst[k] = stage.beta * ltl_values[k];
-      }
-      Vertices rhs = stage.beta * (lap_t * rotated);
-      for (int i = 0; i < n; ++i) {
-        const double wd = stage.alpha * weight[i], wm = stage.gamma * marker_count[i];
-        *diagonal[i] += (stage.alpha > 0 ? wd : 0.0) + wm + eps;
-        if (stage.alpha > 0) rhs.row(i) += wd * closest.row(i);
-        rhs.row(i) += stage.gamma * marker_sum.row(i) + eps * x.row(i);
-      }
-      solver.factorize(system);
-      if (solver.info() != Eigen::Success)
-        return absl::InternalError("registration: the normal matrix is not positive definite");
-      Vertices next(n, 3);
-      for (int c = 0; c < 3; ++c) next.col(c) = solver.solve(Eigen::VectorXd(rhs.col(c)));
-      if (!next.allFinite()) return absl::InternalError("registration: the solve diverged");
-      const double move = (next - x).rowwise().norm().maxCoeff();
-      x = std::move(next);
+      SCAPE_ASSIGN_OR_RETURN(const double move, deformer.Step(stage, closest, weight));
       ++result.iterations;
       if (move < options.tolerance_m) break;
     }
   }
 
   update_matches();
+  const Vertices& x = deformer.vertices();
   result.distance.resize(n);
   ForEachVertex(n, options.threads,
                 [&](int i) { result.distance[i] = target.Distance(x.row(i).transpose()); });
@@ -244,7 +284,7 @@ absl::StatusOr<NonrigidResult> RegisterNonrigid(const TriMesh& source, const Sur
   for (const RegistrationMarker& m : markers)
     msum += (x.row(m.source_vertex).transpose() - m.target).squaredNorm();
   result.marker_rms_m = markers.empty() ? 0 : std::sqrt(msum / static_cast<double>(markers.size()));
-  result.vertices = std::move(x);
+  result.vertices = x;
   result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return result;
 }

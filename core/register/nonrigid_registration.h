@@ -18,6 +18,7 @@
 // the Laplacian fills them with the source's shape). Optional per-vertex factors ω_i scale w_i
 // (Eq. 6's impact factors). All three terms are squared lengths, so the weights do not depend on
 // the unit.
+#include <memory>
 #include <vector>
 
 #include <Eigen/Core>
@@ -72,6 +73,33 @@ struct NonrigidResult {
   double marker_rms_m = 0;  // RMS marker residual, metres
   int iterations = 0;       // linear solves
   double seconds = 0;
+};
+
+// The linear solve of one registration: the source's Laplacian system with its markers, factored
+// per step with the step's weights. Step() re-estimates each T_i from the current vertices, then
+// solves E for X with the closest points `closest` (#V by 3) and their weights w_i·ω_i
+// (`weight`, #V; both ignored when stage.alpha is 0) held; it returns the largest vertex
+// displacement (metres). Shared by RegisterNonrigid and the joint fit of several pairs.
+class LaplacianDeformer {
+ public:
+  // Errors name a bad source (too small, a non-finite vertex, a face index out of range) or a bad
+  // marker (vertex out of range, non-finite point).
+  static absl::StatusOr<LaplacianDeformer> Create(const TriMesh& source,
+                                                  const std::vector<RegistrationMarker>& markers,
+                                                  int threads = 1);
+  LaplacianDeformer(LaplacianDeformer&&) noexcept;
+  LaplacianDeformer& operator=(LaplacianDeformer&&) noexcept;
+  ~LaplacianDeformer();
+
+  absl::StatusOr<double> Step(const RegistrationStage& stage, const Vertices& closest,
+                              const Eigen::VectorXd& weight);
+  const Vertices& vertices() const;  // the current deformation, #V by 3
+  const Faces& faces() const;        // the source's
+
+ private:
+  struct State;
+  explicit LaplacianDeformer(std::unique_ptr<State> s);
+  std::unique_ptr<State> s_;
 };
 
 // Registers `source` (a mesh with faces, finite vertices) onto `target`. Markers' source vertices

@@ -169,6 +169,8 @@ bool SurfaceIndex::Closest(const Vec3& p, const Vec3& n, double min_cos, Surface
         best = d;
         match->point = q;
         match->normal = nt;
+        match->face = f;
+        match->barycentric = bary;
         // On an edge opposite corner k when bary[k] is 0; at corner k when bary[k] is 1.
         const uint8_t flags = s.face_boundary[f];
         bool rim = false;

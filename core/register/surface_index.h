@@ -30,6 +30,8 @@ struct SurfaceMatch {
   Eigen::Vector3d normal = Eigen::Vector3d::Zero();  // the target's unit normal there
   double distance = 0;                               // from the query, metres
   bool on_boundary = false;  // the point lies on a boundary edge or vertex of the mesh
+  int face = -1;             // the mesh triangle holding the point (−1 on a point cloud)
+  Eigen::Vector3d barycentric = Eigen::Vector3d::Zero();  // of `point` in `face`'s corners
 };
 
 class SurfaceIndex {
