@@ -82,6 +82,9 @@ scape_script_test(NAME analyze_cli LABEL integration
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/analyze_cli_test.sh $<TARGET_FILE:scape>)
 scape_script_test(NAME register_cli LABEL integration
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/register_cli_test.sh $<TARGET_FILE:scape>)
+scape_script_test(NAME bench_register_cli LABEL data
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/bench_register_cli_test.sh $<TARGET_FILE:scape>
+          ${PROJECT_SOURCE_DIR}/../shared)
 scape_script_test(NAME fit_cli LABEL slow
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/fit_cli_test.sh $<TARGET_FILE:scape>)
 add_subdirectory(server)

@@ -156,6 +156,7 @@ int RunBenchRegister(const BenchRegisterArgs& a) {
   std::vector<std::string> names;
   const auto t_targets = Clock::now();
   std::vector<MakeHumanPose> target_poses;
+  std::vector<Vertices> posed_truths;  // the targets' bodies in MakeHuman's topology
   for (int s = 0; s < plan.subjects; ++s) {
     auto body = gen->MakeBody(gen->SampleSubject(rng));
     if (!body.ok()) return Fail(body.status());
@@ -163,6 +164,7 @@ int RunBenchRegister(const BenchRegisterArgs& a) {
       target_poses.push_back(gen->SamplePose(rng));
       auto posed = gen->PoseBody(*body, target_poses.back());
       if (!posed.ok()) return Fail(posed.status());
+      posed_truths.push_back(*posed);
       Vertices scan = binding.On(*posed, faces);
       auto index = SurfaceIndex::Build(TargetSurface{scan, {}, remeshed->faces}, "target");
       if (!index.ok()) return Fail(index.status());
@@ -243,6 +245,33 @@ int RunBenchRegister(const BenchRegisterArgs& a) {
         1000 * Mean(e_consensus[t]));
   }
 
+  // The floor: each of the first targets registered from its own body (the subject itself in
+  // that posture, MakeHuman's topology) with the same markers: what the schedule and the target's
+  // resolution leave when the source is perfect.
+  constexpr int kFloorTargets = 3;
+  std::vector<Eigen::VectorXd> e_floor;
+  for (int t = 0; t < std::min(nt, kFloorTargets); ++t) {
+    auto index = SurfaceIndex::Build(TargetSurface{target_set.scans[t], {}, target_set.faces}, "t");
+    if (!index.ok()) return Fail(index.status());
+    std::vector<RegistrationMarker> m;
+    for (size_t l = 0; l < marker_vertices.size(); ++l)
+      m.push_back({marker_vertices[l], target_markers[t].row(l).transpose()});
+    auto r = RegisterNonrigid(TriMesh{posed_truths[t], faces}, *index, m, co.registration);
+    if (!r.ok()) return Fail(r.status());
+    Eigen::VectorXd e(nv);
+    for (int i = 0; i < nv; ++i) {
+      SurfaceMatch sm;
+      index->Closest(r->vertices.row(i).transpose(), Eigen::Vector3d::UnitZ(), -2, &sm, 16);
+      e[i] = (sm.point - truths[t].row(i).transpose()).norm();
+    }
+    e_floor.push_back(e);
+  }
+  const Eigen::VectorXd e_floor_all = [&] {
+    std::vector<double> all;
+    for (const Eigen::VectorXd& e : e_floor) all.insert(all.end(), e.data(), e.data() + e.size());
+    return Eigen::VectorXd(Eigen::Map<Eigen::VectorXd>(all.data(), all.size()));
+  }();
+
   // Mean error per body part (each vertex in the part of its first face).
   std::vector<int> vertex_part(nv, 0);
   {
@@ -315,6 +344,9 @@ int RunBenchRegister(const BenchRegisterArgs& a) {
                     {"pairwise_correspondence_error_p95_mm", 1000 * Percentile(e_pair, 0.95)},
                     {"large_posture_correspondence_error_mm", 1000 * Mean(e_cons_large)},
                     {"large_posture_pairwise_correspondence_error_mm", 1000 * Mean(e_pair_large)},
+                    {"floor_correspondence_error_mm", 1000 * Mean(e_floor_all)},
+                    {"floor_correspondence_error_p95_mm", 1000 * Percentile(e_floor_all, 0.95)},
+                    {"part_floor_correspondence_error_mm", part_errors(e_floor)},
                     {"part_correspondence_error_mm", part_errors(e_consensus)},
                     {"part_pairwise_correspondence_error_mm", part_errors(e_pairwise)},
                     {"pairwise_seconds", cr->pairwise_seconds},
@@ -329,13 +361,15 @@ int RunBenchRegister(const BenchRegisterArgs& a) {
                "correspondence (%d targets of %d vertices, %d-vertex source, %zu source scans):\n"
                "  consensus %.2f mm mean, %.2f mm p95; pairwise %.2f mm mean, %.2f mm p95\n"
                "  large posture differences: consensus %.2f mm, pairwise %.2f mm\n"
+               "  floor (a target's own body registered to it): %.2f mm mean, %.2f mm p95\n"
                "registration of the %d-vertex template to a %d-vertex scan: %.2f s on %d threads\n"
                "whole benchmark %.1f s\n",
                nt, remeshed->NumVertices(), nv, sources.scans.size(), 1000 * Mean(e_cons),
                1000 * Percentile(e_cons, 0.95), 1000 * Mean(e_pair),
                1000 * Percentile(e_pair, 0.95), 1000 * Mean(e_cons_large),
-               1000 * Mean(e_pair_large), nv, dense->NumVertices(), speed->seconds, a.threads,
-               Seconds(t_start));
+               1000 * Mean(e_pair_large), 1000 * Mean(e_floor_all),
+               1000 * Percentile(e_floor_all, 0.95), nv, dense->NumVertices(), speed->seconds,
+               a.threads, Seconds(t_start));
   std::cout << out.dump(2) << "\n";
   return 0;
 }
