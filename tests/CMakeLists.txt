@@ -85,6 +85,7 @@ scape_script_test(NAME register_cli LABEL integration
 scape_script_test(NAME bench_register_cli LABEL data
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/bench_register_cli_test.sh $<TARGET_FILE:scape>
           ${PROJECT_SOURCE_DIR}/../shared)
+set_tests_properties(bench_register_cli PROPERTIES SKIP_RETURN_CODE 77)
 scape_script_test(NAME fit_cli LABEL slow
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/fit_cli_test.sh $<TARGET_FILE:scape>)
 add_subdirectory(server)

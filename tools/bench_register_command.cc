@@ -80,12 +80,6 @@ std::vector<int> FarthestPointSample(const Vertices& v, int count) {
   return chosen;
 }
 
-// The marker vector of a scan: its markers' positions less their centroid, stacked (3·L).
-Eigen::VectorXd MarkerFeature(const Vertices& markers) {
-  const Vertices c = markers.rowwise() - markers.colwise().mean();
-  return Eigen::Map<const Eigen::VectorXd>(c.data(), c.size());
-}
-
 // A remeshing of `mesh` to about `vertices` vertices: equilateral faces with F ≈ 2V give the edge
 // length, then one correction of it by the square root of the count's ratio.
 absl::StatusOr<TriMesh> RemeshTo(const TriMesh& mesh, int vertices) {
@@ -114,6 +108,7 @@ std::vector<double> FaceHeat(const Faces& faces, const Eigen::VectorXd& error) {
 
 int RunBenchRegister(const BenchRegisterArgs& a) {
   const auto t_start = Clock::now();
+  if (a.markers < 1) return Fail(absl::InvalidArgumentError("--markers must be >= 1"));
   const Plan plan =
       a.quick ? Plan{3, 3, 8, a.markers, 6500, 50000} : Plan{6, 4, 16, a.markers, 6500, 50000};
   auto gen = MakeHumanGenerator::Load(a.makehuman_data);

@@ -55,7 +55,8 @@ absl::Status AddMesh(const DatabaseAddArgs& a) {
     return absl::InvalidArgumentError(absl::StrCat("--set '", a.set, "': expected shape or pose"));
   if (a.subject.empty()) return absl::InvalidArgumentError("--subject must not be empty");
   SCAPE_ASSIGN_OR_RETURN(const TriMesh mesh, ReadMesh(a.mesh));
-  if (mesh.NumVertices() != db.template_mesh.NumVertices() || mesh.faces != db.template_mesh.faces)
+  if (mesh.NumVertices() != db.template_mesh.NumVertices() ||
+      mesh.NumFaces() != db.template_mesh.NumFaces() || mesh.faces != db.template_mesh.faces)
     return absl::InvalidArgumentError(
         absl::StrCat(a.mesh, ": ", mesh.NumVertices(), " vertices and ", mesh.NumFaces(),
                      " faces, not in the correspondence of ", a.database, "'s template (",

@@ -80,10 +80,14 @@ absl::StatusOr<json> RunRegisterScan(const RegisterScanArgs& a) {
     SCAPE_ASSIGN_OR_RETURN(
         landmarks, ReadLandmarks(a.landmarks, model->NumVertices(), scan.target(), rotation, unit));
   }
-  SCAPE_ASSIGN_OR_RETURN(const ScanRegistrationResult r,
-                         RegisterScan(*synth, scan, landmarks, a.options));
+  absl::StatusOr<ScanRegistrationResult> registered_scan =
+      RegisterScan(*synth, scan, landmarks, a.options);
+  if (!registered_scan.ok()) return Prefixed(a.scan, registered_scan.status());
+  const ScanRegistrationResult& r = *registered_scan;
 
-  std::filesystem::create_directories(a.out);
+  std::error_code ec;
+  std::filesystem::create_directories(a.out, ec);
+  if (ec) return absl::InvalidArgumentError(absl::StrCat(a.out, ": cannot create: ", ec.message()));
   const Faces& faces = model->template_mesh.faces;
   const TriMesh registered{r.registration.vertices, faces};
   SCAPE_RETURN_IF_ERROR(WriteMesh(a.out + "/registered.ply", registered));

@@ -21,8 +21,8 @@ absl::Status MeshRegistrationOptions::Validate() const {
     return absl::InvalidArgumentError("MeshRegistrationOptions.threads must be >= 1");
   if (!(tolerance_m >= 0))
     return absl::InvalidArgumentError("MeshRegistrationOptions.tolerance_m must be >= 0");
-  if (!(point_weight >= 0 && point_weight <= 1))
-    return absl::InvalidArgumentError("MeshRegistrationOptions.point_weight must be in [0, 1]");
+  if (!(point_weight > 0 && point_weight <= 1))
+    return absl::InvalidArgumentError("MeshRegistrationOptions.point_weight must be in (0, 1]");
   return absl::OkStatus();
 }
 

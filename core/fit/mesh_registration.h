@@ -20,10 +20,11 @@ struct MeshRegistrationOptions {
   int betas = 6;        // shape coefficients registered (the model's first ones), >= 0
   int iterations = 40;  // Levenberg–Marquardt iterations at most, >= 1
   int threads = 1;      // threads computing the Jacobian's columns, >= 1
-  // Stops when an accepted step lowers the RMS vertex distance by less than this, metres.
+  // Stops when an accepted step lowers the RMS residual per vertex by less than this, metres (the
+  // vertex distance; with target normals, the plane and weighted point terms together).
   double tolerance_m = 1e-6;
   // With target normals: the weight of the point-to-point residual beside the point-to-plane one,
-  // in [0, 1] (a little keeps the body from sliding along flat regions).
+  // in (0, 1] (a little keeps the body from sliding along flat regions).
   double point_weight = 0.3;
   absl::Status Validate() const;
 };

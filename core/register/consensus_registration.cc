@@ -36,7 +36,7 @@ Eigen::VectorXd ClosestOnTriangle(const Eigen::VectorXd& p, const Eigen::VectorX
   if (d3 >= 0 && d4 <= d3) return *bary = {0, 1, 0}, b;
   const double vc = d1 * d4 - d3 * d2;
   if (vc <= 0 && d1 >= 0 && d3 <= 0) {
-    const double v = d1 / (d1 - d3);
+    const double v = d1 - d3 != 0 ? d1 / (d1 - d3) : 0.0;  // 0 only for a degenerate triangle
     *bary = {1 - v, v, 0};
     return a + v * ab;
   }
@@ -45,16 +45,18 @@ Eigen::VectorXd ClosestOnTriangle(const Eigen::VectorXd& p, const Eigen::VectorX
   if (d6 >= 0 && d5 <= d6) return *bary = {0, 0, 1}, c;
   const double vb = d5 * d2 - d1 * d6;
   if (vb <= 0 && d2 >= 0 && d6 <= 0) {
-    const double w = d2 / (d2 - d6);
+    const double w = d2 - d6 != 0 ? d2 / (d2 - d6) : 0.0;
     *bary = {1 - w, 0, w};
     return a + w * ac;
   }
   const double va = d3 * d6 - d5 * d4;
   if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
-    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+    const double sum = (d4 - d3) + (d5 - d6);
+    const double w = sum != 0 ? (d4 - d3) / sum : 0.0;
     *bary = {0, 1 - w, w};
     return b + w * (c - b);
   }
+  if (va + vb + vc == 0) return *bary = {1, 0, 0}, a;  // degenerate: its corner a
   const double denom = 1.0 / (va + vb + vc);
   const double v = vb * denom, w = vc * denom;
   *bary = {1 - v - w, v, w};
@@ -204,24 +206,11 @@ absl::StatusOr<ConsensusResult> RegisterWithConsensus(const ScanSet& sources,
   out.pairwise_seconds = SecondsSince(t_pairwise);
   const auto t_joint = std::chrono::steady_clock::now();
 
-  // 3. Impact factors ω_i^t (Eq. 7) over the pairs, normalized per vertex.
+  // 3. Impact factors ω_i^t (Eq. 7) of the used pairs, normalized per vertex in the log domain
+  // (exp(−(ē_t² − min_u ē_u²)/2σ²): the best pair has ω = 1 even where every ē is large).
   const double sigma = options.sigma_m > 0 ? options.sigma_m : edge_sum / nt;
-  out.omega = Eigen::MatrixXd::Ones(nv, nt);
-  if (nt > 1) {
-    for (int t = 0; t < nt; ++t)
-      for (int u = 0; u < nt; ++u) {
-        if (u == t) continue;
-        const Vertices carried = out.pairwise[t].On(targets.scans[u], targets.faces);
-        const Eigen::VectorXd e = (carried - registered[u]).rowwise().norm();
-        out.omega.col(t) += e;  // accumulated; turned into ω below
-      }
-    for (int t = 0; t < nt; ++t)
-      for (int i = 0; i < nv; ++i) {
-        const double mean = (out.omega(i, t) - 1) / (nt - 1);
-        out.omega(i, t) = std::exp(-mean * mean / (2 * sigma * sigma));
-      }
-  }
-
+  if (!(sigma > 0))
+    return absl::InvalidArgumentError("target database: its scans have no extent (resolution 0)");
   // The pairs of the joint fit: the best `portion` by κ distance.
   std::vector<int> order(nt);
   std::iota(order.begin(), order.end(), 0);
@@ -230,12 +219,25 @@ absl::StatusOr<ConsensusResult> RegisterWithConsensus(const ScanSet& sources,
   const int used = std::max(1, static_cast<int>(std::ceil(options.portion * nt - 1e-9)));
   out.used.assign(order.begin(), order.begin() + used);
   std::sort(out.used.begin(), out.used.end());
-  for (int t = 0; t < nt; ++t)
-    if (std::find(out.used.begin(), out.used.end(), t) == out.used.end())
-      out.omega.col(t).setZero();
+  // ē_i^t: the mean distance between pair t's correspondent carried to each other target u and
+  // pair u's registered vertex i (0 with a single target).
+  Eigen::MatrixXd mean_error = Eigen::MatrixXd::Zero(nv, nt);
+  if (nt > 1)
+    for (int t : out.used) {
+      for (int u = 0; u < nt; ++u) {
+        if (u == t) continue;
+        const Vertices carried = out.pairwise[t].On(targets.scans[u], targets.faces);
+        mean_error.col(t) += (carried - registered[u]).rowwise().norm();
+      }
+      mean_error.col(t) /= nt - 1;
+    }
+  out.omega = Eigen::MatrixXd::Zero(nv, nt);
   for (int i = 0; i < nv; ++i) {
-    const double top = out.omega.row(i).maxCoeff();
-    if (top > 0) out.omega.row(i) /= top;
+    double least = std::numeric_limits<double>::infinity();
+    for (int t : out.used) least = std::min(least, mean_error(i, t) * mean_error(i, t));
+    for (int t : out.used)
+      out.omega(i, t) =
+          std::exp(-(mean_error(i, t) * mean_error(i, t) - least) / (2 * sigma * sigma));
   }
 
   // 4. The joint fit. The super surface: per target vertex, its positions in the used targets.
@@ -253,6 +255,7 @@ absl::StatusOr<ConsensusResult> RegisterWithConsensus(const ScanSet& sources,
         LaplacianDeformer d,
         LaplacianDeformer::Create(TriMesh{sources.scans[out.kappa[out.used[p]]], sources.faces},
                                   markers_of(out.used[p]), threads));
+    d.SetVertices(MarkerAligned(sources.scans[out.kappa[out.used[p]]], markers_of(out.used[p])));
     deformers.push_back(std::move(d));
   }
   out.consensus.face.assign(nv, 0);

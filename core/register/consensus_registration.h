@@ -10,13 +10,17 @@
 //      correspondences c_i^t (the target point nearest each registered vertex);
 //   3. ω_i^t (Eq. 7): ω = exp(−ē²/2σ²), ē the mean over the other targets u of the distance between
 //      c_i^t carried to T_u (the target topology is shared) and pair u's registered vertex i, σ the
-//      targets' resolution; normalized per vertex so that its best pair has ω = 1. (The seed learns
-//      a SCAPE model from C_κ(t),t and measures it in T_u's posture; with targets in inner
-//      correspondence the carried point is that instance's vertex directly.)
+//      targets' resolution; normalized per vertex so that its best pair has ω = 1. This is a proxy
+//      for the seed's ē: the seed learns a SCAPE model from C_κ(t),t, poses it as T_u and measures
+//      it against T_u; here pair t's correspondence is judged by how far it disagrees with the
+//      other pairs' registrations, which needs no model;
 //   4. the joint fit (Eq. 6): every used pair deformed again through the seed's schedule, all with
 //      one shared correspondence c_i, found as the closest point on the targets' super surface
 //      (the targets stacked into one 3·P-dimensional mesh: a super vertex per target vertex) to
-//      the super vertex of the pairs' deformed vertex i, weighted by ω_i^t; ED weighted by ω_i^t.
+//      the super vertex of the pairs' deformed vertex i, weighted by ω_i^t (the candidates are the
+//      `neighbours` nearest unweighted super vertices' faces); ED weighted by ω_i^t and 0 beyond
+//      each pair's outlier threshold. Unlike Eq. 6, ES and EM are not weighted by ω, and the joint
+//      fit checks no normals and no rims (the pairwise stage does).
 // `portion` keeps the best pairs (by κ distance) in the joint fit (the seed's Fig. 7); the
 // correspondence then holds for every target.
 #include <vector>

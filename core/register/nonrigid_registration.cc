@@ -171,6 +171,9 @@ absl::StatusOr<LaplacianDeformer> LaplacianDeformer::Create(
 }
 
 const Vertices& LaplacianDeformer::vertices() const { return s_->x; }
+void LaplacianDeformer::SetVertices(const Vertices& x) {
+  if (x.rows() == s_->x.rows()) s_->x = x;
+}
 const Faces& LaplacianDeformer::faces() const { return s_->source.faces; }
 
 absl::StatusOr<double> LaplacianDeformer::Step(const RegistrationStage& stage,
@@ -188,11 +191,15 @@ absl::StatusOr<double> LaplacianDeformer::Step(const RegistrationStage& stage,
   double* dst = s.system.valuePtr();
   for (int k = 0; k < s.system.nonZeros(); ++k) dst[k] = stage.beta * s.ltl_values[k];
   Vertices rhs = stage.beta * (s.lap_t * rotated);
-  const bool data = stage.alpha > 0 && closest.rows() == n && weight.size() == n;
+  const bool data = stage.alpha > 0;
+  if (data && (closest.rows() != n || weight.size() != n))
+    return absl::InvalidArgumentError(absl::StrCat("registration step: ", closest.rows(),
+                                                   " closest points and ", weight.size(),
+                                                   " weights for ", n, " vertices"));
   for (int i = 0; i < n; ++i) {
     const double wd = data ? stage.alpha * weight[i] : 0.0, wm = stage.gamma * s.marker_count[i];
     *s.diagonal[i] += wd + wm + eps;
-    if (data) rhs.row(i) += wd * closest.row(i);
+    if (wd > 0) rhs.row(i) += wd * closest.row(i);
     rhs.row(i) += stage.gamma * s.marker_sum.row(i) + eps * s.x.row(i);
   }
   s.solver.factorize(s.system);
@@ -204,6 +211,16 @@ absl::StatusOr<double> LaplacianDeformer::Step(const RegistrationStage& stage,
   const double move = (next - s.x).rowwise().norm().maxCoeff();
   s.x = std::move(next);
   return move;
+}
+
+Vertices MarkerAligned(const Vertices& source, const std::vector<RegistrationMarker>& markers) {
+  if (markers.size() < 3) return source;
+  Vertices from(markers.size(), 3), to(markers.size(), 3);
+  for (size_t l = 0; l < markers.size(); ++l) {
+    from.row(l) = source.row(markers[l].source_vertex);
+    to.row(l) = markers[l].target.transpose();
+  }
+  return Transformed(RigidAlignment(from, to), source);
 }
 
 absl::StatusOr<NonrigidResult> RegisterNonrigid(const TriMesh& source, const SurfaceIndex& target,
@@ -219,6 +236,7 @@ absl::StatusOr<NonrigidResult> RegisterNonrigid(const TriMesh& source, const Sur
         "vertex_weights has ", options.vertex_weights.size(), " entries for ", n, " vertices"));
   const std::vector<RegistrationStage> stages =
       options.stages.empty() ? SeedSchedule() : options.stages;
+  deformer.SetVertices(MarkerAligned(source.vertices, markers));
 
   Vertices closest = source.vertices;                 // c_i
   Eigen::VectorXd weight = Eigen::VectorXd::Zero(n);  // w_i·ω_i

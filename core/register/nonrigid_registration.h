@@ -78,8 +78,9 @@ struct NonrigidResult {
 // The linear solve of one registration: the source's Laplacian system with its markers, factored
 // per step with the step's weights. Step() re-estimates each T_i from the current vertices, then
 // solves E for X with the closest points `closest` (#V by 3) and their weights w_i·ω_i
-// (`weight`, #V; both ignored when stage.alpha is 0) held; it returns the largest vertex
-// displacement (metres). Shared by RegisterNonrigid and the joint fit of several pairs.
+// (`weight`, #V; both ignored when stage.alpha is 0, else InvalidArgument when of another size)
+// held; it returns the largest vertex displacement (metres). Shared by RegisterNonrigid and the
+// joint fit of several pairs.
 class LaplacianDeformer {
  public:
   // Errors name a bad source (too small, a non-finite vertex, a face index out of range) or a bad
@@ -94,6 +95,8 @@ class LaplacianDeformer {
   absl::StatusOr<double> Step(const RegistrationStage& stage, const Vertices& closest,
                               const Eigen::VectorXd& weight);
   const Vertices& vertices() const;  // the current deformation, #V by 3
+  // Moves the current deformation to `x` (#V by 3; ignored when of another size).
+  void SetVertices(const Vertices& x);
   const Faces& faces() const;        // the source's
 
  private:
@@ -102,7 +105,13 @@ class LaplacianDeformer {
   std::unique_ptr<State> s_;
 };
 
-// Registers `source` (a mesh with faces, finite vertices) onto `target`. Markers' source vertices
+// `source` (#V by 3) moved by the rigid motion that best maps its marker vertices onto their
+// points (Kabsch), or unchanged with fewer than 3 markers (their indices must be in range).
+Vertices MarkerAligned(const Vertices& source, const std::vector<RegistrationMarker>& markers);
+
+// Registers `source` (a mesh with faces, finite vertices) onto `target`. The source first moves by
+// MarkerAligned, so that the iterations, whose rotations T_i spread only one ring per step, are
+// left the non-rigid part. Markers' source vertices
 // must be in range and their points finite. With no markers the first stage (α = 0) only keeps
 // the shape; give markers or start the source near the target. Errors name the bad option,
 // marker or vertex.

@@ -124,7 +124,7 @@ absl::StatusOr<TargetSurface> ReadScan(const std::string& path, const ScanReadOp
   SCAPE_ASSIGN_OR_RETURN(const Eigen::Matrix3d rotation, ScanRotation(options.up));
   if (!(options.unit_m >= 0) || !std::isfinite(options.unit_m))
     return absl::InvalidArgumentError(
-        absl::StrCat(path, ": unit ", options.unit_m, " must be > 0"));
+        absl::StrCat(path, ": unit ", options.unit_m, " must be >= 0 (0: metres, checked)"));
   SCAPE_ASSIGN_OR_RETURN(TriMesh mesh, ReadMesh(path));
   if (mesh.NumFaces() == 0)
     return absl::InvalidArgumentError(absl::StrCat(
@@ -168,19 +168,19 @@ absl::StatusOr<std::vector<RegistrationMarker>> ReadLandmarks(const std::string&
     if (!e.is_object() || !e.contains("source_vertex") || !e["source_vertex"].is_number_integer())
       return absl::InvalidArgumentError(absl::StrCat(where, ": needs an integer source_vertex"));
     RegistrationMarker m;
-    m.source_vertex = e["source_vertex"].get<int>();
-    if (m.source_vertex < 0 || m.source_vertex >= source_vertices)
-      return absl::InvalidArgumentError(absl::StrCat(where, ": source_vertex ", m.source_vertex,
-                                                     " outside the model's [0, ", source_vertices,
-                                                     ")"));
+    const int64_t source = e["source_vertex"].get<int64_t>();
+    if (source < 0 || source >= source_vertices)
+      return absl::InvalidArgumentError(absl::StrCat(
+          where, ": source_vertex ", source, " outside the model's [0, ", source_vertices, ")"));
+    m.source_vertex = static_cast<int>(source);
     if (e.contains("target_vertex")) {
       if (!e["target_vertex"].is_number_integer())
         return absl::InvalidArgumentError(absl::StrCat(where, ": target_vertex is not an integer"));
-      const int t = e["target_vertex"].get<int>();
+      const int64_t t = e["target_vertex"].get<int64_t>();
       if (t < 0 || t >= scan.points.rows())
         return absl::InvalidArgumentError(absl::StrCat(
             where, ": target_vertex ", t, " outside the scan's [0, ", scan.points.rows(), ")"));
-      m.target = scan.points.row(t).transpose();  // already in the model's frame
+      m.target = scan.points.row(static_cast<Eigen::Index>(t)).transpose();  // the model's frame
     } else if (e.contains("target_point") && e["target_point"].is_array() &&
                e["target_point"].size() == 3) {
       for (int c = 0; c < 3; ++c) {
@@ -293,7 +293,7 @@ absl::StatusOr<ScanRegistrationResult> RegisterScan(
   SCAPE_RETURN_IF_ERROR(Synthesize(synth, best, &result.model_fit));
   m = MatchBody(result.model_fit, faces, scan, options.threads);
   if (m.matched_fraction < 0.05)
-    return absl::FailedPreconditionError(absl::StrCat(
+    return absl::InvalidArgumentError(absl::StrCat(
         "the scan and the model do not overlap: ", 100 * m.matched_fraction,
         "% of the model's vertices find a scan point nearby (is the unit or the up axis wrong?)"));
   result.params = best;

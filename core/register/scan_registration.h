@@ -64,9 +64,10 @@ struct ScanRegistrationResult {
   NonrigidResult registration;              // the scan in the template's correspondence
 };
 
-// Registers `synthesizer`'s model to `scan`. `landmarks`, when not empty, are the markers;
-// otherwise options.markers automatic ones. Errors: bad options; an empty overlap (no model
-// vertex finds a compatible scan point within 20 cm).
+// Registers `synthesizer`'s model to `scan`. `landmarks`, when not empty, are the markers of the
+// non-rigid stage (the model fit does not use them yet); otherwise options.markers automatic
+// ones. Errors (InvalidArgument): bad options or landmarks; an empty overlap (under 5 % of the
+// fitted model's vertices find a compatible scan point within the outlier threshold).
 absl::StatusOr<ScanRegistrationResult> RegisterScan(
     const Synthesizer& synthesizer, const SurfaceIndex& scan,
     const std::vector<RegistrationMarker>& landmarks, const ScanRegistrationOptions& options);

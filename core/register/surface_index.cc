@@ -37,6 +37,10 @@ constexpr int kMaxNeighbours = 32;
 
 struct SurfaceIndex::Impl {
   TargetSurface target;
+  // The points the tree holds: a mesh's vertices used by a face (so that every neighbour found has
+  // triangles), or all of a cloud's; `tree_index` maps the tree's indices back to the target's.
+  Vertices tree_points;
+  std::vector<int> tree_index;
   PointCloudAdaptor adaptor{nullptr};
   std::unique_ptr<KdTree> tree;
   Vertices face_normals;                       // #F by 3
@@ -46,10 +50,13 @@ struct SurfaceIndex::Impl {
   std::vector<uint8_t> face_boundary;
   double resolution = 0;
 
-  // The k nearest points (k <= kMaxNeighbours) into idx; returns their count.
+  // The k nearest points (k <= kMaxNeighbours) into idx, as the target's indices; returns their
+  // count.
   int Nearest(const Vec3& p, int k, uint32_t* idx) const {
     double d2[kMaxNeighbours];
-    return static_cast<int>(tree->knnSearch(p.data(), static_cast<size_t>(k), idx, d2));
+    const int found = static_cast<int>(tree->knnSearch(p.data(), static_cast<size_t>(k), idx, d2));
+    for (int j = 0; j < found; ++j) idx[j] = static_cast<uint32_t>(tree_index[idx[j]]);
+    return found;
   }
 };
 
@@ -112,7 +119,21 @@ absl::StatusOr<SurfaceIndex> SurfaceIndex::Build(TargetSurface target, const std
     }
   }
   impl->target = std::move(target);
-  impl->adaptor.points = &impl->target.points;
+  // A mesh's vertices count when a face of non-zero area uses them.
+  for (int i = 0; i < n; ++i) {
+    bool used = nf == 0;
+    for (size_t k = 0; !used && k < (nf > 0 ? impl->vertex_faces[i].size() : 0); ++k)
+      used = impl->face_normals.row(impl->vertex_faces[i][k]).squaredNorm() > 0;
+    if (used) impl->tree_index.push_back(i);
+  }
+  if (impl->tree_index.size() < 4)
+    return absl::InvalidArgumentError(absl::StrCat(what, ": its faces of non-zero area use ",
+                                                   impl->tree_index.size(),
+                                                   " vertices (need >= 4)"));
+  impl->tree_points.resize(impl->tree_index.size(), 3);
+  for (size_t k = 0; k < impl->tree_index.size(); ++k)
+    impl->tree_points.row(k) = impl->target.points.row(impl->tree_index[k]);
+  impl->adaptor.points = &impl->tree_points;
   impl->tree =
       std::make_unique<KdTree>(3, impl->adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(16));
   if (nf == 0) {
@@ -159,13 +180,14 @@ bool SurfaceIndex::Closest(const Vec3& p, const Vec3& n, double min_cos, Surface
         if (std::find(seen, seen + num_seen, f) != seen + num_seen) continue;
         if (num_seen < kMaxNeighbours * 12) seen[num_seen++] = f;
         const Vec3 nt = s.face_normals.row(f);
+        if (nt.squaredNorm() == 0) continue;  // a degenerate (zero-area) face
         if (nt.dot(n) < min_cos) continue;
         Vec3 bary;
         const Vec3 q = ClosestPointOnTriangle(p, s.target.points.row(s.target.faces(f, 0)),
                                               s.target.points.row(s.target.faces(f, 1)),
                                               s.target.points.row(s.target.faces(f, 2)), &bary);
         const double d = (q - p).squaredNorm();
-        if (d >= best) continue;
+        if (!(d < best)) continue;
         best = d;
         match->point = q;
         match->normal = nt;

@@ -36,9 +36,10 @@ struct SurfaceMatch {
 
 class SurfaceIndex {
  public:
-  // Checks the target (at least 4 points, finite coordinates and normals, face indices in range,
-  // a point cloud with one non-zero normal per point) and builds the index. Errors name `what`
-  // (e.g. the scan's file) and the fault.
+  // Checks the target (at least 4 points, finite coordinates, face indices in range, faces using at
+  // least 4 vertices, a point cloud with one non-zero normal per point; a mesh's normals are its
+  // faces') and builds the index. Zero-area faces are skipped, and vertices no other face uses are
+  // never matched. Errors name `what` (e.g. the scan's file) and the fault.
   static absl::StatusOr<SurfaceIndex> Build(TargetSurface target, const std::string& what);
 
   SurfaceIndex(SurfaceIndex&&) noexcept;
@@ -51,7 +52,8 @@ class SurfaceIndex {
   bool Closest(const Eigen::Vector3d& p, const Eigen::Vector3d& n, double min_cos,
                SurfaceMatch* match, int neighbours = 8) const;
 
-  // The closest point regardless of normals (the distance a map of the fit's error shows).
+  // The distance to the closest point regardless of normals (the distance a map of the fit's
+  // error shows), searched around the 8 nearest target vertices like Closest.
   double Distance(const Eigen::Vector3d& p) const;
 
   const TargetSurface& target() const;

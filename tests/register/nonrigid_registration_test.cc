@@ -6,6 +6,7 @@
 #include <random>
 
 #include <gtest/gtest.h>
+#include <Eigen/Geometry>
 
 #include "core/geometry/mesh_ops.h"
 #include "core/geometry/primitives.h"
@@ -63,6 +64,28 @@ TEST(SurfaceIndexTest, ClosestPointLiesInsideTrianglesAndRespectsNormals) {
   EXPECT_TRUE(m.on_boundary);
   EXPECT_NEAR(m.point.x(), 1.0, 1e-12);
   EXPECT_NEAR(index->resolution(), (4 + std::sqrt(2.0)) / 5, 1e-12);
+}
+
+// Unused vertices are never matched and zero-area faces are skipped, even where they lie nearest.
+TEST(SurfaceIndexTest, IgnoresUnusedVerticesAndDegenerateFaces) {
+  TargetSurface t;
+  t.points.resize(8, 3);
+  t.points << 0, 0, 0, 1, 0, 0, 1, 1, 0, 0, 1, 0,      // the square, facing +z
+      0.5, 0.5, 0.3,                                   // used by no face, right above the query
+      0.5, 0.5, 0.25, 0.5, 0.5, 0.25, 0.6, 0.5, 0.25;  // a zero-area face near the query
+  t.faces.resize(3, 3);
+  t.faces << 0, 1, 2, 0, 2, 3, 5, 6, 7;
+  auto index = SurfaceIndex::Build(t, "square");
+  ASSERT_TRUE(index.ok()) << index.status();
+  for (int neighbours : {1, 2, 8}) {
+    SurfaceMatch m;
+    ASSERT_TRUE(index->Closest(Vec3(0.5, 0.5, 0.28), Vec3::UnitZ(), -2.0, &m, neighbours))
+        << neighbours;
+    EXPECT_TRUE(m.point.allFinite());
+    EXPECT_LE(m.face, 1) << "matched the degenerate face";
+    EXPECT_NEAR(m.distance, 0.28, 1e-12);
+    EXPECT_NEAR(m.barycentric.sum(), 1.0, 1e-12);
+  }
 }
 
 TEST(SurfaceIndexTest, RejectsBadTargetsNamingThem) {
@@ -206,6 +229,26 @@ TEST(NonrigidRegistrationTest, IgnoresTheRimOfHoles) {
   EXPECT_LT(cap_error[1], 0.5 * cap_error[0]) << "without the rim rule " << cap_error[0];
 }
 
+// A rigid motion of the source itself (same topology): the registration must undo it exactly.
+TEST(NonrigidRegistrationTest, RecoversARigidMotionExactly) {
+  const TriMesh source = UvSphere(Vec3::Zero(), 1.0, 32, 17);
+  const Eigen::Matrix3d r =
+      Eigen::AngleAxisd(0.5, Vec3(0.2, 0.3, 1).normalized()).toRotationMatrix();
+  TriMesh target = source;
+  for (int i = 0; i < target.NumVertices(); ++i)
+    target.vertices.row(i) =
+        (r * source.vertices.row(i).transpose() + Vec3(0.3, -0.1, 0.2)).transpose();
+  auto index = SurfaceIndex::Build(TargetSurface{target.vertices, {}, target.faces}, "moved");
+  ASSERT_TRUE(index.ok());
+  std::vector<RegistrationMarker> markers;
+  for (int i = 0; i < source.NumVertices(); i += source.NumVertices() / 8)
+    markers.push_back({i, target.vertices.row(i).transpose()});
+  auto reg = RegisterNonrigid(source, *index, markers);
+  ASSERT_TRUE(reg.ok()) << reg.status();
+  EXPECT_LT((reg->vertices - target.vertices).rowwise().norm().maxCoeff(), 2e-3);
+  EXPECT_LT((reg->vertices - target.vertices).rowwise().norm().mean(), 5e-4);
+}
+
 TEST(NonrigidRegistrationTest, BadInputGetsAClearError) {
   const TriMesh source = UvSphere(Vec3::Zero(), 1.0, 12, 7);
   auto index = SurfaceIndex::Build(TargetSurface{source.vertices, {}, source.faces}, "t");
@@ -220,7 +263,14 @@ TEST(NonrigidRegistrationTest, BadInputGetsAClearError) {
   EXPECT_NE(nan.status().message().find("vertex 4"), std::string::npos);
   NonrigidOptions bad;
   bad.stages = {{1.0, 0.0, 1.0, 3}};
-  EXPECT_FALSE(RegisterNonrigid(source, *index, {}, bad).ok());
+  auto bad_stage = RegisterNonrigid(source, *index, {}, bad);
+  ASSERT_FALSE(bad_stage.ok());
+  EXPECT_NE(bad_stage.status().message().find("stage 0"), std::string::npos);
+  NonrigidOptions bad_weights;
+  bad_weights.vertex_weights = {1.0, 1.0};
+  auto weights = RegisterNonrigid(source, *index, {}, bad_weights);
+  ASSERT_FALSE(weights.ok());
+  EXPECT_NE(weights.status().message().find("vertex_weights"), std::string::npos);
 }
 
 }  // namespace

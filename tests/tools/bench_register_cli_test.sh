@@ -2,13 +2,13 @@
 # `scape bench register --quick` on MakeHuman (../shared/makehuman): the keys the benchmark
 # promises, and that the kinematic consensus beats the pairwise registrations overall and on the
 # large posture differences while staying above the floor (a target's own body registered to it).
-# Skips, saying so, without the MakeHuman data.
+# Skips (exit 77, which ctest reports as skipped), saying so, without the MakeHuman data.
 set -euo pipefail
 scape=${1:?usage: bench_register_cli_test.sh PATH_TO_SCAPE SHARED_DIR}
 shared=${2:?usage: bench_register_cli_test.sh PATH_TO_SCAPE SHARED_DIR}
 if [ ! -d "$shared/makehuman" ]; then
   echo "bench_register_cli: skipped: MakeHuman data not found at $shared/makehuman"
-  exit 0
+  exit 77
 fi
 dir=$(mktemp -d)
 trap 'rm -rf "$dir"' EXIT

@@ -46,6 +46,12 @@ assert abs(r["heading_deg"] - 120) < 1e-6, r  # the start nearest the body's 115
 rows = list(csv.DictReader(open(sys.argv[2])))
 assert len(rows) == n and set(rows[0]) == {"vertex", "distance_mm", "matched"}, rows[0]
 PY
+# A unit given wrong (1 m per unit for millimetres) leaves no overlap: refused, naming the scan.
+if "$scape" register scan --model "$dir/m.scape" --scan "$dir/scan_mm.obj" --unit 1 --up y \
+    --out "$dir/r3" 2> "$dir/err6.txt"; then
+  echo "expected failure for a scan 1000 times too large"; exit 1
+fi
+grep -q 'scan_mm.obj: the scan and the model do not overlap' "$dir/err6.txt"
 # Landmarks out of range name the entry.
 echo '{"landmarks": [{"source_vertex": 50000, "target_vertex": 1}]}' > "$dir/lm.json"
 if "$scape" register scan --model "$dir/m.scape" --scan "$dir/scan_mm.obj" --unit mm --up y \
