@@ -95,6 +95,28 @@ BodyMatches MatchBody(const Vertices& body, const Faces& faces, const SurfaceInd
   return m;
 }
 
+// How well a body and the scan cover each other: the mean of the body-to-scan score (MatchBody's)
+// and the scan-to-body mean distance over a sample of about 3,000 scan points, each capped at
+// 5 cm. The second half catches a body that fits one part of the scan and leaves another (an
+// arm) uncovered.
+double CoverScore(const Vertices& body, const Faces& faces, const SurfaceIndex& scan, int threads) {
+  constexpr double kMiss = 0.05;
+  const double forward = MatchBody(body, faces, scan, threads).score_m;
+  auto body_index = SurfaceIndex::Build(TargetSurface{body, {}, faces}, "body");
+  if (!body_index.ok()) return forward;
+  const Vertices& points = scan.target().points;
+  const int step = std::max<int>(1, static_cast<int>(points.rows()) / 3000);
+  const int samples = (static_cast<int>(points.rows()) + step - 1) / step;
+  std::vector<double> d(samples, kMiss);
+  ParallelFor((samples + 255) / 256, threads, [&](int b) {
+    for (int k = b * 256; k < std::min(samples, (b + 1) * 256); ++k)
+      d[k] = std::min(kMiss, body_index->Distance(points.row(k * step).transpose()));
+  });
+  double sum = 0;
+  for (double x : d) sum += x;
+  return 0.5 * (forward + sum / std::max(samples, 1));
+}
+
 absl::Status Synthesize(const Synthesizer& synth, const BodyParams& p, Vertices* out) {
   BodyMesh body;
   SCAPE_RETURN_IF_ERROR(synth.Synthesize(p, &body));
@@ -240,14 +262,18 @@ absl::StatusOr<ScanRegistrationResult> RegisterScan(
     return r.params;
   };
 
-  // Starts: the rest pose and, for a human skeleton, the relaxed one (arms hanging), each turned to
-  // `headings` headings about +Z and moved onto the scan's centroid, scored as they stand; the
-  // best `kRefined` get two rounds without shape, and the best of those goes on.
-  constexpr int kRefined = 3;
+  // Starts: the rest pose and, for a human skeleton, the relaxed one (arms hanging) and the one
+  // halfway between (an A-pose from a T-pose rest), each turned to `headings` headings about +Z
+  // and moved onto the scan's centroid, scored as they stand by CoverScore; the best `kRefined`
+  // get two rounds without shape, and the best of those by CoverScore goes on.
+  constexpr int kRefined = 4;
   const SkeletonAnatomy anatomy = HumanAnatomy(model.skeleton);
   std::vector<Eigen::VectorXd> postures{Eigen::VectorXd::Zero(model.skeleton.NumPoseDofs())};
-  if (anatomy.relaxed_pose.size() == model.skeleton.NumPoseDofs() && !anatomy.relaxed_pose.isZero())
+  if (anatomy.relaxed_pose.size() == model.skeleton.NumPoseDofs() &&
+      !anatomy.relaxed_pose.isZero()) {
+    postures.push_back(0.5 * anatomy.relaxed_pose);
     postures.push_back(anatomy.relaxed_pose);
+  }
   struct Start {
     BodyParams params;
     double heading = 0, score = 0;
@@ -263,7 +289,7 @@ absl::StatusOr<ScanRegistrationResult> RegisterScan(
       SCAPE_RETURN_IF_ERROR(Synthesize(synth, st.params, &body));
       st.params.transl = scan_centre - body.colwise().mean().transpose();
       body.rowwise() += st.params.transl.transpose();
-      st.score = MatchBody(body, faces, scan, options.threads).score_m;
+      st.score = CoverScore(body, faces, scan, options.threads);
       starts.push_back(std::move(st));
     }
   std::sort(starts.begin(), starts.end(),
@@ -279,9 +305,9 @@ absl::StatusOr<ScanRegistrationResult> RegisterScan(
     }
     Vertices body;
     SCAPE_RETURN_IF_ERROR(Synthesize(synth, st.params, &body));
-    m = MatchBody(body, faces, scan, options.threads);
-    if (m.score_m < best_score) {
-      best_score = m.score_m;
+    const double score = CoverScore(body, faces, scan, options.threads);
+    if (score < best_score) {
+      best_score = score;
       best = st.params;
       result.heading_rad = st.heading;
     }

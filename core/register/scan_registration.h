@@ -2,8 +2,8 @@
 // A real scan brought into a SCAPE model's template correspondence (seed:
 // kinematic-consensus-correspondence §3.1 and §3.3): the scan read in any unit and with any up
 // axis; the model fitted to it in 3D (pose, shape and translation by iterated closest points, from
-// the rest and the relaxed posture at several headings, the best few refined) to place the
-// markers; then the fitted body deformed onto the
+// the rest, relaxed and halfway postures at several headings, the best few refined, chosen by how
+// well body and scan cover each other) to place the markers; then the fitted body deformed onto the
 // scan by the non-rigid registration (nonrigid_registration.h), with the markers given by a
 // landmark file or, without one, the fitted body's landmark vertices pulled onto the scan.
 #include <string>
