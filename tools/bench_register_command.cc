@@ -36,6 +36,7 @@
 #include "core/geometry/remesh.h"
 #include "core/register/consensus_registration.h"
 #include "core/register/nonrigid_registration.h"
+#include "core/register/scan_registration.h"
 #include "core/register/surface_index.h"
 #include "core/util/log.h"
 #include "core/util/status_macros.h"
@@ -66,19 +67,6 @@ struct BenchRegisterArgs {
 struct Plan {
   int subjects, postures_per_subject, source_postures, markers, target_vertices, speed_vertices;
 };
-
-// `count` vertices spread over the mesh: farthest-point sampling from vertex 0.
-std::vector<int> FarthestPointSample(const Vertices& v, int count) {
-  std::vector<int> chosen{0};
-  Eigen::VectorXd d = (v.rowwise() - v.row(0)).rowwise().norm();
-  while (static_cast<int>(chosen.size()) < count) {
-    int far = 0;
-    d.maxCoeff(&far);
-    chosen.push_back(far);
-    d = d.cwiseMin((v.rowwise() - v.row(far)).rowwise().norm());
-  }
-  return chosen;
-}
 
 // A remeshing of `mesh` to about `vertices` vertices: equilateral faces with F ≈ 2V give the edge
 // length, then one correction of it by the square root of the count's ratio.
@@ -117,7 +105,7 @@ int RunBenchRegister(const BenchRegisterArgs& a) {
   const Faces& faces = gen->Template().template_mesh.faces;
   const MakeHumanBody& templ = gen->TemplateBody();
   const int nv = static_cast<int>(templ.vertices.rows());
-  const std::vector<int> marker_vertices = FarthestPointSample(templ.vertices, plan.markers);
+  const std::vector<int> marker_vertices = SpreadVertices(templ.vertices, plan.markers);
   const auto markers_of = [&](const Vertices& v) {
     Vertices m(marker_vertices.size(), 3);
     for (size_t l = 0; l < marker_vertices.size(); ++l) m.row(l) = v.row(marker_vertices[l]);
@@ -152,6 +140,7 @@ int RunBenchRegister(const BenchRegisterArgs& a) {
   const auto t_targets = Clock::now();
   std::vector<MakeHumanPose> target_poses;
   std::vector<Vertices> posed_truths;  // the targets' bodies in MakeHuman's topology
+  std::vector<SurfaceIndex> target_index;  // per target
   for (int s = 0; s < plan.subjects; ++s) {
     auto body = gen->MakeBody(gen->SampleSubject(rng));
     if (!body.ok()) return Fail(body.status());
@@ -170,6 +159,7 @@ int RunBenchRegister(const BenchRegisterArgs& a) {
         index->Closest(posed->row(i).transpose(), normals.row(i).transpose(), 0.0, &m, 16);
         truth.row(i) = m.point.transpose();
       }
+      target_index.push_back(std::move(*index));
       truths.push_back(std::move(truth));
       target_markers.push_back(markers_of(*posed));
       target_set.scans.push_back(std::move(scan));
@@ -246,17 +236,16 @@ int RunBenchRegister(const BenchRegisterArgs& a) {
   constexpr int kFloorTargets = 3;
   std::vector<Eigen::VectorXd> e_floor;
   for (int t = 0; t < std::min(nt, kFloorTargets); ++t) {
-    auto index = SurfaceIndex::Build(TargetSurface{target_set.scans[t], {}, target_set.faces}, "t");
-    if (!index.ok()) return Fail(index.status());
+    const SurfaceIndex& index = target_index[t];
     std::vector<RegistrationMarker> m;
     for (size_t l = 0; l < marker_vertices.size(); ++l)
       m.push_back({marker_vertices[l], target_markers[t].row(l).transpose()});
-    auto r = RegisterNonrigid(TriMesh{posed_truths[t], faces}, *index, m, co.registration);
+    auto r = RegisterNonrigid(TriMesh{posed_truths[t], faces}, index, m, co.registration);
     if (!r.ok()) return Fail(r.status());
     Eigen::VectorXd e(nv);
     for (int i = 0; i < nv; ++i) {
       SurfaceMatch sm;
-      index->Closest(r->vertices.row(i).transpose(), Eigen::Vector3d::UnitZ(), -2, &sm, 16);
+      index.Closest(r->vertices.row(i).transpose(), Eigen::Vector3d::UnitZ(), -2, &sm, 16);
       e[i] = (sm.point - truths[t].row(i).transpose()).norm();
     }
     e_floor.push_back(e);

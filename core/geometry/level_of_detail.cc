@@ -86,40 +86,7 @@ class TriangleGrid {
 
 Vec3 ClosestPointOnTriangle(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c,
                             Vec3* bary) {
-  // Ericson, Real-Time Collision Detection §5.1.5.
-  const Vec3 ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0 && d2 <= 0) return *bary = {1, 0, 0}, a;
-  const Vec3 bp = p - b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0 && d4 <= d3) return *bary = {0, 1, 0}, b;
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) {
-    const double v = d1 - d3 != 0 ? d1 / (d1 - d3) : 0.0;  // 0 only for a degenerate triangle
-    *bary = {1 - v, v, 0};
-    return a + v * ab;
-  }
-  const Vec3 cp = p - c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0 && d5 <= d6) return *bary = {0, 0, 1}, c;
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) {
-    const double w = d2 - d6 != 0 ? d2 / (d2 - d6) : 0.0;
-    *bary = {1 - w, 0, w};
-    return a + w * ac;
-  }
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
-    const double sum = (d4 - d3) + (d5 - d6);
-    const double w = sum != 0 ? (d4 - d3) / sum : 0.0;
-    *bary = {0, 1 - w, w};
-    return b + w * (c - b);
-  }
-  if (va + vb + vc == 0) return *bary = {1, 0, 0}, a;  // degenerate: its corner a
-  const double denom = 1.0 / (va + vb + vc);
-  const double v = vb * denom, w = vc * denom;
-  *bary = {1 - v - w, v, w};
-  return a + ab * v + ac * w;
+  return ClosestPointOnTriangleN<Vec3>(p, a, b, c, bary);
 }
 
 void LevelOfDetail::Apply(const Vertices& full, Vertices* out) const { *out = weights * full; }

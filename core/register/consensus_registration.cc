@@ -9,6 +9,7 @@
 #include <nanoflann.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "core/geometry/level_of_detail.h"
 #include "core/geometry/mesh_ops.h"
 #include "core/register/surface_index.h"
 #include "core/util/parallel_for.h"
@@ -22,45 +23,6 @@ using RowMatrix = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::R
 
 double SecondsSince(std::chrono::steady_clock::time_point t) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
-}
-
-// Closest point to p on triangle (a, b, c) in any dimension (Ericson, Real-Time Collision
-// Detection §5.1.5, which needs only dot products); its barycentric coordinates into `bary`.
-Eigen::VectorXd ClosestOnTriangle(const Eigen::VectorXd& p, const Eigen::VectorXd& a,
-                                  const Eigen::VectorXd& b, const Eigen::VectorXd& c, Vec3* bary) {
-  const Eigen::VectorXd ab = b - a, ac = c - a, ap = p - a;
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0 && d2 <= 0) return *bary = {1, 0, 0}, a;
-  const Eigen::VectorXd bp = p - b;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0 && d4 <= d3) return *bary = {0, 1, 0}, b;
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) {
-    const double v = d1 - d3 != 0 ? d1 / (d1 - d3) : 0.0;  // 0 only for a degenerate triangle
-    *bary = {1 - v, v, 0};
-    return a + v * ab;
-  }
-  const Eigen::VectorXd cp = p - c;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0 && d5 <= d6) return *bary = {0, 0, 1}, c;
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) {
-    const double w = d2 - d6 != 0 ? d2 / (d2 - d6) : 0.0;
-    *bary = {1 - w, 0, w};
-    return a + w * ac;
-  }
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
-    const double sum = (d4 - d3) + (d5 - d6);
-    const double w = sum != 0 ? (d4 - d3) / sum : 0.0;
-    *bary = {0, 1 - w, w};
-    return b + w * (c - b);
-  }
-  if (va + vb + vc == 0) return *bary = {1, 0, 0}, a;  // degenerate: its corner a
-  const double denom = 1.0 / (va + vb + vc);
-  const double v = vb * denom, w = vc * denom;
-  *bary = {1 - v - w, v, w};
-  return a + ab * v + ac * w;
 }
 
 // nanoflann's view of the super vertices (#M by 3·P, row-major).
@@ -284,7 +246,8 @@ absl::StatusOr<ConsensusResult> RegisterWithConsensus(const ScanSet& sources,
             const Eigen::VectorXd a = super.row(targets.faces(f, 0)).transpose().cwiseProduct(sw);
             const Eigen::VectorXd bb = super.row(targets.faces(f, 1)).transpose().cwiseProduct(sw);
             const Eigen::VectorXd c = super.row(targets.faces(f, 2)).transpose().cwiseProduct(sw);
-            const double dist = (ClosestOnTriangle(qw, a, bb, c, &bary) - qw).squaredNorm();
+            const double dist =
+                (ClosestPointOnTriangleN<Eigen::VectorXd>(qw, a, bb, c, &bary) - qw).squaredNorm();
             if (dist < best) {
               best = dist;
               out.consensus.face[i] = f;

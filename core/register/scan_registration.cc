@@ -21,21 +21,6 @@ namespace {
 
 using Vec3 = Eigen::Vector3d;
 
-// `count` template vertices spread over the surface: farthest-point sampling from vertex 0.
-std::vector<int> SpreadVertices(const Vertices& v, int count) {
-  std::vector<int> chosen;
-  if (count <= 0 || v.rows() == 0) return chosen;
-  chosen.push_back(0);
-  Eigen::VectorXd d = (v.rowwise() - v.row(0)).rowwise().norm();
-  while (static_cast<int>(chosen.size()) < std::min<int>(count, static_cast<int>(v.rows()))) {
-    int far = 0;
-    d.maxCoeff(&far);
-    chosen.push_back(far);
-    d = d.cwiseMin((v.rowwise() - v.row(far)).rowwise().norm());
-  }
-  return chosen;
-}
-
 // Correspondences of a body with the scan: each vertex's closest compatible scan point, off the
 // scan's rims and within the outlier threshold (max(2 cm, 3 × the median), at most 20 cm); a vertex
 // without one targets itself (which holds it). The fit's residual is the distance to the scan's
@@ -125,6 +110,20 @@ absl::Status Synthesize(const Synthesizer& synth, const BodyParams& p, Vertices*
 }
 
 }  // namespace
+
+std::vector<int> SpreadVertices(const Vertices& v, int count) {
+  std::vector<int> chosen;
+  if (count <= 0 || v.rows() == 0) return chosen;
+  chosen.push_back(0);
+  Eigen::VectorXd d = (v.rowwise() - v.row(0)).rowwise().norm();
+  while (static_cast<int>(chosen.size()) < std::min<int>(count, static_cast<int>(v.rows()))) {
+    int far = 0;
+    d.maxCoeff(&far);
+    chosen.push_back(far);
+    d = d.cwiseMin((v.rowwise() - v.row(far)).rowwise().norm());
+  }
+  return chosen;
+}
 
 absl::StatusOr<Eigen::Matrix3d> ScanRotation(const std::string& up) {
   // Columns: where the file's x, y, z go. Up onto +Z; the axis after it (cyclically) onto +X.

@@ -16,6 +16,10 @@
 
 namespace scape {
 
+// `count` vertices of `v` (#V by 3) spread over it: farthest-point sampling from vertex 0 (at most
+// #V; none for count <= 0). The automatic markers, and the benchmark's.
+std::vector<int> SpreadVertices(const Vertices& v, int count);
+
 // How to read a scan file into the model's frame (metres, +Z up).
 struct ScanReadOptions {
   // Metres per file unit; 0 takes metres and refuses a scan whose extent along `up` is not a
