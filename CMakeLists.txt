@@ -40,6 +40,9 @@ find_package(TinyGLTF REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
 find_program(SCAPE_GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d videoio)
+# cpp-httplib: the daemon's Prometheus metrics endpoint (and the tests' HTTP client).
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 
 enable_testing()
 include(GoogleTest)

@@ -1,5 +1,10 @@
 #include "client/scape_client.h"
 
+#include <arpa/inet.h>
+#include <netdb.h>
+#include <sys/socket.h>
+
+#include <algorithm>
 #include <chrono>
 #include <mutex>
 #include <thread>
@@ -19,13 +24,81 @@ absl::StatusOr<std::string> ReadFile(const std::string& path, const char* what) 
   return bytes;
 }
 
+// Splits "host:port" or "[v6]:port" into host (without brackets) and port; false when it is not.
+bool SplitHostPort(const std::string& s, std::string* host, std::string* port) {
+  const size_t colon = s.rfind(':');
+  if (colon == std::string::npos || colon == 0 || colon + 1 == s.size()) return false;
+  *host = s.substr(0, colon);
+  *port = s.substr(colon + 1);
+  if (!std::all_of(port->begin(), port->end(), [](char c) { return c >= '0' && c <= '9'; }))
+    return false;
+  if (host->front() == '[') {
+    if (host->size() < 3 || host->back() != ']') return false;
+    *host = host->substr(1, host->size() - 2);
+  } else if (host->find(':') != std::string::npos) {
+    return false;  // a bare IPv6 address needs brackets
+  }
+  return true;
+}
+
+bool IsIpLiteral(const std::string& host) {
+  unsigned char buf[sizeof(in6_addr)];
+  return inet_pton(AF_INET, host.c_str(), buf) == 1 || inet_pton(AF_INET6, host.c_str(), buf) == 1;
+}
+
 }  // namespace
+
+absl::StatusOr<std::vector<ResolvedServer>> ResolveServers(
+    const std::vector<std::string>& servers) {
+  std::vector<ResolvedServer> out;
+  const auto add = [&](std::string address, const std::string& name) {
+    for (const ResolvedServer& r : out)
+      if (r.address == address) return;
+    out.push_back({std::move(address), name});
+  };
+  for (const std::string& s : servers) {
+    std::string host, port;
+    if (!SplitHostPort(s, &host, &port))
+      return absl::InvalidArgumentError(
+          absl::StrCat("--server: \"", s, "\" is not host:port (IPv6: [address]:port)"));
+    if (IsIpLiteral(host)) {
+      add(s, s);
+      continue;
+    }
+    addrinfo hints{};
+    hints.ai_family = AF_UNSPEC;
+    hints.ai_socktype = SOCK_STREAM;
+    addrinfo* found = nullptr;
+    const int rc = getaddrinfo(host.c_str(), port.c_str(), &hints, &found);
+    if (rc != 0)
+      return absl::InvalidArgumentError(
+          absl::StrCat("--server: cannot resolve \"", host, "\": ", gai_strerror(rc)));
+    for (addrinfo* a = found; a != nullptr; a = a->ai_next) {
+      char ip[INET6_ADDRSTRLEN] = {};
+      if (a->ai_family == AF_INET)
+        inet_ntop(AF_INET, &reinterpret_cast<sockaddr_in*>(a->ai_addr)->sin_addr, ip, sizeof(ip));
+      else if (a->ai_family == AF_INET6)
+        inet_ntop(AF_INET6, &reinterpret_cast<sockaddr_in6*>(a->ai_addr)->sin6_addr, ip,
+                  sizeof(ip));
+      else
+        continue;
+      add(a->ai_family == AF_INET6 ? absl::StrCat("[", ip, "]:", port)
+                                   : absl::StrCat(ip, ":", port),
+          s);
+    }
+    freeaddrinfo(found);
+  }
+  return out;
+}
 
 absl::Status ClientOptions::Validate() const {
   if (servers.empty()) return absl::InvalidArgumentError("--server: no daemon address");
-  for (const std::string& s : servers)
-    if (s.empty() || s.find(':') == std::string::npos)
-      return absl::InvalidArgumentError(absl::StrCat("--server: \"", s, "\" is not host:port"));
+  for (const std::string& s : servers) {
+    std::string host, port;
+    if (!SplitHostPort(s, &host, &port))
+      return absl::InvalidArgumentError(
+          absl::StrCat("--server: \"", s, "\" is not host:port (IPv6: [address]:port)"));
+  }
   if (tls_cert_file.empty() != tls_key_file.empty())
     return absl::InvalidArgumentError("--tls-cert and --tls-key go together");
   if (!(timeout_s >= 0)) return absl::InvalidArgumentError("--timeout: must be >= 0");
@@ -58,14 +131,23 @@ absl::StatusOr<std::unique_ptr<ScapeClient>> ScapeClient::Create(const ClientOpt
   } else {
     credentials = grpc::InsecureChannelCredentials();
   }
-  for (const std::string& address : options.servers) {
+  absl::StatusOr<std::vector<ResolvedServer>> resolved = ResolveServers(options.servers);
+  if (!resolved.ok()) return resolved.status();
+  for (const ResolvedServer& r : *resolved) {
     grpc::ChannelArguments args;
     args.SetMaxReceiveMessageSize(static_cast<int>(options.max_message_bytes));
     args.SetMaxSendMessageSize(static_cast<int>(options.max_message_bytes));
-    if (!options.tls_server_name.empty()) args.SetSslTargetNameOverride(options.tls_server_name);
+    // A resolved name's certificate is the name's, not its address's.
+    std::string host, port;
+    SplitHostPort(r.name, &host, &port);
+    if (!options.tls_server_name.empty())
+      args.SetSslTargetNameOverride(options.tls_server_name);
+    else if (r.name != r.address)
+      args.SetSslTargetNameOverride(host);
     Server s;
-    s.address = address;
-    s.channel = grpc::CreateCustomChannel(address, credentials, args);
+    s.address = r.address;
+    s.name = r.name;
+    s.channel = grpc::CreateCustomChannel(r.address, credentials, args);
     s.stub = v1::ScapeFitter::NewStub(s.channel);
     client->servers_.push_back(std::move(s));
   }
@@ -100,8 +182,11 @@ void ScapeClient::Backoff(int attempt) const {
 }
 
 absl::Status ScapeClient::Error(const Server& server, const grpc::Status& status) const {
+  const std::string who = server.name == server.address
+                              ? server.address
+                              : absl::StrCat(server.address, " (", server.name, ")");
   return absl::Status(static_cast<absl::StatusCode>(status.error_code()),
-                      absl::StrCat(server.address, ": ", status.error_message()));
+                      absl::StrCat(who, ": ", status.error_message()));
 }
 
 template <typename Call>
@@ -180,14 +265,26 @@ absl::StatusOr<StreamStats> ScapeClient::StreamSequence(
     const std::function<void(int64_t, int64_t)>& on_progress, int shape_frames) {
   StreamStats stats;
   stats.frames = count;
-  v1::BodyParams resume_body = start;
+  // What the sequence has established, mirrored from its results as the daemon's fitter holds it
+  // (SequenceFitter::SetStart): the last body fitted, the one before it when the last frame was
+  // tracked from it, the shape and the frames fitted; a stream moved to another daemon carries on
+  // from it.
+  v1::BodyParams last_body = start;
+  std::optional<v1::BodyParams> before_last;
+  google::protobuf::RepeatedField<double> shape;
+  int64_t fitted = 0;
   int64_t next = 0;  // first frame without a result
   for (int attempt = 0;; ++attempt) {
     // A session on the next daemon.
     v1::CreateSessionRequest create;
     *create.mutable_rig() = rig;
     *create.mutable_options() = options;
-    *create.mutable_start() = resume_body;
+    *create.mutable_start() = last_body;
+    if (fitted > 0) {
+      create.mutable_resume()->set_frames_fitted(fitted);
+      if (before_last) *create.mutable_resume()->mutable_before_start() = *before_last;
+      *create.mutable_resume()->mutable_shape() = shape;
+    }
     create.set_label("scape-client stream");
     v1::Session session;
     size_t index = 0;
@@ -226,13 +323,13 @@ absl::StatusOr<StreamStats> ScapeClient::StreamSequence(
       stream->WritesDone();
     });
     v1::StreamFitResponse response;
-    v1::BodyParams last_body;
-    bool have_body = false;
     while (stream->Read(&response)) {
       const v1::FrameResult& r = response.result();
       if (!r.has_error()) {
+        before_last = r.tracked() ? std::optional<v1::BodyParams>(last_body) : std::nullopt;
         last_body = r.params();
-        have_body = true;
+        shape = r.sequence_shape();
+        ++fitted;
       }
       on_result(r);
       ++next;
@@ -272,7 +369,6 @@ absl::StatusOr<StreamStats> ScapeClient::StreamSequence(
         (status.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED && next == first);
     if (!resumable || attempt >= options_.retries) return Error(server, status);
     ++stats.resumes;
-    if (have_body) resume_body = last_body;
     Backoff(attempt);
   }
 }

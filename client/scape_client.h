@@ -2,14 +2,17 @@
 
 // The thin client library of scaped (scape/v1/fitting_service.proto): channels to one or more
 // daemons picked round robin per unit of work (a Fit call, a job, a whole stream with its session,
-// which live on one daemon), TLS and bearer-token credentials, deadlines, and retries where they
+// which live on one daemon; a DNS name stands for every address it resolves to, e.g. a Kubernetes
+// headless Service's pods), TLS and bearer-token credentials, deadlines, and retries where they
 // are safe:
 //   - calls that only read (GetModelInfo, GetJob, ListJobs, GetMetrics) and Fit (a pure function
 //     of its request) are retried on UNAVAILABLE and RESOURCE_EXHAUSTED on the next daemon;
 //   - calls that create something (CreateSession, SubmitJob) only when the daemon did not take the
 //     call: it could not be reached, was shutting down, or was at capacity;
-//   - a stream cut by a daemon's shutdown resumes on the next daemon from the first frame without a
-//     result, started from the last fitted body (the results the stream delivered stay valid).
+//   - a stream cut by a daemon that shut down or died (UNAVAILABLE) resumes on the next daemon: a
+//     new session carries on the sequence from what its results established (the last body, the
+//     one before it, the frames fitted: CreateSessionRequest.resume), and every frame without a
+//     result is sent again, in order; each frame is answered exactly once.
 // Errors are absl::Status with the gRPC code and the daemon's message prefixed by its address.
 
 #include <atomic>
@@ -62,6 +65,16 @@ struct StreamStats {
   std::string shape_error;
 };
 
+// Every address the daemons of `servers` ("host:port", "[v6]:port") stand for: an IP address as
+// it is, a DNS name as each address it resolves to (in resolver order, duplicates dropped). With
+// TLS the certificate is still checked against the name (ClientOptions.tls_server_name, or the
+// name itself). InvalidArgument naming the entry that is not host:port or does not resolve.
+struct ResolvedServer {
+  std::string address;  // what the channel connects to ("10.0.0.7:50051")
+  std::string name;     // what the user gave ("scaped.studio.svc:50051")
+};
+absl::StatusOr<std::vector<ResolvedServer>> ResolveServers(const std::vector<std::string>& servers);
+
 // Produces frame i (0-based) of a sequence for StreamSequence (e.g. reading its PNGs from disk).
 using FrameSource = std::function<absl::StatusOr<v1::Frame>(int64_t i)>;
 
@@ -101,7 +114,8 @@ class ScapeClient {
 
  private:
   struct Server {
-    std::string address;
+    std::string address;  // what the channel connects to
+    std::string name;     // the ClientOptions.servers entry it came from
     std::shared_ptr<grpc::Channel> channel;
     std::unique_ptr<v1::ScapeFitter::Stub> stub;
   };

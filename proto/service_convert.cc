@@ -347,6 +347,7 @@ void FrameFitToProto(const FrameFitResult& fit, v1::FrameResult* out) {
   out->set_fit_seconds(fit.seconds);
   out->set_tracked(fit.tracked);
   out->set_stopped(fit.stopped);
+  for (int b = 0; b < fit.shape.size(); ++b) out->add_sequence_shape(fit.shape[b]);
 }
 
 absl::StatusOr<FrameFitResult> FrameFitFromProto(const v1::FrameResult& r) {

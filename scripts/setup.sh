@@ -16,6 +16,10 @@
 #                       the Python client (client/python) and its generated stubs; PIL decodes and
 #                       encodes its PNG masks
 #   chromium            headless browser: the test that opens the fit report page
+#   libcpp-httplib-dev  HTTP server of the daemon's Prometheus endpoint (and the tests' client)
+#   curl python3-prometheus-client
+#                       the tests scrape that endpoint as operators do and parse it with
+#                       Prometheus' own parser
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -39,6 +43,7 @@ PACKAGES=(
   libtomlplusplus-dev libtinygltf-dev libnanoflann-dev
   python3-grpcio python3-protobuf python3-numpy python3-pil
   chromium
+  libcpp-httplib-dev curl python3-prometheus-client
 )
 
 missing=()

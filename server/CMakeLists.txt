@@ -12,7 +12,9 @@ add_library(scape_server
   info_handlers.cc
   job_handlers.cc
   job_manager.cc
+  log_format.cc
   metrics.cc
+  metrics_http.cc
   model_engine.cc
   request_validation.cc
   session.cc
@@ -25,7 +27,8 @@ target_include_directories(scape_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_compile_definitions(scape_server PRIVATE SCAPE_VERSION="${PROJECT_VERSION}")
 target_link_libraries(scape_server
   PUBLIC scape_fit scape_raster scape_render scape_proto scape_service_proto gRPC::grpc++ gRPC::grpc++_reflection
-         spdlog::spdlog Threads::Threads)
+         spdlog::spdlog Threads::Threads
+  PRIVATE PkgConfig::HTTPLIB)
 
 set_property(GLOBAL APPEND PROPERTY SCAPE_LIBRARIES scape_server)
 

@@ -59,6 +59,9 @@ struct ServerConfig {
   // spdlog level (trace, debug, info, warn, error, critical, off) and format ("text" or "json").
   std::string log_level = "info";
   std::string log_format = "text";
+  // host:port of the Prometheus metrics endpoint (GET /metrics over plain HTTP, no token; port 0
+  // picks a free one: Daemon::metrics_port()); empty: none.
+  std::string metrics_address;
   // When set, the bound port is written to this file once the daemon listens (for scripts that
   // start it on port 0).
   std::string port_file;

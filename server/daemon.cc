@@ -12,6 +12,7 @@
 #include "render/renderer_factory.h"
 #include "server/daemon_state.h"
 #include "server/fitting_service.h"
+#include "server/metrics_http.h"
 
 namespace scape::server {
 namespace {
@@ -112,6 +113,13 @@ absl::StatusOr<std::unique_ptr<Daemon>> Daemon::Start(const ServerConfig& config
     health->SetServingStatus("scape.v1.ScapeFitter", true);
   }
   daemon->state_ = std::move(state);
+  if (!config.metrics_address.empty()) {
+    DaemonState* s = daemon->state_.get();
+    auto endpoint =
+        MetricsEndpoint::Start(config.metrics_address, [s] { return PrometheusText(s); });
+    if (!endpoint.ok()) return endpoint.status();
+    daemon->metrics_ = std::move(*endpoint);
+  }
   // Idle sessions are closed by a reaper that wakes a few times per timeout.
   Daemon* self = daemon.get();
   daemon->reaper_ = std::thread([self] {
@@ -147,6 +155,8 @@ absl::StatusOr<std::unique_ptr<Daemon>> Daemon::Start(const ServerConfig& config
 }
 
 std::string Daemon::address() const { return absl::StrCat(host_, ":", port_); }
+
+int Daemon::metrics_port() const { return metrics_ ? metrics_->port() : 0; }
 
 Daemon::~Daemon() { Shutdown(0); }
 
@@ -192,6 +202,8 @@ void Daemon::Shutdown(double grace_s) {
   state->fit_executor->Stop();
   state->prep_executor->Stop();
   server_->Wait();
+  // Scrapers see the drain to its end.
+  if (metrics_) metrics_->Stop();
   Log()->info("scaped stopped after {:.2f} s",
               std::chrono::duration<double>(SteadyClock::now() - t0).count());
 }

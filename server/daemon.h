@@ -22,6 +22,7 @@ namespace scape::server {
 
 struct DaemonState;
 class FittingService;
+class MetricsEndpoint;
 
 // The fit options a request's unset FitOptions fields take: SequenceFitOptions' defaults (those
 // `scape fit` uses too) with `threads` evaluating threads per frame.
@@ -41,6 +42,8 @@ class Daemon {
   int port() const { return port_; }
   // The address clients use: the listen host with the bound port.
   std::string address() const;
+  // The metrics endpoint's port; 0 without --metrics-address.
+  int metrics_port() const;
 
   // Graceful shutdown: health turns NOT_SERVING, new calls are refused, streams stop accepting
   // frames and answer the ones they accepted, queued jobs are cancelled; in-flight work gets
@@ -54,6 +57,7 @@ class Daemon {
   std::unique_ptr<DaemonState> state_;
   std::unique_ptr<FittingService> service_;
   std::unique_ptr<grpc::Server> server_;
+  std::unique_ptr<MetricsEndpoint> metrics_;
   int port_ = 0;
   std::string host_;
   std::thread reaper_;

@@ -20,4 +20,17 @@ grpc::Status DaemonState::CheckAuth(const grpc::CallbackServerContext* context) 
   return grpc::Status::OK;
 }
 
+void DaemonState::FillGauges(v1::Metrics* out) {
+  out->set_sessions_open(sessions.size());
+  {
+    std::lock_guard<std::mutex> lock(streams_mu);
+    out->set_streams_open(static_cast<int>(streams.size()));
+  }
+  out->set_fits_admitted(slots.in_use());
+  out->set_frames_running(fit_executor->running());
+  out->set_frames_queued(fit_executor->queued());
+  out->set_jobs_queued(jobs->queued());
+  out->set_jobs_running(jobs->running());
+}
+
 }  // namespace scape::server

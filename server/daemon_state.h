@@ -57,6 +57,9 @@ struct DaemonState {
   // The StreamFit calls open now (guarded by streams_mu).
   std::set<Drainable*> streams;
 
+  // The gauges of `out` (sessions, streams, fit slots, running and queued frames and jobs) now.
+  void FillGauges(v1::Metrics* out);
+
   // UNAUTHENTICATED unless the call carries `authorization: Bearer <token>` (when a token is set).
   grpc::Status CheckAuth(const grpc::CallbackServerContext* context) const;
 };

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 
 #include "absl/strings/str_cat.h"
 #include "proto/service_convert.h"
@@ -27,6 +28,35 @@ absl::StatusOr<FitSetup> ParseFitSetup(const DaemonState* state, bool has_rig, c
     out.start = std::move(*b);
   }
   return out;
+}
+
+absl::Status ParseResume(const DaemonState* state, const v1::SequenceState& resume,
+                         FitSetup* setup) {
+  if (!setup->start)
+    return absl::InvalidArgumentError("resume: needs start (the last body fitted)");
+  if (resume.frames_fitted() < 0 || resume.frames_fitted() > (int64_t{1} << 31) - 1)
+    return absl::InvalidArgumentError(
+        absl::StrCat("resume.frames_fitted: ", resume.frames_fitted(), ", must be in [0, 2^31)"));
+  SequenceProgress progress;
+  progress.frames_fitted = static_cast<int>(resume.frames_fitted());
+  if (HasBody(resume.before_start())) {
+    auto b =
+        BodyParamsFromProto(resume.before_start(), *state->engine.model, "resume.before_start");
+    if (!b.ok()) return b.status();
+    progress.before = std::move(*b);
+  }
+  const int nb = state->engine.model->NumBetas();
+  if (resume.shape_size() > nb)
+    return absl::InvalidArgumentError(
+        absl::StrCat("resume.shape: ", resume.shape_size(), " betas, the model has ", nb));
+  progress.shape.resize(resume.shape_size());
+  for (int b = 0; b < resume.shape_size(); ++b) {
+    if (!std::isfinite(resume.shape(b)))
+      return absl::InvalidArgumentError(absl::StrCat("resume.shape[", b, "]: not finite"));
+    progress.shape[b] = resume.shape(b);
+  }
+  setup->progress = std::move(progress);
+  return absl::OkStatus();
 }
 
 absl::Status CheckFrameCount(const DaemonState* state, int n) {

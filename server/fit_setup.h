@@ -29,12 +29,18 @@ struct FitSetup {
   ResultFields fields;
   // The first frame's starting body, when the request gives one.
   std::optional<BodyParams> start;
+  // A session carrying on a sequence fitted elsewhere (CreateSessionRequest.resume).
+  std::optional<SequenceProgress> progress;
 };
 
 // Checks and converts a request's rig (`has_rig` false: "rig: missing"), options and starting body
 // against the daemon's limits and model.
 absl::StatusOr<FitSetup> ParseFitSetup(const DaemonState* state, bool has_rig, const v1::Rig& rig,
                                        const v1::FitOptions& options, const v1::BodyParams& start);
+
+// Checks and converts CreateSessionRequest.resume into `setup` (which must have a start).
+absl::Status ParseResume(const DaemonState* state, const v1::SequenceState& resume,
+                         FitSetup* setup);
 
 // Checks the frame count of a Fit call or job: 1..max_frames_per_request.
 absl::Status CheckFrameCount(const DaemonState* state, int n);

@@ -47,16 +47,7 @@ grpc::ServerUnaryReactor* HandleGetMetrics(DaemonState* state, grpc::CallbackSer
   CallLog log(state, "GetMetrics", context);
   if (Status s = Admit(state, context, false); !s.ok()) return Reply(context, log, s);
   state->metrics.ToProto(response);
-  response->set_sessions_open(state->sessions.size());
-  {
-    std::lock_guard<std::mutex> lock(state->streams_mu);
-    response->set_streams_open(static_cast<int>(state->streams.size()));
-  }
-  response->set_fits_admitted(state->slots.in_use());
-  response->set_frames_running(state->fit_executor->running());
-  response->set_frames_queued(state->fit_executor->queued());
-  response->set_jobs_queued(state->jobs->queued());
-  response->set_jobs_running(state->jobs->running());
+  state->FillGauges(response);
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
   reactor->Finish(Status::OK);  // not logged per call: scrapers poll it
   state->metrics.RecordRequest("GetMetrics", 0, 0);

@@ -17,41 +17,18 @@
 #include <CLI/CLI.hpp>
 
 #include "server/daemon.h"
+#include "server/log_format.h"
 
 namespace {
 
-// spdlog flag %* : the message escaped for a JSON string.
+// spdlog flag %* : the message and its key=value pairs as JSON members (JsonLogFields).
 class JsonMessage final : public spdlog::custom_flag_formatter {
  public:
   void format(const spdlog::details::log_msg& msg, const std::tm&,
               spdlog::memory_buf_t& dest) override {
-    for (char c : msg.payload) {
-      switch (c) {
-        case '"':
-          dest.append(std::string_view("\\\""));
-          break;
-        case '\\':
-          dest.append(std::string_view("\\\\"));
-          break;
-        case '\n':
-          dest.append(std::string_view("\\n"));
-          break;
-        case '\r':
-          dest.append(std::string_view("\\r"));
-          break;
-        case '\t':
-          dest.append(std::string_view("\\t"));
-          break;
-        default:
-          if (static_cast<unsigned char>(c) < 0x20) {
-            char buf[8];
-            std::snprintf(buf, sizeof(buf), "\\u%04x", c);
-            dest.append(std::string_view(buf));
-          } else {
-            dest.push_back(c);
-          }
-      }
-    }
+    const std::string fields =
+        scape::server::JsonLogFields(std::string_view(msg.payload.data(), msg.payload.size()));
+    dest.append(fields.data(), fields.data() + fields.size());
   }
   std::unique_ptr<custom_flag_formatter> clone() const override {
     return std::make_unique<JsonMessage>();
@@ -61,16 +38,17 @@ class JsonMessage final : public spdlog::custom_flag_formatter {
 void SetUpLogging(const scape::server::ServerConfig& config) {
   auto logger = std::make_shared<spdlog::logger>(
       "scaped", std::make_shared<spdlog::sinks::stderr_color_sink_mt>());
-  if (config.log_format == "json") {
-    auto formatter = std::make_unique<spdlog::pattern_formatter>();
-    formatter->add_flag<JsonMessage>('*').set_pattern(
-        R"({"time":"%Y-%m-%dT%H:%M:%S.%e%z","level":"%l","logger":"%n","message":"%*"})");
-    logger->set_formatter(std::move(formatter));
-  } else {
-    logger->set_pattern("[%Y-%m-%d %H:%M:%S.%e] [%n] [%l] %v");
-  }
   spdlog::register_logger(logger);
   spdlog::set_default_logger(logger);
+  // The registry's formatter, so that loggers made later on these sinks (core's "scape", made on
+  // first use) format as this one does, instead of resetting the sinks to spdlog's default.
+  auto formatter = std::make_unique<spdlog::pattern_formatter>();
+  if (config.log_format == "json")
+    formatter->add_flag<JsonMessage>('*').set_pattern(
+        R"({"time":"%Y-%m-%dT%H:%M:%S.%e%z","level":"%l","logger":"%n",%*})");
+  else
+    formatter->set_pattern("[%Y-%m-%d %H:%M:%S.%e] [%n] [%l] %v");
+  spdlog::set_formatter(std::move(formatter));
   // Every logger (core's "scape" too, which shares these sinks) at the configured level.
   spdlog::set_level(spdlog::level::from_str(config.log_level));
 }
@@ -133,6 +111,8 @@ int main(int argc, char** argv) {
   app.add_option("--log-level", c.log_level, "trace, debug, info, warn, error, critical, off")
       ->capture_default_str();
   app.add_option("--log-format", c.log_format, "text or json")->capture_default_str();
+  app.add_option("--metrics-address", c.metrics_address,
+                 "host:port of the Prometheus endpoint GET /metrics (plain HTTP; empty: none)");
   app.add_option("--port-file", c.port_file, "write the bound port to this file once listening");
   try {
     app.parse(argc, argv);

@@ -27,7 +27,8 @@ absl::StatusOr<std::shared_ptr<Session>> Session::Create(const ModelEngine* engi
                                                          std::string label, const CameraRig& rig,
                                                          const SequenceFitOptions& options,
                                                          ResultFields fields,
-                                                         const BodyParams* start) {
+                                                         const BodyParams* start,
+                                                         const SequenceProgress* progress) {
   auto fitter = SequenceFitter::Create(engine->model, rig, engine->renderer, options);
   if (!fitter.ok()) return fitter.status();
   std::shared_ptr<Session> s(new Session());
@@ -37,7 +38,7 @@ absl::StatusOr<std::shared_ptr<Session>> Session::Create(const ModelEngine* engi
   s->rig_ = rig;
   s->fitter_ = std::move(*fitter);
   if (start != nullptr)
-    if (absl::Status st = s->fitter_->SetStart(*start); !st.ok()) return st;
+    if (absl::Status st = s->fitter_->SetStart(*start, progress); !st.ok()) return st;
   FitOptionsToProto(options, &s->options_proto_);
   s->options_proto_.set_return_vertices(fields.vertices);
   s->options_proto_.set_return_silhouettes(fields.silhouettes);

@@ -48,12 +48,12 @@ struct ResultFields {
 // a job.
 class Session {
  public:
-  // Builds the fitter; `start` (may be null) is the first frame's starting body.
-  static absl::StatusOr<std::shared_ptr<Session>> Create(const ModelEngine* engine, std::string id,
-                                                         std::string label, const CameraRig& rig,
-                                                         const SequenceFitOptions& options,
-                                                         ResultFields fields,
-                                                         const BodyParams* start);
+  // Builds the fitter; `start` (may be null) is the first frame's starting body; `progress` (may
+  // be null; needs `start`) carries on a sequence fitted elsewhere (SequenceFitter::SetStart).
+  static absl::StatusOr<std::shared_ptr<Session>> Create(
+      const ModelEngine* engine, std::string id, std::string label, const CameraRig& rig,
+      const SequenceFitOptions& options, ResultFields fields, const BodyParams* start,
+      const SequenceProgress* progress = nullptr);
 
   // Fits the next frame (from the session's strand only). A failed fit is a result with `error`
   // set. `what` names the caller in the log line ("StreamFit", "Fit", "job j-…").

@@ -29,6 +29,7 @@ grpc::ServerUnaryReactor* HandleCreateSession(DaemonState* state,
                              request->start());
   absl::Status st = setup.status();
   if (st.ok()) st = CheckLabel(request->label(), "label");
+  if (st.ok() && request->has_resume()) st = ParseResume(state, request->resume(), &*setup);
   if (st.ok()) st = state->sessions.Reserve();
   if (!st.ok()) return Reply(context, *log, ToGrpcStatus(st));
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
@@ -37,7 +38,8 @@ grpc::ServerUnaryReactor* HandleCreateSession(DaemonState* state,
       state->prep_executor->NewStrand()->Post([state, request, response, reactor, log, shared] {
         auto session = Session::Create(&state->engine, NewId("s-"), request->label(), shared->rig,
                                        shared->options, shared->fields,
-                                       shared->start ? &*shared->start : nullptr);
+                                       shared->start ? &*shared->start : nullptr,
+                                       shared->progress ? &*shared->progress : nullptr);
         if (!session.ok()) {
           state->sessions.Unreserve();
           reactor->Finish(log->Done(ToGrpcStatus(session.status())));

@@ -90,15 +90,30 @@ absl::StatusOr<std::unique_ptr<SequenceFitter>> SequenceFitter::Create(
   return f;
 }
 
-absl::Status SequenceFitter::SetStart(const BodyParams& start) {
+absl::Status SequenceFitter::SetStart(const BodyParams& start, const SequenceProgress* progress) {
   SCAPE_RETURN_IF_ERROR(model_->skeleton.CheckParams(start, model_->NumBetas()));
+  if (progress != nullptr) {
+    if (progress->before)
+      SCAPE_RETURN_IF_ERROR(model_->skeleton.CheckParams(*progress->before, model_->NumBetas()));
+    if (progress->frames_fitted < 0)
+      return absl::InvalidArgumentError(
+          absl::StrCat("frames fitted: ", progress->frames_fitted, ", must be >= 0"));
+    if (progress->shape.size() > model_->NumBetas() || !progress->shape.allFinite())
+      return absl::InvalidArgumentError(absl::StrCat("shape: ", progress->shape.size(),
+                                                     " betas, at most ", model_->NumBetas(),
+                                                     ", all finite"));
+  }
   previous_ = start;
   have_previous_ = true;
-  before_previous_.reset();
-  if (start.betas.size() > 0) {
+  before_previous_ = progress != nullptr ? progress->before : std::nullopt;
+  if (progress != nullptr && progress->shape.size() > 0) {
+    shape_ = progress->shape;
+    shape_weight_ = std::max(1, progress->frames_fitted);
+  } else if (start.betas.size() > 0) {
     shape_ = start.betas;
     shape_weight_ = 1;
   }
+  frames_fitted_ = progress != nullptr ? progress->frames_fitted : 0;
   return absl::OkStatus();
 }
 
@@ -448,6 +463,7 @@ absl::StatusOr<FrameFitResult> SequenceFitter::MakeFrameFit(const FrameContext& 
   out.evaluations = fit.evaluations;
   out.tracked = ctx.tracked;
   out.stopped = fit.stopped;
+  out.shape = shape_;
   for (int v = 0; v < rig_.NumCameras(); ++v)
     if (!(*ctx.masks)[v].empty()) out.views.push_back(rig_.cameras[v].name);
   BodyMesh mesh;

@@ -147,6 +147,22 @@ struct FrameFitResult {
   double seconds = 0;
   bool tracked = false;  // started from the previous frame
   bool stopped = false;  // cancelled or out of time: the best body so far
+  // The sequence's shape after this frame (betas): the running estimate during the shape frames,
+  // then the settled shape later frames hold.
+  Eigen::VectorXd shape;
+};
+
+// What a sequence has established after some frames, for another fitter to carry it on from its
+// last body (SetStart).
+struct SequenceProgress {
+  // The body of the frame before the last one, when the last was tracked from it
+  // (FrameFitResult.tracked): the next start is PredictMotion of the two, as on an unbroken track.
+  std::optional<BodyParams> before;
+  // The sequence's shape (the last FrameFitResult.shape; empty: the start's betas) and the frames
+  // fitted, >= 0. Once they reach shape_frames the shape is settled and held; before that it goes
+  // on as a running mean (each earlier frame weighing 1: the weights are not carried).
+  Eigen::VectorXd shape;
+  int frames_fitted = 0;
 };
 
 // The fitter of one sequence: its model, rig, evaluator and threads, and what the sequence has
@@ -168,8 +184,10 @@ class SequenceFitter {
                                           const FitControl& control = {});
 
   // The next frame starts from this body (a given body, e.g. from a previous run) instead of the
-  // previous frame's fit; its betas become the sequence's shape when it has them.
-  absl::Status SetStart(const BodyParams& start);
+  // previous frame's fit; its betas become the sequence's shape when it has them. A sequence
+  // carried on from another fitter also gives what it had established (`progress`), and its next
+  // frame is then fitted as that fitter would have fitted it.
+  absl::Status SetStart(const BodyParams& start, const SequenceProgress* progress = nullptr);
   // Forgets the previous frame and the shape: the next frame is fitted cold.
   void Reset();
   // The body the next frame's search starts from: the previous frame's (or SetStart's), moved on

@@ -347,6 +347,26 @@ TEST_F(SequenceFitterTest, ATrackedFrameAfterATrackedOneStartsFromTheMotionsPred
     EXPECT_EQ(fitter->NextStart()->transl, fit->params.transl);
     fitter->Reset();
     EXPECT_FALSE(fitter->NextStart().has_value());
+    // A sequence carried on by another fitter from its last two bodies and its frame count starts
+    // and fits its next frame as the unbroken track did, holding the shape.
+    auto carried = SequenceFitter::Create(scene_.model, scene_.rig, scene_.renderer, o).value();
+    SequenceProgress progress;
+    progress.before = fits[1].params;
+    progress.shape = fits[2].shape;
+    progress.frames_fitted = -1;
+    EXPECT_FALSE(carried->SetStart(fits[2].params, &progress).ok());
+    progress.frames_fitted = 3;
+    ASSERT_TRUE(carried->SetStart(fits[2].params, &progress).ok());
+    EXPECT_EQ(carried->frames_fitted(), 3);
+    EXPECT_EQ(carried->NextStart()->transl, expected.transl);
+    EXPECT_EQ(carried->NextStart()->body_pose, expected.body_pose);
+    auto again = carried->FitFrame(3, 0.12, MasksOf(truth(3)));
+    ASSERT_TRUE(again.ok()) << again.status();
+    EXPECT_TRUE(again->tracked);
+    EXPECT_LT((again->params.transl - fit->params.transl).norm(), 1e-6);
+    EXPECT_LT((again->params.body_pose - fit->params.body_pose).cwiseAbs().maxCoeff(), 1e-6);
+    EXPECT_EQ(again->params.betas, fits[2].shape);
+    EXPECT_EQ(again->params.betas, fit->params.betas);
   }
   for (const double bad : {-0.1, 1.5, std::nan("")}) {
     SequenceFitOptions o = options_;

@@ -2,7 +2,7 @@
 # in-process (server_test, bad_input_test) and the scaped binary as a subprocess (scaped_process,
 # the scape_client_cli script).
 scape_test(NAME server_test LABEL integration SRCS server_test.cc bad_input_test.cc
-  LINK scape_server scape_capture scape_databases)
+  LINK scape_server scape_capture scape_databases PkgConfig::HTTPLIB)
 scape_test(NAME scaped_process_test LABEL integration SRCS scaped_process_test.cc
   LINK scape_server scape_client scape_databases)
 target_compile_definitions(scaped_process_test PRIVATE SCAPED_PATH="$<TARGET_FILE:scaped>")
@@ -14,4 +14,5 @@ scape_script_test(NAME scape_client_cli LABEL integration
 # stream's flow and the job manager (real jobs on a tube model).
 scape_test(NAME server_unit_test LABEL unit
   SRCS strand_executor_test.cc fit_slots_test.cc stream_fit_flow_test.cc job_manager_test.cc
+       log_format_test.cc
   LINK scape_server scape_databases)

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # scape-client against a scaped subprocess on an ephemeral loopback port: info, stream and fit
-# (outputs in the layout of `scape fit`, readable by `scape evaluate`), jobs, render, and the exit
-# codes scripts rely on.
+# (outputs in the layout of `scape fit`, readable by `scape evaluate`), jobs, render, the exit
+# codes scripts rely on; the daemon's Prometheus endpoint read by curl and parsed by the
+# Prometheus client library's parser, and its JSON log lines with each frame's session and frame.
 set -euo pipefail
 scape=${1:?usage: client_cli_test.sh SCAPE SCAPED SCAPE_CLIENT}
 scaped=${2:?}
@@ -23,8 +24,9 @@ expect_code() {  # expect_code CODE command...
 "$scape" tube-model --out "$tmp/tube.scape" --rings 30 --segments 20 --parts 3 --betas 3 > /dev/null
 "$scape" synth --model "$tmp/tube.scape" --motion random --frames 3 --width 80 --height 60 \
   --camera-height 1.0 --target-height 0.5 --fov 50 --out "$tmp/cap" > /dev/null
+mport=$(/usr/bin/python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
 "$scaped" --model "$tmp/tube.scape" --listen-address 127.0.0.1:0 --port-file "$tmp/port" \
-  --worker-threads 1 --log-level warn &
+  --worker-threads 1 --log-format json --metrics-address "127.0.0.1:$mport" 2> "$tmp/log" &
 pid=$!
 for _ in $(seq 600); do [[ -s $tmp/port ]] && break; sleep 0.1; done
 [[ -s $tmp/port ]] || fail "scaped wrote no port file"
@@ -66,7 +68,35 @@ expect_code 2 "${c[@]}" stream --capture "$tmp/cap" --particles 2 --no-progress
 expect_code 4 "$client" --server 127.0.0.1:1 --retries 0 info
 expect_code 2 "$client" --bogus-flag info
 
+# Prometheus: curl scrapes it, the Prometheus client library parses it.
+curl -sf "http://127.0.0.1:$mport/metrics" > "$tmp/metrics" || fail "curl /metrics"
+/usr/bin/python3 - "$tmp/metrics" <<'PY' || fail "metrics: $(head -c 2000 "$tmp/metrics")"
+import sys
+from prometheus_client.parser import text_string_to_metric_families
+families = {f.name: f for f in text_string_to_metric_families(open(sys.argv[1]).read())}
+for name in ("scaped_requests", "scaped_request_duration_seconds", "scaped_frames",
+             "scaped_frame_fit_seconds", "scaped_evaluations", "scaped_sessions_open",
+             "scaped_frames_queued", "scaped_build_info"):
+    assert name in families, f"no {name}: {sorted(families)}"
+ok = sum(s.value for s in families["scaped_frames"].samples if s.labels.get("outcome") == "ok")
+assert ok >= 9, f"frames ok {ok}"  # stream, fit and job: 3 frames each
+streams = [s for s in families["scaped_requests"].samples
+           if s.labels == {"method": "StreamFit", "code": "OK"}]
+assert streams and streams[0].value >= 1, streams
+assert families["scaped_request_duration_seconds"].type == "histogram"
+PY
+
 kill -TERM "$pid"
 wait "$pid" || fail "scaped exited $? after SIGTERM"
 pid=
+# Every log line is a JSON object; a fitted frame's line carries its session and frame as fields.
+/usr/bin/python3 - "$tmp/log" <<'PY' || fail "JSON log: $(head -c 2000 "$tmp/log")"
+import json, sys
+lines = [json.loads(l) for l in open(sys.argv[1]) if l.strip()]
+assert all({"time", "level", "message"} <= l.keys() for l in lines)
+frames = [l for l in lines if l.get("rpc") == "StreamFit" and "frame" in l]
+assert len(frames) == 3, frames
+assert all(l["session"].startswith("s-") and isinstance(l["seconds"], float) for l in frames)
+assert sorted(l["frame"] for l in frames) == [0, 1, 2], frames
+PY
 echo "client_cli_test: ok"

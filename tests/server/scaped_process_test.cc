@@ -1,13 +1,17 @@
 // The `scaped` binary as a subprocess: flags and config file, the port file, SIGTERM during a
 // stream (no accepted frame's result is lost, the process exits 0), and the client library's round
-// robin and stream resumption across two daemons when one of them shuts down.
+// robin and stream resumption across daemons when one of them shuts down or is killed.
 
 #include <signal.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <atomic>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <mutex>
 #include <thread>
 
 #include <gmock/gmock.h>
@@ -214,6 +218,160 @@ TEST(ScapedProcess, TheClientResumesAStreamOnAnotherDaemonWhenOneShutsDown) {
   if (stats->resumes > 0) {
     EXPECT_EQ(stats->servers.back(), options.servers[1]);
   }
+}
+
+TEST(ScapedProcess, ServerNamesResolveToEveryAddressAndBadOnesAreNamed) {
+  auto ip = client::ResolveServers({"127.0.0.1:7", "[::1]:8", "127.0.0.1:7"});
+  ASSERT_TRUE(ip.ok()) << ip.status();
+  ASSERT_EQ(ip->size(), 2u);  // the duplicate dropped
+  EXPECT_EQ((*ip)[0].address, "127.0.0.1:7");
+  EXPECT_EQ((*ip)[1].address, "[::1]:8");
+  auto named = client::ResolveServers({"localhost:9"});
+  ASSERT_TRUE(named.ok()) << named.status();
+  ASSERT_FALSE(named->empty());
+  bool loopback = false;
+  for (const client::ResolvedServer& r : *named) {
+    EXPECT_EQ(r.name, "localhost:9");
+    loopback |= r.address == "127.0.0.1:9" || r.address == "[::1]:9";
+  }
+  EXPECT_TRUE(loopback);
+  for (const std::string bad : {"no-port", "host:", ":5", "::1:5", "host:x1"}) {
+    auto r = client::ResolveServers({bad});
+    ASSERT_FALSE(r.ok()) << bad;
+    EXPECT_THAT(r.status().message(), HasSubstr(bad)) << r.status();
+  }
+  auto unknown = client::ResolveServers({"no-such-host.invalid:5"});
+  ASSERT_FALSE(unknown.ok());
+  EXPECT_THAT(unknown.status().message(), HasSubstr("cannot resolve \"no-such-host.invalid\""));
+}
+
+// Three streams through one client over three daemons, each stream's frames paced so that the
+// streams are still running when `on_results` (called with every stream's result count, under a
+// lock) acts. Returns each stream's results and stats.
+struct StreamRun {
+  std::vector<std::vector<v1::FrameResult>> results;
+  std::vector<absl::StatusOr<client::StreamStats>> stats;
+  std::vector<std::vector<double>> arrival_s;  // seconds from the start of each result
+};
+StreamRun RunThreeStreams(client::ScapeClient& c, const std::vector<v1::Frame>& frames,
+                          const std::function<void(const std::vector<int>&)>& on_results) {
+  const CameraRig rig = SmallRing();
+  v1::Rig r;
+  RigToProto(rig, &r);
+  StreamRun run;
+  run.results.resize(3);
+  run.arrival_s.resize(3);
+  run.stats.assign(3, absl::UnknownError("not run"));
+  std::mutex mu;
+  std::vector<int> counts(3, 0);
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<std::thread> threads;
+  for (int k = 0; k < 3; ++k)
+    threads.emplace_back([&, k] {
+      run.stats[k] = c.StreamSequence(
+          r, FastOptions(), v1::BodyParams(), static_cast<int64_t>(frames.size()),
+          [&](int64_t i) -> absl::StatusOr<v1::Frame> {
+            std::this_thread::sleep_for(std::chrono::milliseconds(30));
+            return frames[i];
+          },
+          [&](const v1::FrameResult& result) {
+            std::lock_guard<std::mutex> lock(mu);
+            run.results[k].push_back(result);
+            run.arrival_s[k].push_back(
+                std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+            ++counts[k];
+            on_results(counts);
+          });
+    });
+  for (std::thread& t : threads) t.join();
+  return run;
+}
+
+TEST(ScapedProcess, SigkillOfOneOfThreeDaemonsLosesNoFrameOfThreeStreams) {
+  Daemon a({"--worker-threads", "1"});
+  Daemon b({"--worker-threads", "1"});
+  Daemon d({"--worker-threads", "1"});
+  ASSERT_GT(a.port(), 0);
+  ASSERT_GT(b.port(), 0);
+  ASSERT_GT(d.port(), 0);
+  client::ClientOptions options;
+  options.servers = {"127.0.0.1:" + std::to_string(a.port()),
+                     "127.0.0.1:" + std::to_string(b.port()),
+                     "127.0.0.1:" + std::to_string(d.port())};
+  options.retries = 3;
+  options.retry_backoff_s = 0.05;
+  auto c = client::ScapeClient::Create(options).value();
+  const std::vector<v1::Frame> frames = MakeFrames(12, SmallRing());
+
+  // Without a kill: the reference every stream's results must match.
+  const StreamRun reference = RunThreeStreams(*c, frames, [](const std::vector<int>&) {});
+  for (int k = 0; k < 3; ++k) {
+    ASSERT_TRUE(reference.stats[k].ok()) << reference.stats[k].status();
+    ASSERT_EQ(reference.results[k].size(), frames.size());
+  }
+  // Round robin puts the three streams on the three daemons; b is killed (SIGKILL: no drain, the
+  // frames it had accepted are lost with it) once it has fitted three frames of its stream.
+  const int64_t before_run = c->GetMetrics(1).value().frames_fitted();
+  std::atomic<bool> killed{false}, done{false};
+  double killed_at_s = 0;
+  const auto t0 = std::chrono::steady_clock::now();
+  std::thread killer([&] {
+    while (!done) {
+      absl::StatusOr<v1::Metrics> m = c->GetMetrics(1);
+      if (m.ok() && m->frames_fitted() >= before_run + 3) {
+        killed_at_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        kill(b.pid(), SIGKILL);
+        killed = true;
+        return;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+  });
+  const StreamRun run = RunThreeStreams(*c, frames, [](const std::vector<int>&) {});
+  done = true;
+  killer.join();
+  ASSERT_TRUE(killed);
+  EXPECT_EQ(b.Wait(), 128 + SIGKILL);
+  int moved = 0;
+  for (int k = 0; k < 3; ++k) {
+    ASSERT_TRUE(run.stats[k].ok()) << "stream " << k << ": " << run.stats[k].status();
+    // Every frame answered exactly once, in order, and without an error.
+    ASSERT_EQ(run.results[k].size(), frames.size()) << "stream " << k;
+    for (size_t i = 0; i < frames.size(); ++i) {
+      const v1::FrameResult& got = run.results[k][i];
+      EXPECT_EQ(got.index(), static_cast<int64_t>(i)) << "stream " << k;
+      EXPECT_FALSE(got.has_error())
+          << "stream " << k << " frame " << i << ": " << got.error().message();
+      // The same bodies as without the kill: the moved stream carried on the same track.
+      const v1::BodyParams& want = reference.results[k][i].params();
+      ASSERT_EQ(got.params().body_pose_size(), want.body_pose_size());
+      for (int j = 0; j < want.body_pose_size(); ++j)
+        EXPECT_NEAR(got.params().body_pose(j), want.body_pose(j), 1e-6)
+            << "stream " << k << " frame " << i << " dof " << j;
+      for (int j = 0; j < want.transl_size(); ++j)
+        EXPECT_NEAR(got.params().transl(j), want.transl(j), 1e-6);
+      for (int j = 0; j < want.betas_size(); ++j)
+        EXPECT_NEAR(got.params().betas(j), want.betas(j), 1e-6);
+    }
+    if (run.stats[k]->resumes > 0) {
+      ++moved;
+      EXPECT_EQ(run.stats[k]->servers.front(), options.servers[1]);
+      EXPECT_NE(run.stats[k]->servers.back(), options.servers[1]);
+      // The added latency: the longest wait for a result after the kill against without it.
+      double worst = 0, worst_reference = 0;
+      for (size_t i = 1; i < frames.size(); ++i) {
+        worst = std::max(worst, run.arrival_s[k][i] - run.arrival_s[k][i - 1]);
+        worst_reference =
+            std::max(worst_reference, reference.arrival_s[k][i] - reference.arrival_s[k][i - 1]);
+      }
+      std::printf(
+          "failover: the stream on the killed daemon moved after %.3f s; longest wait "
+          "for a result %.3f s (%.3f s without the kill)\n",
+          killed_at_s, worst, worst_reference);
+    }
+  }
+  // Exactly the stream on b moved.
+  EXPECT_EQ(moved, 1);
 }
 
 }  // namespace

@@ -1,6 +1,7 @@
 // The daemon against real gRPC calls on an ephemeral loopback port: recovery through
-// StreamFit, cancellation and deadlines, concurrent streams, capacity, jobs, Render, metrics,
-// health and reflection, idle sessions, shutdown during a stream, start-up errors.
+// StreamFit, cancellation and deadlines, concurrent streams, capacity, jobs, Render, metrics (and
+// the Prometheus endpoint through an HTTP client), health and reflection, idle sessions, sessions
+// carrying on a sequence, shutdown during a stream, start-up errors.
 
 #include <unistd.h>
 
@@ -18,6 +19,9 @@
 
 #include "core/fit/sequence_fitter.h"
 #include "tests/server/daemon_fixture.h"
+
+// Last: <resolv.h>, which httplib includes, defines `_res`, a name Eigen's headers use.
+#include <httplib.h>
 
 namespace scape::testing {
 namespace {
@@ -622,6 +626,131 @@ TEST_F(AuthTest, CallsWithoutTheTokenAreRejected) {
 }
 
 // A daemon that cannot start says which flag and which value (a file, a renderer's name).
+TEST_F(DaemonTest, ASessionCarriesOnASequenceFromItsStateAndBadStatesAreNamed) {
+  // The state of a sequence after three frames, from a stream's results.
+  const std::vector<v1::Frame> frames = MakeFrames(5, rig_);
+  const std::string first = CreateSession(*stub_, rig_, FastOptions());
+  const StreamOutcome whole = StreamFrames(*stub_, first, frames);
+  ASSERT_TRUE(whole.status.ok()) << whole.status.error_message();
+  ASSERT_EQ(whole.results.size(), 5u);
+  ASSERT_TRUE(whole.results[2].tracked());
+  v1::CreateSessionRequest request = SessionRequest(rig_, FastOptions());
+  *request.mutable_start() = whole.results[2].params();
+  *request.mutable_resume()->mutable_before_start() = whole.results[1].params();
+  request.mutable_resume()->set_frames_fitted(3);
+  *request.mutable_resume()->mutable_shape() = whole.results[2].sequence_shape();
+  v1::Session carried;
+  {
+    grpc::ClientContext context;
+    ASSERT_TRUE(stub_->CreateSession(&context, request, &carried).ok());
+  }
+  // Frames 3 and 4 come out as they did on the unbroken stream.
+  const StreamOutcome rest =
+      StreamFrames(*stub_, carried.session_id(), {frames.begin() + 3, frames.end()});
+  ASSERT_TRUE(rest.status.ok()) << rest.status.error_message();
+  ASSERT_EQ(rest.results.size(), 2u);
+  for (int i = 0; i < 2; ++i) {
+    const v1::BodyParams& got = rest.results[i].params();
+    const v1::BodyParams& want = whole.results[3 + i].params();
+    ASSERT_EQ(got.body_pose_size(), want.body_pose_size());
+    for (int j = 0; j < want.body_pose_size(); ++j)
+      EXPECT_NEAR(got.body_pose(j), want.body_pose(j), 1e-9) << "frame " << 3 + i;
+    for (int j = 0; j < want.betas_size(); ++j) EXPECT_NEAR(got.betas(j), want.betas(j), 1e-9);
+  }
+  const auto refused = [&](const v1::CreateSessionRequest& r) {
+    grpc::ClientContext context;
+    v1::Session s;
+    const grpc::Status status = stub_->CreateSession(&context, r, &s);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    return status.error_message();
+  };
+  v1::CreateSessionRequest bad = request;
+  bad.clear_start();
+  EXPECT_THAT(refused(bad), HasSubstr("resume: needs start"));
+  bad = request;
+  bad.mutable_resume()->set_frames_fitted(-1);
+  EXPECT_THAT(refused(bad), HasSubstr("resume.frames_fitted: -1"));
+  bad = request;
+  bad.mutable_resume()->mutable_before_start()->add_body_pose(0.1);
+  EXPECT_THAT(refused(bad), HasSubstr("resume.before_start"));
+  bad = request;
+  for (int b = 0; b < 10; ++b) bad.mutable_resume()->add_shape(0);
+  EXPECT_THAT(refused(bad), HasSubstr("resume.shape: 13 betas, the model has 3"));
+}
+
+TEST(MetricsEndpointTest, PrometheusScrapesCountRequestsFramesAndGauges) {
+  server::ServerConfig config = TestConfig();
+  config.metrics_address = "127.0.0.1:0";
+  auto daemon = StartServer(config);
+  ASSERT_NE(daemon, nullptr);
+  ASSERT_GT(daemon->metrics_port(), 0);
+  auto stub = Stub(daemon->port());
+  const CameraRig rig = SmallRing();
+  for (int i = 0; i < 2; ++i) {
+    grpc::ClientContext context;
+    v1::ModelInfo info;
+    ASSERT_TRUE(stub->GetModelInfo(&context, {}, &info).ok());
+  }
+  {
+    v1::FitRequest request;  // no rig: INVALID_ARGUMENT
+    grpc::ClientContext context;
+    v1::FitResponse response;
+    EXPECT_FALSE(stub->Fit(&context, request, &response).ok());
+  }
+  const std::string session = CreateSession(*stub, rig, FastOptions());
+  ASSERT_TRUE(StreamFrames(*stub, session, MakeFrames(2, rig)).status.ok());
+
+  httplib::Client http("127.0.0.1", daemon->metrics_port());
+  const httplib::Result res = http.Get("/metrics");
+  ASSERT_TRUE(res) << httplib::to_string(res.error());
+  EXPECT_EQ(res->status, 200);
+  EXPECT_THAT(res->get_header_value("Content-Type"), HasSubstr("text/plain; version=0.0.4"));
+  const std::string& text = res->body;
+  EXPECT_THAT(text, HasSubstr("scaped_requests_total{method=\"GetModelInfo\",code=\"OK\"} 2\n"));
+  EXPECT_THAT(text,
+              HasSubstr("scaped_requests_total{method=\"Fit\",code=\"INVALID_ARGUMENT\"} 1\n"));
+  EXPECT_THAT(text, HasSubstr("scaped_frames_total{outcome=\"ok\"} 2\n"));
+  EXPECT_THAT(text, HasSubstr("scaped_frame_fit_seconds_count 2\n"));
+  EXPECT_THAT(
+      text,
+      HasSubstr("scaped_request_duration_seconds_bucket{method=\"StreamFit\",le=\"+Inf\"} 1\n"));
+  EXPECT_THAT(text, HasSubstr("scaped_sessions_open 1\n"));
+  EXPECT_THAT(text, HasSubstr("scaped_build_info{version=\""));
+  // Every sample's family has its TYPE line before it, and histogram buckets never decrease.
+  std::istringstream lines(text);
+  std::string line, typed;
+  std::map<std::string, double> last_bucket;
+  int samples = 0;
+  while (std::getline(lines, line)) {
+    if (line.rfind("# TYPE ", 0) == 0) {
+      typed = line.substr(7, line.find(' ', 7) - 7);
+      continue;
+    }
+    if (line.empty() || line[0] == '#') continue;
+    ++samples;
+    const std::string name = line.substr(0, line.find_first_of("{ "));
+    EXPECT_EQ(name.rfind(typed, 0), 0u) << line << " after TYPE " << typed;
+    const double value = std::stod(line.substr(line.rfind(' ') + 1));
+    EXPECT_GE(value, 0) << line;
+    if (name.size() > 7 && name.compare(name.size() - 7, 7, "_bucket") == 0) {
+      const std::string series = line.substr(0, line.find("le="));
+      if (last_bucket.count(series)) EXPECT_GE(value, last_bucket[series]) << line;
+      last_bucket[series] = value;
+    }
+  }
+  EXPECT_GT(samples, 30);
+  // Only /metrics is served.
+  const httplib::Result other = http.Get("/");
+  ASSERT_TRUE(other);
+  EXPECT_EQ(other->status, 404);
+  // After shutdown nothing listens.
+  const int port = daemon->metrics_port();
+  daemon->Shutdown(1);
+  httplib::Client after("127.0.0.1", port);
+  after.set_connection_timeout(2, 0);
+  EXPECT_FALSE(after.Get("/metrics"));
+}
+
 TEST(DaemonStartTest, FailuresNameTheFlagAndTheFileOrName) {
   const std::string dir = ::testing::TempDir() + "/scaped_start_" + std::to_string(getpid());
   std::filesystem::create_directories(dir);
@@ -637,6 +766,11 @@ TEST(DaemonStartTest, FailuresNameTheFlagAndTheFileOrName) {
   server::ServerConfig c = TestConfig();
   c.renderer = "vulkan";
   EXPECT_THAT(start_error(c), HasSubstr("--renderer: expected cpu or osmesa, got \"vulkan\""));
+  c = TestConfig();
+  c.metrics_address = "nohost";
+  EXPECT_THAT(start_error(c), HasSubstr("--metrics-address: \"nohost\" is not host:port"));
+  c.metrics_address = "127.0.0.1:99999";
+  EXPECT_THAT(start_error(c), HasSubstr("has no port in 0..65535"));
   c = TestConfig();
   c.auth_token_file = missing;
   EXPECT_THAT(start_error(c), HasSubstr("--auth-token-file: " + missing + ": cannot open"));
