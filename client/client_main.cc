@@ -4,6 +4,8 @@
 //                [--timeout S] [--retries N] COMMAND
 //   info [--template]                       the daemon's model and limits (JSON)
 //   metrics                                  the daemon's counters (JSON)
+//   health [--service S]                     grpc.health.v1 of every daemon given: exit 0 when all
+//                                            are SERVING, 4 otherwise (container health checks)
 //   fit    --capture DIR | --rig rig.json|--intri I --extri E --frames DIR   [fit options]
 //          [--out DIR [--overlays] [--no-meshes] [--no-bvh]]   one Fit call; results in the layout
 //          of `scape fit` (frames.jsonl, meshes/, motion.bvh, overlays/, summary.json)
@@ -460,6 +462,11 @@ int Main(int argc, char** argv) {
   bool with_template = false;
   info->add_flag("--template", with_template, "include the template mesh");
   CLI::App* metrics = app.add_subcommand("metrics", "the daemon's counters (JSON)");
+  CLI::App* health = app.add_subcommand(
+      "health", "grpc.health.v1 of every daemon: exit 0 when all are SERVING, 4 otherwise");
+  std::string health_service;
+  health->add_option("--service", health_service,
+                     "service to ask about (\"\": the whole daemon; scape.v1.ScapeFitter)");
 
   CLI::App* fit = app.add_subcommand("fit", "fit a sequence with one Fit call");
   InputFlags fit_in;
@@ -556,6 +563,17 @@ int Main(int argc, char** argv) {
     if (!i.ok()) return Fail(i.status());
     std::cout << ToJson(*i);
     return 0;
+  }
+  if (*health) {
+    int serving = 0;
+    for (int i = 0; i < c.num_servers(); ++i) {
+      absl::StatusOr<bool> h = c.Health(i, health_service);
+      const char* state = !h.ok() ? "UNREACHABLE" : (*h ? "SERVING" : "NOT_SERVING");
+      std::printf("%s %s%s%s\n", c.ServerLabel(i).c_str(), state, h.ok() ? "" : ": ",
+                  h.ok() ? "" : std::string(h.status().message()).c_str());
+      serving += h.ok() && *h;
+    }
+    return serving == c.num_servers() ? 0 : 4;
   }
   if (*metrics) {
     auto m = c.GetMetrics();

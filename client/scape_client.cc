@@ -6,8 +6,11 @@
 
 #include <algorithm>
 #include <chrono>
+#include <condition_variable>
 #include <mutex>
 #include <thread>
+
+#include <grpcpp/generic/generic_stub.h>
 
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
@@ -249,6 +252,62 @@ absl::StatusOr<v1::Metrics> ScapeClient::GetMetrics(int server_index) {
   grpc::Status s = servers_[server_index].stub->GetMetrics(&context, {}, &metrics);
   if (!s.ok()) return Error(servers_[server_index], s);
   return metrics;
+}
+
+absl::StatusOr<bool> ScapeClient::Health(int server_index, const std::string& service) {
+  if (server_index < 0 || server_index >= num_servers())
+    return absl::InvalidArgumentError("server index out of range");
+  if (service.size() > 127) return absl::InvalidArgumentError("health: service name too long");
+  Server& server = servers_[server_index];
+  // grpc.health.v1 has no installed stubs: its two messages by hand. HealthCheckRequest is
+  // field 1 (string service); HealthCheckResponse field 1 (enum status, SERVING = 1).
+  std::string request;
+  if (!service.empty()) {
+    request.push_back(0x0a);
+    request.push_back(static_cast<char>(service.size()));
+    request += service;
+  }
+  grpc::GenericStub stub(server.channel);
+  grpc::ClientContext context;
+  Prepare(&context, true);
+  if (options_.timeout_s <= 0)
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
+  grpc::Slice slice(request);
+  grpc::ByteBuffer in(&slice, 1), out;
+  std::mutex mu;
+  std::condition_variable cv;
+  bool done = false;
+  grpc::Status status;
+  stub.UnaryCall(&context, "/grpc.health.v1.Health/Check", grpc::StubOptions(), &in, &out,
+                 [&](grpc::Status s) {
+                   std::lock_guard<std::mutex> lock(mu);
+                   status = std::move(s);
+                   done = true;
+                   cv.notify_all();
+                 });
+  {
+    std::unique_lock<std::mutex> lock(mu);
+    cv.wait(lock, [&] { return done; });
+  }
+  if (!status.ok()) return Error(server, status);
+  std::vector<grpc::Slice> slices;
+  (void)out.Dump(&slices);
+  std::string bytes;
+  for (const grpc::Slice& s : slices)
+    bytes.append(reinterpret_cast<const char*>(s.begin()), s.size());
+  // Field 1, varint: 0x08 then the value (absent = UNKNOWN, 0).
+  int value = 0;
+  for (size_t i = 0; i + 1 < bytes.size(); ++i)
+    if (bytes[i] == 0x08) {
+      value = static_cast<unsigned char>(bytes[i + 1]);
+      break;
+    }
+  return value == 1;
+}
+
+std::string ScapeClient::ServerLabel(int server_index) const {
+  const Server& s = servers_.at(server_index);
+  return s.name == s.address ? s.address : absl::StrCat(s.address, " (", s.name, ")");
 }
 
 absl::StatusOr<v1::FitResponse> ScapeClient::Fit(const v1::FitRequest& request) {

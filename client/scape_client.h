@@ -84,6 +84,12 @@ class ScapeClient {
 
   absl::StatusOr<v1::ModelInfo> GetModelInfo(bool include_template);
   absl::StatusOr<v1::Metrics> GetMetrics(int server_index = 0);
+  // grpc.health.v1.Health/Check of daemon `server_index` for `service` ("" = the whole daemon;
+  // "scape.v1.ScapeFitter"): true when SERVING, false when it answers otherwise (e.g. NOT_SERVING
+  // while it drains); an error when it cannot be asked.
+  absl::StatusOr<bool> Health(int server_index, const std::string& service = "");
+  // The address (and name) of daemon `server_index`, as errors name it.
+  std::string ServerLabel(int server_index) const;
   absl::StatusOr<v1::FitResponse> Fit(const v1::FitRequest& request);
 
   // Streams frames 0..count−1 through a new session (rig, options, start) with StreamFit and calls

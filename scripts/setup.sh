@@ -20,6 +20,9 @@
 #   curl python3-prometheus-client
 #                       the tests scrape that endpoint as operators do and parse it with
 #                       Prometheus' own parser
+#   python3-kubernetes python3-yaml openssl
+#                       the offline check of docker/k8s against the Kubernetes API's schema, and
+#                       the certificates of its TLS daemon
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -44,6 +47,7 @@ PACKAGES=(
   python3-grpcio python3-protobuf python3-numpy python3-pil
   chromium
   libcpp-httplib-dev curl python3-prometheus-client
+  python3-kubernetes python3-yaml openssl
 )
 
 missing=()

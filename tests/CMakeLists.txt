@@ -89,3 +89,4 @@ set_tests_properties(bench_register_cli PROPERTIES SKIP_RETURN_CODE 77)
 scape_script_test(NAME fit_cli LABEL slow
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/fit_cli_test.sh $<TARGET_FILE:scape>)
 add_subdirectory(server)
+add_subdirectory(docker)
