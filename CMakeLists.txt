@@ -18,9 +18,28 @@ if(SCAPE_NATIVE)
   add_compile_options(-march=native)
 endif()
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
-# GCC 12 reports false maybe-uninitialized and array-bounds warnings inside its AVX-512 intrinsics
-# when inlining Eigen 3.4 fixed-size code.
-add_compile_options(-Wno-maybe-uninitialized -Wno-array-bounds)
+if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  # GCC 12 reports false maybe-uninitialized and array-bounds warnings inside its AVX-512
+  # intrinsics when inlining Eigen 3.4 fixed-size code.
+  add_compile_options(-Wno-maybe-uninitialized -Wno-array-bounds)
+endif()
+# Sanitizer builds (scripts/sanitize.sh): SCAPE_SANITIZE is -fsanitize's list, e.g.
+# "address,undefined" or "thread"; every error stops the program. SCAPE_FUZZ (clang only) builds
+# the libFuzzer targets of tests/fuzz (with SCAPE_SANITIZE=address,undefined: scripts/fuzz.sh).
+set(SCAPE_SANITIZE "" CACHE STRING "sanitizers to build with (-fsanitize=...), empty for none")
+option(SCAPE_FUZZ "Build the libFuzzer targets of tests/fuzz (clang)" OFF)
+if(SCAPE_SANITIZE)
+  add_compile_options(-fsanitize=${SCAPE_SANITIZE} -fno-sanitize-recover=all
+                      -fno-omit-frame-pointer -g1)
+  add_link_options(-fsanitize=${SCAPE_SANITIZE})
+  set(CMAKE_CXX_FLAGS_RELEASE "-O1 -DNDEBUG")
+endif()
+if(SCAPE_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "SCAPE_FUZZ needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(absl REQUIRED)

@@ -22,13 +22,14 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "bench/bench_workload.h"
 #include "core/body/synthesizer.h"
-#include "core/databases/tube_model.h"
 #include "core/camera/rig_io.h"
 #include "core/capture/capture.h"
-#include "core/synth/motion.h"
-#include "core/raster/cpu_rasterizer.h"
+#include "core/databases/tube_model.h"
 #include "core/fit/sequence_fitter.h"
+#include "core/raster/cpu_rasterizer.h"
+#include "core/synth/motion.h"
 #include "proto/model_io.h"
 #include "proto/service_convert.h"
 #include "scape/v1/fitting_service.grpc.pb.h"
@@ -46,55 +47,13 @@ double Since(Clock::time_point t) {
   return std::chrono::duration<double>(Clock::now() - t).count();
 }
 
-struct Workload {
-  std::shared_ptr<const ScapeModel> model;
-  CameraRig rig;
-  std::vector<std::vector<cv::Mat>> masks;  // per frame, per camera
-  std::vector<scape::v1::Frame> frames;     // the same as PNGs
-};
-
-Workload MakeWorkload(std::shared_ptr<const ScapeModel> model, int frames, int width, int height,
-                      bool tube) {
-  Workload w;
-  w.model = model;
-  w.rig = tube ? scape::MakeRingRig(4, 3.0, 1.0, Eigen::Vector3d(0, 0, 0.5), width, height, 50.0)
-               : scape::MakeRingRig(4, 3.0, 1.5, Eigen::Vector3d(0, 0, 0.9), width, height, 60.0);
-  auto synth = scape::Synthesizer::Create(model).value();
-  scape::CpuRasterizer renderer{scape::CpuRasterizerOptions()};
-  BodyParams rest;
-  rest.body_pose = Eigen::VectorXd::Zero(model->skeleton.NumPoseDofs());
-  scape::BodyMesh body;
-  synth->Synthesize(rest, &body).IgnoreError();
-  const Eigen::Vector3d offset =
-      scape::StandingOffset(body.vertices, scape::CaptureVolumeCentre(w.rig));
-  for (int i = 0; i < frames; ++i) {
-    BodyParams p = rest;
-    p.transl = offset + Eigen::Vector3d(0.01 * i, 0, 0);
-    for (int d = 0; d < p.body_pose.size(); ++d) p.body_pose[d] = 0.15 * std::sin(0.3 * i + d);
-    model->skeleton.ClampToLimits(&p.body_pose);
-    synth->Synthesize(p, &body).IgnoreError();
-    std::vector<cv::Mat> masks;
-    renderer.Render(body.vertices, model->template_mesh.faces, w.rig.cameras, &masks).IgnoreError();
-    scape::v1::Frame f;
-    f.set_index(i);
-    f.set_timestamp_s(i / 30.0);
-    for (int c = 0; c < w.rig.NumCameras(); ++c) {
-      std::vector<uchar> png;
-      cv::imencode(".png", masks[c], png);
-      (*f.mutable_views())[w.rig.cameras[c].name] = std::string(png.begin(), png.end());
-    }
-    w.masks.push_back(std::move(masks));
-    w.frames.push_back(std::move(f));
-  }
-  return w;
-}
-
 struct Run {
   double seconds = 0;
   int64_t evaluations = 0;
 };
 
-Run InProcess(const Workload& w, const scape::SequenceFitOptions& options, int streams) {
+Run InProcess(const scape::bench::Workload& w, const scape::SequenceFitOptions& options,
+              int streams) {
   std::vector<int64_t> evaluations(streams, 0);
   // Fitters first (as the daemon's sessions are made before its clock starts).
   auto renderer =
@@ -119,7 +78,8 @@ Run InProcess(const Workload& w, const scape::SequenceFitOptions& options, int s
   return r;
 }
 
-Run ThroughDaemon(const Workload& w, const scape::v1::FitOptions& options, int streams) {
+Run ThroughDaemon(const scape::bench::Workload& w, const scape::v1::FitOptions& options,
+                  int streams) {
   scape::server::ServerConfig c;
   c.listen_address = "127.0.0.1:0";
   c.worker_threads = streams;
@@ -196,25 +156,15 @@ int main(int argc, char** argv) {
   spdlog::set_level(spdlog::level::warn);
 
   const bool tube = model_path.empty();
-  std::shared_ptr<const ScapeModel> model;
-  if (tube) {
-    scape::TubeModelOptions o;
-    o.rings = 60;
-    o.segments = 40;
-    o.parts = 3;
-    o.betas = 3;
-    model = std::make_shared<const ScapeModel>(scape::MakeTubeModel(o).value());
-  } else {
-    auto m = scape::LoadModel(model_path);
-    if (!m.ok()) {
-      std::cerr << "daemon_bench: " << m.status().message() << "\n";
-      return 2;
-    }
-    model = std::make_shared<const ScapeModel>(std::move(*m));
+  auto loaded = scape::bench::LoadBenchModel(model_path);
+  if (!loaded.ok()) {
+    std::cerr << "daemon_bench: " << loaded.status().message() << "\n";
+    return 2;
   }
+  const std::shared_ptr<const ScapeModel> model = *loaded;
   if (width == 0) width = tube ? 160 : 320;
   if (height == 0) height = tube ? 120 : 240;
-  const Workload w = MakeWorkload(model, frames, width, height, tube);
+  const scape::bench::Workload w = scape::bench::MakeWorkload(model, frames, width, height, tube);
 
   // The daemon's defaults with one evaluating thread per frame, as both sides use them.
   scape::v1::FitOptions proto;

@@ -9,8 +9,9 @@
 //   fit    --capture DIR | --rig rig.json|--intri I --extri E --frames DIR   [fit options]
 //          [--out DIR [--overlays] [--no-meshes] [--no-bvh]]   one Fit call; results in the layout
 //          of `scape fit` (frames.jsonl, meshes/, motion.bvh, overlays/, summary.json)
-//   stream (same)                            through StreamFit, with a progress bar and a line per
-//                                            frame on stderr
+//   stream (same) [--chunks K --overlap N]   through StreamFit, with a progress bar and a line per
+//                                            frame on stderr; a take split into K chunks fitted at
+//                                            once on the daemons given
 //   job submit (same inputs and options) [--meshes --bvh --overlays]   prints the job (JSON)
 //   job watch ID [--out DIR ... --capture DIR]   progress until it ends; results → DIR
 //   job get ID [--results] [--out DIR ...] | job cancel ID | job list [--state S] [--limit N]
@@ -239,7 +240,11 @@ nlohmann::json ShapeJson(const v1::SequenceShape& shape) {
 }
 
 int RunStream(ScapeClient& client, const InputFlags& in, const FitFlags& fit,
-              const OutputFlags& out, bool progress_bar, int shape_frames) {
+              const OutputFlags& out, bool progress_bar, int shape_frames,
+              const TakeOptions& take) {
+  if (take.chunks > 1 && shape_frames > 0)
+    return Fail(absl::InvalidArgumentError(
+        "--posture-invariant-shape: not with --chunks > 1 (no one session sees the whole take)"));
   auto requested = RequestOptions(fit);
   if (!requested.ok()) return Fail(requested.status());
   auto seq = LoadSequence(in.input);
@@ -254,18 +259,38 @@ int RunStream(ScapeClient& client, const InputFlags& in, const FitFlags& fit,
   Progress progress(n, progress_bar);
   absl::Status write_error;
   const auto t0 = SteadyClock::now();
+  const FrameSource source = [&](int64_t i) -> absl::StatusOr<v1::Frame> {
+    auto f = ReadFrame(*seq, static_cast<int>(i), in.fps);
+    if (!f.ok()) return Local(f.status());
+    return f;
+  };
+  int64_t done = 0;
+  const auto on_result = [&](const v1::FrameResult& r) {
+    absl::Status s = (*writer)->Add(r);
+    if (!s.ok() && write_error.ok()) write_error = s;
+    progress.Line((*writer)->Describe(r));
+    if (take.chunks > 1) progress.Update(n, ++done);
+  };
+  if (take.chunks > 1) {
+    auto took = client.FitTake(rig, options, v1::BodyParams(), n, source, on_result, take);
+    progress.End();
+    if (!took.ok()) return Fail(took.status());
+    if (!write_error.ok()) return Fail(write_error);
+    auto summary = (*writer)->Finish({{"capture", in.input.capture}, {"out", out.out.out}});
+    if (!summary.ok()) return Fail(summary.status());
+    const double seconds = std::chrono::duration<double>(SteadyClock::now() - t0).count();
+    (*summary)["wall_seconds"] = seconds;
+    (*summary)["frames_per_second"] = seconds > 0 ? n / seconds : 0;
+    (*summary)["chunks"] = took->ranges;
+    (*summary)["servers"] = took->servers;
+    (*summary)["resumes"] = took->resumes;
+    (*summary)["overlap_max_joint_angle_rad"] = took->overlap_max_angle_rad;
+    (*summary)["overlap_max_joint_distance_m"] = took->overlap_max_joint_m;
+    std::cout << summary->dump(2) << "\n";
+    return (*writer)->failed() > 0 ? 1 : 0;
+  }
   auto stats = client.StreamSequence(
-      rig, options, v1::BodyParams(), n,
-      [&](int64_t i) -> absl::StatusOr<v1::Frame> {
-        auto f = ReadFrame(*seq, static_cast<int>(i), in.fps);
-        if (!f.ok()) return Local(f.status());
-        return f;
-      },
-      [&](const v1::FrameResult& r) {
-        absl::Status s = (*writer)->Add(r);
-        if (!s.ok() && write_error.ok()) write_error = s;
-        progress.Line((*writer)->Describe(r));
-      },
+      rig, options, v1::BodyParams(), n, source, on_result,
       [&](int64_t sent, int64_t done) { progress.Update(sent, done); }, shape_frames);
   progress.End();
   if (!stats.ok()) return Fail(stats.status());
@@ -493,6 +518,18 @@ int Main(int argc, char** argv) {
                    "Limits.max_shape_frames); in the summary")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
+  TakeOptions take;
+  stream
+      ->add_option("--chunks", take.chunks,
+                   "split the take into this many chunks fitted at once on the daemons given, "
+                   "from the shape of its first frames (1: one stream)")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  stream
+      ->add_option("--overlap", take.overlap,
+                   "frames each chunk fits again before its own first (compared in the summary)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
 
   CLI::App* job = app.add_subcommand("job", "batch jobs");
   job->require_subcommand(1);
@@ -582,7 +619,8 @@ int Main(int argc, char** argv) {
     return 0;
   }
   if (*fit) return RunFit(c, fit_in, fit_opts, fit_out);
-  if (*stream) return RunStream(c, stream_in, stream_opts, stream_out, !no_progress, shape_frames);
+  if (*stream)
+    return RunStream(c, stream_in, stream_opts, stream_out, !no_progress, shape_frames, take);
   if (*submit) return RunJobSubmit(c, submit_in, submit_opts, label, submit_out);
   if (*watch) return RunJobWatch(c, job_id, watch_in, watch_out);
   if (*get) return RunJobGet(c, job_id, results, get_in, get_out);

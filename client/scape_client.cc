@@ -6,7 +6,9 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <condition_variable>
+#include <map>
 #include <mutex>
 #include <thread>
 
@@ -14,6 +16,7 @@
 
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "core/fit/sequence_fitter.h"
 #include "core/util/file_io.h"
 
 namespace scape::client {
@@ -42,6 +45,13 @@ bool SplitHostPort(const std::string& s, std::string* host, std::string* port) {
     return false;  // a bare IPv6 address needs brackets
   }
   return true;
+}
+
+// True when `body` has any value set.
+bool AnyBody(const v1::BodyParams& body) {
+  return body.betas_size() + body.body_pose_size() + body.global_orient_size() +
+             body.transl_size() >
+         0;
 }
 
 bool IsIpLiteral(const std::string& host) {
@@ -322,16 +332,29 @@ absl::StatusOr<StreamStats> ScapeClient::StreamSequence(
     const v1::Rig& rig, const v1::FitOptions& options, const v1::BodyParams& start, int64_t count,
     const FrameSource& frames, const std::function<void(const v1::FrameResult&)>& on_result,
     const std::function<void(int64_t, int64_t)>& on_progress, int shape_frames) {
+  return StreamFrom(rig, options, start, nullptr, count, frames, on_result, on_progress,
+                    shape_frames);
+}
+
+absl::StatusOr<StreamStats> ScapeClient::StreamFrom(
+    const v1::Rig& rig, const v1::FitOptions& options, const v1::BodyParams& start,
+    const v1::SequenceState* carry, int64_t count, const FrameSource& frames,
+    const std::function<void(const v1::FrameResult&)>& on_result,
+    const std::function<void(int64_t, int64_t)>& on_progress, int shape_frames) {
   StreamStats stats;
   stats.frames = count;
   // What the sequence has established, mirrored from its results as the daemon's fitter holds it
   // (SequenceFitter::SetStart): the last body fitted, the one before it when the last frame was
   // tracked from it, the shape and the frames fitted; a stream moved to another daemon carries on
-  // from it.
+  // from it. A chunk of a take starts with the take's shape and no body.
   v1::BodyParams last_body = start;
   std::optional<v1::BodyParams> before_last;
   google::protobuf::RepeatedField<double> shape;
   int64_t fitted = 0;
+  if (carry != nullptr) {
+    shape = carry->shape();
+    fitted = carry->frames_fitted();
+  }
   int64_t next = 0;  // first frame without a result
   for (int attempt = 0;; ++attempt) {
     // A session on the next daemon.
@@ -385,7 +408,8 @@ absl::StatusOr<StreamStats> ScapeClient::StreamSequence(
     while (stream->Read(&response)) {
       const v1::FrameResult& r = response.result();
       if (!r.has_error()) {
-        before_last = r.tracked() ? std::optional<v1::BodyParams>(last_body) : std::nullopt;
+        before_last = r.tracked() && AnyBody(last_body) ? std::optional<v1::BodyParams>(last_body)
+                                                        : std::nullopt;
         last_body = r.params();
         shape = r.sequence_shape();
         ++fitted;
@@ -430,6 +454,126 @@ absl::StatusOr<StreamStats> ScapeClient::StreamSequence(
     ++stats.resumes;
     Backoff(attempt);
   }
+}
+
+absl::StatusOr<TakeStats> ScapeClient::FitTake(
+    const v1::Rig& rig, const v1::FitOptions& options, const v1::BodyParams& start, int64_t count,
+    const FrameSource& frames, const std::function<void(const v1::FrameResult&)>& on_result,
+    const TakeOptions& take) {
+  if (take.chunks < 1) return absl::InvalidArgumentError("--chunks: must be >= 1");
+  if (take.overlap < 0) return absl::InvalidArgumentError("--overlap: must be >= 0");
+  if (take.shape_frames < 0) return absl::InvalidArgumentError("take shape frames: must be >= 0");
+  if (count < 1) return absl::InvalidArgumentError("the take has no frames");
+  const int64_t shape_frames =
+      take.shape_frames > 0 ? take.shape_frames
+                            : (options.has_shape_frames() ? options.shape_frames()
+                                                          : SequenceFitOptions().shape_frames);
+  // Chunk k owns [k·length, (k+1)·length); the first must hold the shape frames.
+  const int64_t chunks = std::max<int64_t>(
+      1, std::min<int64_t>(take.chunks, count / std::max<int64_t>(shape_frames + 1, 1)));
+  const int64_t length = (count + chunks - 1) / chunks;
+  TakeStats stats;
+  stats.frames = count;
+  stats.chunks = static_cast<int>(chunks);
+  std::vector<std::pair<int64_t, int64_t>> own(chunks);
+  for (int64_t k = 0; k < chunks; ++k) {
+    own[k] = {k * length, std::min(count, (k + 1) * length)};
+    stats.ranges.push_back(
+        {std::max<int64_t>(0, own[k].first - (k > 0 ? take.overlap : 0)), own[k].second});
+  }
+  stats.servers.resize(chunks);
+
+  std::mutex mu;
+  std::condition_variable cv;
+  std::optional<v1::SequenceState> shared;  // the take's shape, once the first chunk has it
+  bool first_failed = false;
+  std::vector<std::map<int64_t, v1::FrameResult>> results(chunks);
+  int64_t next_emit = 0;
+  // Emits, in frame order, every result now available from the chunk that owns its frame.
+  const auto flush = [&] {
+    while (next_emit < count) {
+      const int64_t k = next_emit / length;
+      auto it = results[k].find(next_emit);
+      if (it == results[k].end()) break;
+      on_result(it->second);
+      ++next_emit;
+    }
+  };
+  std::vector<absl::Status> status(chunks);
+  const auto run = [&](int64_t k) {
+    const int64_t first = stats.ranges[k].first, n = stats.ranges[k].second - first;
+    v1::SequenceState carry;
+    if (k > 0) {
+      std::unique_lock<std::mutex> lock(mu);
+      cv.wait(lock, [&] { return shared.has_value() || first_failed; });
+      if (!shared) {
+        status[k] = absl::AbortedError("the take's first chunk failed before its shape");
+        return;
+      }
+      carry = *shared;
+    }
+    int64_t fitted = 0;
+    auto s = StreamFrom(
+        rig, options, k == 0 ? start : v1::BodyParams(), k == 0 ? nullptr : &carry, n,
+        [&, first](int64_t i) { return frames(first + i); },
+        [&, k](const v1::FrameResult& r) {
+          std::lock_guard<std::mutex> lock(mu);
+          results[k][r.index()] = r;
+          if (!r.has_error()) ++fitted;
+          if (k == 0 && !shared && fitted >= shape_frames && r.sequence_shape_size() > 0) {
+            shared.emplace();
+            *shared->mutable_shape() = r.sequence_shape();
+            shared->set_frames_fitted(fitted);
+            cv.notify_all();
+          }
+          flush();
+        },
+        {}, 0);
+    std::lock_guard<std::mutex> lock(mu);
+    if (!s.ok()) {
+      status[k] = s.status();
+    } else {
+      stats.resumes += s->resumes;
+      stats.servers[k] = s->servers;
+    }
+    if (k == 0 && !shared) {
+      first_failed = true;
+      cv.notify_all();
+    }
+  };
+  std::vector<std::thread> threads;
+  for (int64_t k = 1; k < chunks; ++k) threads.emplace_back(run, k);
+  run(0);
+  for (std::thread& t : threads) t.join();
+  for (int64_t k = 0; k < chunks; ++k)
+    if (!status[k].ok())
+      return absl::Status(status[k].code(),
+                          absl::StrCat("chunk ", k, " (frames ", stats.ranges[k].first, "..",
+                                       stats.ranges[k].second - 1, "): ", status[k].message()));
+  if (next_emit != count)
+    return absl::InternalError(
+        absl::StrCat("the take answered ", next_emit, " of ", count, " frames"));
+  // Where the chunks meet: their results of the frames both fitted.
+  for (int64_t k = 1; k < chunks; ++k) {
+    double angle = 0, joint = 0;
+    for (int64_t f = stats.ranges[k].first; f < own[k].first; ++f) {
+      const auto a = results[k - 1].find(f), b = results[k].find(f);
+      if (a == results[k - 1].end() || b == results[k].end()) continue;
+      const auto& pa = a->second.params().body_pose();
+      const auto& pb = b->second.params().body_pose();
+      for (int j = 0; j < std::min(pa.size(), pb.size()); ++j)
+        angle = std::max(angle, std::abs(pa[j] - pb[j]));
+      for (int j = 0; j < std::min(a->second.joints_size(), b->second.joints_size()); ++j) {
+        const v1::NamedPoint &p = a->second.joints(j), &q = b->second.joints(j);
+        joint = std::max(
+            joint, std::sqrt((p.x() - q.x()) * (p.x() - q.x()) + (p.y() - q.y()) * (p.y() - q.y()) +
+                             (p.z() - q.z()) * (p.z() - q.z())));
+      }
+    }
+    stats.overlap_max_angle_rad.push_back(angle);
+    stats.overlap_max_joint_m.push_back(joint);
+  }
+  return stats;
 }
 
 absl::StatusOr<v1::Job> ScapeClient::SubmitJob(const v1::SubmitJobRequest& request) {

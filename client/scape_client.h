@@ -75,6 +75,31 @@ struct ResolvedServer {
 };
 absl::StatusOr<std::vector<ResolvedServer>> ResolveServers(const std::vector<std::string>& servers);
 
+// A long take split over several daemons (ScapeClient::FitTake).
+struct TakeOptions {
+  // Chunks fitted at once, each a stream on the next daemon, >= 1 (1: one stream).
+  int chunks = 1;
+  // Frames a chunk fits before its own first one, >= 0: the end of the chunk before it, fitted
+  // again so that its track has settled where its own frames begin (and the two can be compared).
+  int overlap = 8;
+  // Frames whose fits make the take's shape before the other chunks start (the first chunk's
+  // first ones), >= 1; 0 = the daemon's default shape frames.
+  int shape_frames = 0;
+};
+
+// What FitTake did.
+struct TakeStats {
+  int64_t frames = 0;
+  int chunks = 0;
+  int resumes = 0;  // times a chunk's stream moved to another daemon
+  // Per chunk: its frames [first, end) including the overlap, and the daemons it used.
+  std::vector<std::pair<int64_t, int64_t>> ranges;
+  std::vector<std::vector<std::string>> servers;
+  // Per chunk boundary (chunks − 1 of them): over the overlap frames both chunks fitted, the
+  // largest joint-angle difference (radians) and joint distance (metres) between their results.
+  std::vector<double> overlap_max_angle_rad, overlap_max_joint_m;
+};
+
 // Produces frame i (0-based) of a sequence for StreamSequence (e.g. reading its PNGs from disk).
 using FrameSource = std::function<absl::StatusOr<v1::Frame>(int64_t i)>;
 
@@ -100,6 +125,19 @@ class ScapeClient {
       const v1::Rig& rig, const v1::FitOptions& options, const v1::BodyParams& start, int64_t count,
       const FrameSource& frames, const std::function<void(const v1::FrameResult&)>& on_result,
       const std::function<void(int64_t, int64_t)>& on_progress = {}, int shape_frames = 0);
+
+  // Fits frames 0..count−1 as one take split over the daemons (TakeOptions): the first chunk
+  // from `start`, until its first shape_frames frames have made the take's shape; then every
+  // other chunk at once, each on the next daemon, fitted from that shape (held) with its first
+  // frame cold, `overlap` frames before its own. Each chunk's stream moves on like
+  // StreamSequence's when its daemon dies. `on_result` gets one result per frame, in frame
+  // order: each chunk's own frames (the overlap frames from the chunk before). With chunks = 1
+  // it is StreamSequence.
+  absl::StatusOr<TakeStats> FitTake(const v1::Rig& rig, const v1::FitOptions& options,
+                                    const v1::BodyParams& start, int64_t count,
+                                    const FrameSource& frames,
+                                    const std::function<void(const v1::FrameResult&)>& on_result,
+                                    const TakeOptions& take);
 
   // Jobs live on the daemon that took them; the calls on a job id ask each daemon in turn.
   absl::StatusOr<v1::Job> SubmitJob(const v1::SubmitJobRequest& request);
@@ -148,6 +186,12 @@ class ScapeClient {
   // Runs call(server) on successive daemons while it fails in a retryable way.
   template <typename Call>
   absl::Status WithRetries(Safety safety, Call&& call, size_t* used = nullptr);
+  // StreamSequence carrying on `carry` (may be null: a new sequence).
+  absl::StatusOr<StreamStats> StreamFrom(
+      const v1::Rig& rig, const v1::FitOptions& options, const v1::BodyParams& start,
+      const v1::SequenceState* carry, int64_t count, const FrameSource& frames,
+      const std::function<void(const v1::FrameResult&)>& on_result,
+      const std::function<void(int64_t, int64_t)>& on_progress, int shape_frames);
   // CreateSession on the next daemon that takes it (retried only where the daemon clearly did
   // not); `index` receives that daemon's index.
   absl::Status CreateSessionOnNext(const v1::CreateSessionRequest& create, v1::Session* session,

@@ -32,8 +32,9 @@ absl::StatusOr<FitSetup> ParseFitSetup(const DaemonState* state, bool has_rig, c
 
 absl::Status ParseResume(const DaemonState* state, const v1::SequenceState& resume,
                          FitSetup* setup) {
-  if (!setup->start)
-    return absl::InvalidArgumentError("resume: needs start (the last body fitted)");
+  if (!setup->start && resume.shape_size() == 0)
+    return absl::InvalidArgumentError(
+        "resume: needs start (the last body fitted) or shape (a chunk fitted from a shared shape)");
   if (resume.frames_fitted() < 0 || resume.frames_fitted() > (int64_t{1} << 31) - 1)
     return absl::InvalidArgumentError(
         absl::StrCat("resume.frames_fitted: ", resume.frames_fitted(), ", must be in [0, 2^31)"));
@@ -54,6 +55,13 @@ absl::Status ParseResume(const DaemonState* state, const v1::SequenceState& resu
     if (!std::isfinite(resume.shape(b)))
       return absl::InvalidArgumentError(absl::StrCat("resume.shape[", b, "]: not finite"));
     progress.shape[b] = resume.shape(b);
+  }
+  if (!setup->start) {
+    // Fitted cold with the shape held: it must be a whole shape of these options.
+    const int want = std::min(setup->options.cold.betas, nb);
+    if (progress.shape.size() != want)
+      return absl::InvalidArgumentError(absl::StrCat("resume.shape: ", progress.shape.size(),
+                                                     " betas, the options' sequences have ", want));
   }
   setup->progress = std::move(progress);
   return absl::OkStatus();

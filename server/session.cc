@@ -37,8 +37,11 @@ absl::StatusOr<std::shared_ptr<Session>> Session::Create(const ModelEngine* engi
   s->label_ = std::move(label);
   s->rig_ = rig;
   s->fitter_ = std::move(*fitter);
-  if (start != nullptr)
+  if (start != nullptr) {
     if (absl::Status st = s->fitter_->SetStart(*start, progress); !st.ok()) return st;
+  } else if (progress != nullptr) {
+    if (absl::Status st = s->fitter_->HoldShape(progress->shape); !st.ok()) return st;
+  }
   FitOptionsToProto(options, &s->options_proto_);
   s->options_proto_.set_return_vertices(fields.vertices);
   s->options_proto_.set_return_silhouettes(fields.silhouettes);

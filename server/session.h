@@ -49,7 +49,8 @@ struct ResultFields {
 class Session {
  public:
   // Builds the fitter; `start` (may be null) is the first frame's starting body; `progress` (may
-  // be null; needs `start`) carries on a sequence fitted elsewhere (SequenceFitter::SetStart).
+  // be null) carries on a sequence fitted elsewhere (SequenceFitter::SetStart), or without a start
+  // holds its shape from a cold first frame (HoldShape).
   static absl::StatusOr<std::shared_ptr<Session>> Create(
       const ModelEngine* engine, std::string id, std::string label, const CameraRig& rig,
       const SequenceFitOptions& options, ResultFields fields, const BodyParams* start,

@@ -90,3 +90,4 @@ scape_script_test(NAME fit_cli LABEL slow
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/fit_cli_test.sh $<TARGET_FILE:scape>)
 add_subdirectory(server)
 add_subdirectory(docker)
+add_subdirectory(fuzz)

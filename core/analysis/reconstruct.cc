@@ -71,7 +71,7 @@ class Energy final : public ceres::FirstOrderFunction {
       // ∂E/∂v_k += 2 (∂r_i/∂v_k)ᵀ r_i, one jet pass per vertex of the support.
       for (const int k : support_[i]) {
         const auto jet_at = [x, k](int j) {
-          Vec3<J> q(J(x[3 * j]), J(x[3 * j + 1]), J(x[3 * j + 2]));
+          Vec3<J> q = Vec3<J>(J(x[3 * j]), J(x[3 * j + 1]), J(x[3 * j + 2]));
           if (j == k)
             for (int a = 0; a < 3; ++a) q[a].v[a] = 1;
           return q;

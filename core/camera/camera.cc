@@ -1,5 +1,7 @@
 #include "core/camera/camera.h"
 
+#include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <string>
 #include <unordered_map>
@@ -183,6 +185,15 @@ absl::Status CameraRig::Validate() const {
   for (int i = 0; i < NumCameras(); ++i) {
     const Camera& c = cameras[i];
     if (c.name.empty()) return CameraError(c, i, "name", "is empty");
+    const bool safe = c.name.size() <= 64 && c.name[0] != '.' &&
+                      std::all_of(c.name.begin(), c.name.end(), [](char ch) {
+                        return std::isalnum(static_cast<unsigned char>(ch)) || ch == '_' ||
+                               ch == '-' || ch == '.';
+                      });
+    if (!safe)
+      return CameraError(c, i, "name",
+                         "must be 1 to 64 letters, digits, '_', '-' or '.', not starting with '.' "
+                         "(camera names name files)");
     const auto [it, inserted] = seen.emplace(c.name, i);
     if (!inserted) {
       return CameraError(c, i, "name",

@@ -55,10 +55,11 @@ struct CameraRig {
   int NumCameras() const { return static_cast<int>(cameras.size()); }
   // Index of the named camera, or −1.
   int Find(const std::string& name) const;
-  // Checks every camera (names unique and non-empty; image size > 0; fx, fy > 0; finite K, dist
-  // and cam_from_world; its rotation proper to 1e-6; principal point inside the image) and the up
-  // axis; the message names the camera and the field (cam_from_world's rotation and translation as
-  // the rig files name them: R, t).
+  // Checks every camera (names unique, 1..64 of [A-Za-z0-9_.-] not starting with '.': they name
+  // files, so a rig from outside can never point a write elsewhere; image size > 0; fx, fy > 0;
+  // finite K, dist and cam_from_world; its rotation proper to 1e-6; principal point inside the
+  // image) and the up axis; the message names the camera and the field (cam_from_world's rotation
+  // and translation as the rig files name them: R, t).
   absl::Status Validate() const;
   // Checks that every point lies in front of every camera (z > 0); names the camera.
   absl::Status CheckInFront(const std::vector<Eigen::Vector3d>& world_points) const;

@@ -117,7 +117,19 @@ absl::Status SequenceFitter::SetStart(const BodyParams& start, const SequencePro
   return absl::OkStatus();
 }
 
+absl::Status SequenceFitter::HoldShape(const Eigen::VectorXd& shape) {
+  const int nb = std::min(options_.cold.betas, model_->NumBetas());
+  if (shape.size() != nb || !shape.allFinite())
+    return absl::InvalidArgumentError(
+        absl::StrCat("shape: ", shape.size(), " betas, the sequence's have ", nb, ", all finite"));
+  shape_ = shape;
+  shape_weight_ = 1;
+  shape_held_ = true;
+  return absl::OkStatus();
+}
+
 void SequenceFitter::Reset() {
+  shape_held_ = false;
   have_previous_ = false;
   before_previous_.reset();
   shape_.resize(0);
@@ -179,7 +191,7 @@ absl::StatusOr<FrameFitResult> SequenceFitter::FitFrame(int frame, double timest
   ctx.base.frame = frame;
   if (ctx.base.team == nullptr) ctx.base.team = team_.get();
   ctx.budget = TimeBudget(have_previous_ ? options_.track : options_.cold, control);
-  ctx.shape_settled = shape_.size() > 0 && frames_fitted_ >= options_.shape_frames;
+  ctx.shape_settled = shape_.size() > 0 && (shape_held_ || frames_fitted_ >= options_.shape_frames);
 
   BodyFitResult fit;
   if (have_previous_) {
@@ -222,6 +234,9 @@ absl::StatusOr<BodyFitResult> SequenceFitter::SearchCold(const FrameContext& ctx
                                                          std::vector<BodyParams>* runners_up) {
   BodyFitOptions o = Reseeded(options_.cold, restart);
   if (o.initial_pose.size() == 0) o.initial_pose = anatomy_.relaxed_pose;
+  // A settled shape draws the search (it has no start to hold it from) and is held by the polish.
+  if (ctx.shape_settled && shape_.size() >= std::min(o.betas, model_->NumBetas()))
+    o.beta_prior_mean = shape_;
   SCAPE_ASSIGN_OR_RETURN(BodyFitResult fit,
                          FitBody(*evaluator_, anatomy_, o, nullptr, centre, ctx.Left()));
   if (!options_.polish_cold || fit.stopped) return fit;
@@ -233,10 +248,15 @@ absl::StatusOr<BodyFitResult> SequenceFitter::SearchCold(const FrameContext& ctx
   starts.insert(starts.end(), fit.alternatives.begin(), fit.alternatives.end());
   int64_t evaluations = fit.evaluations;
   std::optional<BodyFitResult> best;
-  for (const BodyParams& s : starts) {
+  for (BodyParams s : starts) {
     BodyFitOptions t = Reseeded(options_.track, restart);
     t.refine_sweeps = options_.cold.refine_sweeps;
-    t.beta_prior_mean = s.betas;
+    if (ctx.shape_settled) {
+      s.betas = shape_;
+      t.fix_betas = true;
+    } else {
+      t.beta_prior_mean = s.betas;
+    }
     SCAPE_ASSIGN_OR_RETURN(BodyFitResult polished, FitBody(*evaluator_, anatomy_, t, &s,
                                                            Eigen::Vector3d::Zero(), ctx.Left()));
     evaluations += polished.evaluations;

@@ -188,6 +188,10 @@ class SequenceFitter {
   // carried on from another fitter also gives what it had established (`progress`), and its next
   // frame is then fitted as that fitter would have fitted it.
   absl::Status SetStart(const BodyParams& start, const SequenceProgress* progress = nullptr);
+  // Holds `shape` (betas, at most the model's) as the sequence's settled shape from the next frame
+  // on, a cold one included (its polish and jumps keep it; its search is drawn to it): for a take
+  // split into chunks fitted apart from one shared shape.
+  absl::Status HoldShape(const Eigen::VectorXd& shape);
   // Forgets the previous frame and the shape: the next frame is fitted cold.
   void Reset();
   // The body the next frame's search starts from: the previous frame's (or SetStart's), moved on
@@ -260,6 +264,7 @@ class SequenceFitter {
   std::optional<BodyParams> before_previous_;
   Eigen::VectorXd shape_;
   double shape_weight_ = 0;
+  bool shape_held_ = false;  // HoldShape: settled whatever the frames fitted
   // The frames the shape is fitted to at once: each one's observations and body (its latest).
   std::vector<std::unique_ptr<HypothesisEvaluator>> shape_evaluators_;
   std::vector<BodyParams> shape_bodies_;

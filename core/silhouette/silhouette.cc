@@ -22,6 +22,23 @@ absl::StatusOr<cv::Mat> ToMask(const cv::Mat& image, const Camera& camera, const
   return ThresholdSilhouette(image, threshold);
 }
 
+// The width and height a PNG's header (its IHDR chunk) declares; false when `bytes` does not
+// start like a PNG.
+bool PngHeaderSize(const std::string& bytes, int64_t* width, int64_t* height) {
+  static constexpr char kSignature[] = "\x89PNG\r\n\x1a\n";
+  if (bytes.size() < 24 || bytes.compare(0, 8, kSignature, 8) != 0 ||
+      bytes.compare(12, 4, "IHDR") != 0)
+    return false;
+  const auto be32 = [&](size_t at) {
+    int64_t v = 0;
+    for (size_t i = 0; i < 4; ++i) v = (v << 8) | static_cast<unsigned char>(bytes[at + i]);
+    return v;
+  };
+  *width = be32(16);
+  *height = be32(20);
+  return true;
+}
+
 }  // namespace
 
 cv::Mat ThresholdSilhouette(const cv::Mat& image, int threshold) {
@@ -62,6 +79,12 @@ absl::StatusOr<cv::Mat> LoadSilhouette(const std::string& path, const Camera& ca
 absl::StatusOr<cv::Mat> DecodeSilhouette(const std::string& bytes, const Camera& camera,
                                          const std::string& what, bool require_single_channel,
                                          int threshold) {
+  // The size is checked before decoding: a small PNG may declare a huge image.
+  int64_t width = 0, height = 0;
+  if (PngHeaderSize(bytes, &width, &height) && (width != camera.width || height != camera.height))
+    return absl::InvalidArgumentError(absl::StrCat(what, ": ", width, "x", height,
+                                                   " pixels, camera '", camera.name, "' is ",
+                                                   camera.width, "x", camera.height));
   cv::Mat image;
   try {
     const cv::Mat buf(1, static_cast<int>(bytes.size()), CV_8UC1, const_cast<char*>(bytes.data()));

@@ -140,7 +140,10 @@ TEST_F(BadInputTest, Images) {
       {std::string("\x89PNG\r\n\x1a\n", 8) + std::string(30000, 'x'),
        R"(frames[0].views["cam02"]: 30008 bytes, at most 20000)"},
   };
-  for (const auto& [bytes, message] : cases) {
+  for (const auto& entry : cases) {
+    // Named apart: lambdas may not capture structured bindings before clang 16.
+    const auto& bytes = entry.first;
+    const auto& message = entry.second;
     SCOPED_TRACE(message);
     ExpectStatus(Fit([&](v1::FitRequest* r) { *r->mutable_frames(0) = WithView("cam02", bytes); }),
                  StatusCode::INVALID_ARGUMENT, message);
@@ -172,7 +175,10 @@ TEST_F(BadInputTest, Frames) {
       {negative, "frames[0].index: -1 is not in 0..2147483647"},
   };
   const std::string session = NewSession();
-  for (const auto& [frame, message] : cases) {
+  for (const auto& entry : cases) {
+    // Named apart: lambdas may not capture structured bindings before clang 16.
+    const auto& frame = entry.first;
+    const auto& message = entry.second;
     SCOPED_TRACE(message);
     ExpectStatus(Fit([&](v1::FitRequest* r) { *r->mutable_frames(0) = frame; }),
                  StatusCode::INVALID_ARGUMENT, message);
@@ -220,7 +226,10 @@ TEST_F(BadInputTest, Rigs) {
        },
        "rig.cameras: 9 cameras, at most 8 are allowed"},
   };
-  for (const auto& [mutate, message] : cases) {
+  for (const auto& entry : cases) {
+    // Named apart: lambdas may not capture structured bindings before clang 16.
+    const auto& mutate = entry.first;
+    const auto& message = entry.second;
     SCOPED_TRACE(message);
     ExpectStatus(CreateSession([&](v1::CreateSessionRequest* r) { mutate(r->mutable_rig()); }),
                  StatusCode::INVALID_ARGUMENT, message);
@@ -278,7 +287,10 @@ TEST_F(BadInputTest, OptionsStartAndLabel) {
       {[](v1::CreateSessionRequest* r) { r->set_label(std::string(200, 'x')); },
        "label: 200 characters, at most 128"},
   };
-  for (const auto& [mutate, message] : cases) {
+  for (const auto& entry : cases) {
+    // Named apart: lambdas may not capture structured bindings before clang 16.
+    const auto& mutate = entry.first;
+    const auto& message = entry.second;
     SCOPED_TRACE(message);
     ExpectStatus(CreateSession(mutate), StatusCode::INVALID_ARGUMENT, message);
   }

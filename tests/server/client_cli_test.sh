@@ -47,6 +47,23 @@ grep -q '"mpjpe_mm"' "$tmp/s.json" || fail "stream: no accuracy against the grou
 "$scape" evaluate --capture "$tmp/cap" --fits "$tmp/s/frames.jsonl" --model "$tmp/tube.scape" \
   > /dev/null || fail "scape evaluate cannot read the client's frames.jsonl"
 
+# A take in two chunks (the second from the first's shape, 2 frames of overlap): one result per
+# frame, in order, and the overlap compared in the summary.
+"$scape" synth --model "$tmp/tube.scape" --motion random --frames 10 --width 80 --height 60 \
+  --camera-height 1.0 --target-height 0.5 --fov 50 --out "$tmp/take" > /dev/null
+"${c[@]}" stream --capture "$tmp/take" --out "$tmp/t" "${search[@]}" --chunks 2 --overlap 2 \
+  --no-progress --no-meshes > "$tmp/t.json" 2> /dev/null || fail "stream --chunks"
+/usr/bin/python3 - "$tmp/t.json" "$tmp/t/frames.jsonl" <<'PY' || fail "stream --chunks: $(cat "$tmp/t.json")"
+import json, sys
+summary = json.load(open(sys.argv[1]))
+frames = [json.loads(l)["frame"] for l in open(sys.argv[2])]
+assert frames == list(range(10)), frames
+assert summary["chunks"] == [[0, 5], [3, 10]], summary["chunks"]
+assert len(summary["overlap_max_joint_distance_m"]) == 1
+assert summary["accuracy"]["mpjpe_mm"] < 50, summary["accuracy"]
+PY
+expect_code 2 "${c[@]}" stream --capture "$tmp/take" --chunks 2 --posture-invariant-shape 3 --no-progress
+
 "${c[@]}" fit --capture "$tmp/cap" --out "$tmp/f" "${search[@]}" --no-meshes > /dev/null 2>&1
 [[ $(wc -l < "$tmp/f/frames.jsonl") -eq 3 ]] || fail "fit: frames.jsonl"
 [[ -s $tmp/f/motion.bvh && ! -e $tmp/f/meshes/000000.ply ]] || fail "fit: --no-meshes"
@@ -97,8 +114,8 @@ import json, sys
 lines = [json.loads(l) for l in open(sys.argv[1]) if l.strip()]
 assert all({"time", "level", "message"} <= l.keys() for l in lines)
 frames = [l for l in lines if l.get("rpc") == "StreamFit" and "frame" in l]
-assert len(frames) == 3, frames
 assert all(l["session"].startswith("s-") and isinstance(l["seconds"], float) for l in frames)
-assert sorted(l["frame"] for l in frames) == [0, 1, 2], frames
+first = [l["frame"] for l in frames if l["session"] == frames[0]["session"]]
+assert first == [0, 1, 2], first  # the first stream's 3 frames
 PY
 echo "client_cli_test: ok"

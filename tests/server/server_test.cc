@@ -657,6 +657,26 @@ TEST_F(DaemonTest, ASessionCarriesOnASequenceFromItsStateAndBadStatesAreNamed) {
       EXPECT_NEAR(got.body_pose(j), want.body_pose(j), 1e-9) << "frame " << 3 + i;
     for (int j = 0; j < want.betas_size(); ++j) EXPECT_NEAR(got.betas(j), want.betas(j), 1e-9);
   }
+  // Without a start: the first frame fitted cold, the shape held by it and the next.
+  v1::CreateSessionRequest chunk = SessionRequest(rig_, FastOptions());
+  *chunk.mutable_resume()->mutable_shape() = whole.results[2].sequence_shape();
+  chunk.mutable_resume()->set_frames_fitted(3);
+  v1::Session chunk_session;
+  {
+    grpc::ClientContext context;
+    ASSERT_TRUE(stub_->CreateSession(&context, chunk, &chunk_session).ok());
+  }
+  const StreamOutcome cold =
+      StreamFrames(*stub_, chunk_session.session_id(), {frames.begin() + 3, frames.end()});
+  ASSERT_TRUE(cold.status.ok()) << cold.status.error_message();
+  ASSERT_EQ(cold.results.size(), 2u);
+  EXPECT_FALSE(cold.results[0].tracked());
+  EXPECT_TRUE(cold.results[1].tracked());
+  for (const v1::FrameResult& r : cold.results) {
+    ASSERT_EQ(r.params().betas_size(), whole.results[2].sequence_shape_size());
+    for (int b = 0; b < r.params().betas_size(); ++b)
+      EXPECT_DOUBLE_EQ(r.params().betas(b), whole.results[2].sequence_shape(b));
+  }
   const auto refused = [&](const v1::CreateSessionRequest& r) {
     grpc::ClientContext context;
     v1::Session s;
@@ -665,7 +685,10 @@ TEST_F(DaemonTest, ASessionCarriesOnASequenceFromItsStateAndBadStatesAreNamed) {
     return status.error_message();
   };
   v1::CreateSessionRequest bad = request;
-  bad.clear_start();
+  bad.clear_start();  // a chunk fitted cold from a shared shape: the whole shape
+  bad.mutable_resume()->mutable_shape()->RemoveLast();
+  EXPECT_THAT(refused(bad), HasSubstr("resume.shape: 2 betas, the options' sequences have 3"));
+  bad.mutable_resume()->clear_shape();
   EXPECT_THAT(refused(bad), HasSubstr("resume: needs start"));
   bad = request;
   bad.mutable_resume()->set_frames_fitted(-1);
@@ -734,7 +757,9 @@ TEST(MetricsEndpointTest, PrometheusScrapesCountRequestsFramesAndGauges) {
     EXPECT_GE(value, 0) << line;
     if (name.size() > 7 && name.compare(name.size() - 7, 7, "_bucket") == 0) {
       const std::string series = line.substr(0, line.find("le="));
-      if (last_bucket.count(series)) EXPECT_GE(value, last_bucket[series]) << line;
+      if (last_bucket.count(series)) {
+        EXPECT_GE(value, last_bucket[series]) << line;
+      }
       last_bucket[series] = value;
     }
   }

@@ -153,6 +153,15 @@ TEST(Silhouette, DecodesPngBytesAndRejectsBadOnes) {
   auto rgb = DecodeSilhouette(std::string(png.begin(), png.end()), Cam(32, 24), "v", true);
   ASSERT_FALSE(rgb.ok());
   EXPECT_THAT(std::string(rgb.status().message()), HasSubstr("single-channel"));
+  // A PNG whose header declares 100000 × 100000 pixels is refused before it is decoded.
+  std::string bomb = bytes;
+  for (const size_t at : {16u, 20u}) {
+    const uint32_t v = 100000;
+    for (int i = 0; i < 4; ++i) bomb[at + i] = static_cast<char>((v >> (24 - 8 * i)) & 0xff);
+  }
+  auto huge = DecodeSilhouette(bomb, Cam(32, 24), "v", true);
+  ASSERT_FALSE(huge.ok());
+  EXPECT_THAT(std::string(huge.status().message()), HasSubstr("v: 100000x100000 pixels, camera"));
 }
 
 TEST(Silhouette, BackgroundSubtractionFindsTheSubject) {
