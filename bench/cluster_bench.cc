@@ -85,17 +85,17 @@ class Daemon {
                                      "--listen-address", "127.0.0.1:0", "--port-file",
                                      port_file,          "--log-level", "error"};
     argv.insert(argv.end(), extra.begin(), extra.end());
+    // Everything the child needs is made before fork: with other threads running (gRPC's), the
+    // child may not allocate.
+    std::vector<char*> a;
+    for (std::string& s : argv) a.push_back(s.data());
+    a.push_back(nullptr);
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    if (cpu >= 0) CPU_SET(cpu, &set);
     pid_ = fork();
     if (pid_ == 0) {
-      if (cpu >= 0) {
-        cpu_set_t set;
-        CPU_ZERO(&set);
-        CPU_SET(cpu, &set);
-        sched_setaffinity(0, sizeof(set), &set);
-      }
-      std::vector<char*> a;
-      for (std::string& s : argv) a.push_back(s.data());
-      a.push_back(nullptr);
+      if (cpu >= 0) sched_setaffinity(0, sizeof(set), &set);
       execv(a[0], a.data());
       _exit(127);
     }
@@ -167,6 +167,8 @@ struct StreamRecord {
   absl::Status status;
   std::vector<v1::FrameResult> results;
   std::vector<double> latency_s;
+  Clock::time_point t0;               // when the stream began
+  std::vector<double> answered_at_s;  // per result, seconds from t0
   scape::client::StreamStats stats;
 };
 StreamRecord Stream(scape::client::ScapeClient& c, const scape::bench::Workload& w, int64_t count,
@@ -176,6 +178,7 @@ StreamRecord Stream(scape::client::ScapeClient& c, const scape::bench::Workload&
   scape::RigToProto(w.rig, &rig);
   std::vector<Clock::time_point> sent(count);
   const auto t0 = Clock::now();
+  out.t0 = t0;
   auto stats = c.StreamSequence(
       rig, BenchFitOptions(), v1::BodyParams(), count,
       [&](int64_t i) -> absl::StatusOr<v1::Frame> {
@@ -192,6 +195,7 @@ StreamRecord Stream(scape::client::ScapeClient& c, const scape::bench::Workload&
       [&](const v1::FrameResult& r) {
         out.latency_s.push_back(
             std::chrono::duration<double>(Clock::now() - sent[r.index()]).count());
+        out.answered_at_s.push_back(Since(t0));
         out.results.push_back(r);
       });
   out.status = stats.status();
@@ -288,7 +292,7 @@ json Failover(const Options& o, const scape::bench::Workload& w, const std::stri
 
 json Scaling(const Options& o, const scape::bench::Workload& w, const std::string& model,
              const std::string& dir) {
-  const int cores = static_cast<int>(std::thread::hardware_concurrency());
+  const int cores = std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
   const int n = o.replicas > 0 ? o.replicas : cores;
   const double seconds = o.seconds > 0 ? o.seconds : 20;
   const auto measure = [&](int replicas) {
@@ -314,7 +318,9 @@ json Scaling(const Options& o, const scape::bench::Workload& w, const std::strin
             std::cerr << "cluster_bench: " << r.status << "\n";
             std::exit(1);
           }
-          if (Since(t0) < seconds) frames += static_cast<int64_t>(r.results.size());
+          // Frames answered before the deadline count, by when each was answered.
+          for (const double at : r.answered_at_s)
+            if (std::chrono::duration<double>(r.t0 - t0).count() + at < seconds) ++frames;
           if (Since(t0) >= seconds) stop = true;
         }
       });
@@ -514,7 +520,8 @@ json Soak(const Options& o, const scape::bench::Workload& w, const std::string& 
       if (it != md.end())
         accepted[s] = std::stoll(std::string(it->second.data(), it->second.size()));
     });
-  while (started < o.streams) std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  for (int i = 0; i < 6000 && started < o.streams; ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   kill(d.pid(), SIGTERM);
   for (std::thread& t : drains) t.join();

@@ -468,16 +468,18 @@ absl::StatusOr<TakeStats> ScapeClient::FitTake(
       take.shape_frames > 0 ? take.shape_frames
                             : (options.has_shape_frames() ? options.shape_frames()
                                                           : SequenceFitOptions().shape_frames);
-  // Chunk k owns [k·length, (k+1)·length); the first must hold the shape frames.
+  // Chunk k owns positions [k·count/chunks, (k+1)·count/chunks) of the take (balanced, none
+  // empty); each holds more than the shape frames.
   const int64_t chunks = std::max<int64_t>(
       1, std::min<int64_t>(take.chunks, count / std::max<int64_t>(shape_frames + 1, 1)));
-  const int64_t length = (count + chunks - 1) / chunks;
   TakeStats stats;
   stats.frames = count;
   stats.chunks = static_cast<int>(chunks);
   std::vector<std::pair<int64_t, int64_t>> own(chunks);
+  std::vector<int64_t> owner_of(count);  // position -> the chunk that owns it
   for (int64_t k = 0; k < chunks; ++k) {
-    own[k] = {k * length, std::min(count, (k + 1) * length)};
+    own[k] = {k * count / chunks, (k + 1) * count / chunks};
+    for (int64_t p = own[k].first; p < own[k].second; ++p) owner_of[p] = k;
     stats.ranges.push_back(
         {std::max<int64_t>(0, own[k].first - (k > 0 ? take.overlap : 0)), own[k].second});
   }
@@ -487,15 +489,22 @@ absl::StatusOr<TakeStats> ScapeClient::FitTake(
   std::condition_variable cv;
   std::optional<v1::SequenceState> shared;  // the take's shape, once the first chunk has it
   bool first_failed = false;
+  // Per chunk, its results by position in the take (not FrameResult.index: a capture's frame
+  // numbers need not start at 0 nor be contiguous); kept until emitted, and the overlap frames
+  // (compared at the end) until then.
   std::vector<std::map<int64_t, v1::FrameResult>> results(chunks);
+  const auto in_overlap = [&](int64_t k, int64_t p) {
+    return k + 1 < chunks && p >= stats.ranges[k + 1].first;
+  };
   int64_t next_emit = 0;
-  // Emits, in frame order, every result now available from the chunk that owns its frame.
+  // Emits, in take order, every result now available from the chunk that owns its frame.
   const auto flush = [&] {
     while (next_emit < count) {
-      const int64_t k = next_emit / length;
+      const int64_t k = owner_of[next_emit];
       auto it = results[k].find(next_emit);
       if (it == results[k].end()) break;
       on_result(it->second);
+      if (!in_overlap(k, next_emit)) results[k].erase(it);
       ++next_emit;
     }
   };
@@ -512,13 +521,15 @@ absl::StatusOr<TakeStats> ScapeClient::FitTake(
       }
       carry = *shared;
     }
-    int64_t fitted = 0;
+    int64_t fitted = 0, received = 0;
     auto s = StreamFrom(
         rig, options, k == 0 ? start : v1::BodyParams(), k == 0 ? nullptr : &carry, n,
         [&, first](int64_t i) { return frames(first + i); },
         [&, k](const v1::FrameResult& r) {
           std::lock_guard<std::mutex> lock(mu);
-          results[k][r.index()] = r;
+          // One result per frame, in order: its position is the count so far.
+          const int64_t p = first + received++;
+          results[k][p] = r;
           if (!r.has_error()) ++fitted;
           if (k == 0 && !shared && fitted >= shape_frames && r.sequence_shape_size() > 0) {
             shared.emplace();

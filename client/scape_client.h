@@ -132,7 +132,7 @@ class ScapeClient {
   // frame cold, `overlap` frames before its own. Each chunk's stream moves on like
   // StreamSequence's when its daemon dies. `on_result` gets one result per frame, in frame
   // order: each chunk's own frames (the overlap frames from the chunk before). With chunks = 1
-  // it is StreamSequence.
+  // it is StreamSequence. `frames` is called from the chunks' threads at once.
   absl::StatusOr<TakeStats> FitTake(const v1::Rig& rig, const v1::FitOptions& options,
                                     const v1::BodyParams& start, int64_t count,
                                     const FrameSource& frames,

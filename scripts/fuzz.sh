@@ -30,18 +30,24 @@ fi
 cmake --build "$build" -j"$jobs" --target "${targets[@]/%/_fuzz}" > "$build.fuzz-build.log" 2>&1 \
   || { tail -40 "$build.fuzz-build.log" >&2; echo "fuzz.sh: FAILED: build" >&2; exit 1; }
 export ASAN_OPTIONS="detect_leaks=1:allocator_may_return_null=1"
-export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
+export LSAN_OPTIONS="suppressions=$PWD/tests/sanitizers/lsan.supp:print_suppressions=0"
+export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1:suppressions=$PWD/tests/sanitizers/ubsan.supp"
 # Inputs larger than the largest seed would only slow a target down (a model file is ~30 KB).
 max_len() { case "$1" in model) echo 65536 ;; capture|request) echo 16384 ;; *) echo 8192 ;; esac; }
 run_one() {
   local t=$1 corpus=$build/fuzz-corpus/$1 artifacts=$build/fuzz-artifacts/$1
+  rm -rf "$artifacts"
   mkdir -p "$corpus" "$artifacts"
   "$build/tests/fuzz/${t}_fuzz" "$corpus" "tests/fuzz/corpus/$t" -max_total_time="$seconds" \
     -max_len="$(max_len "$t")" -rss_limit_mb=2048 -timeout=20 -print_final_stats=1 \
     -artifact_prefix="$artifacts/" > "$build/fuzz-$t.log" 2>&1 || true
   local runs crashes
   runs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$build/fuzz-$t.log" | tail -1)
-  crashes=$(find "$artifacts" -type f | wc -l)
+  # Crashes, leaks, timeouts and out-of-memory inputs (not libFuzzer's slow-unit notes); a target
+  # that printed no statistics did not run, which counts as a crash too.
+  crashes=$(find "$artifacts" -type f \( -name 'crash-*' -o -name 'leak-*' -o -name 'timeout-*' \
+    -o -name 'oom-*' \) | wc -l)
+  [[ -n $runs ]] || crashes=$((crashes + 1))
   printf '%-12s %10s executions %3d crash inputs\n' "$t" "${runs:-?}" "$crashes"
 }
 export -f run_one max_len

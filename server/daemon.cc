@@ -96,6 +96,14 @@ absl::StatusOr<std::unique_ptr<Daemon>> Daemon::Start(const ServerConfig& config
   state->slots.set_on_release([jobs] { jobs->StartQueued(); });
   daemon->service_ = std::make_unique<FittingService>(state.get());
 
+  // The metrics endpoint first: a daemon that cannot bind it never serves.
+  if (!config.metrics_address.empty()) {
+    DaemonState* s = state.get();
+    auto endpoint =
+        MetricsEndpoint::Start(config.metrics_address, [s] { return PrometheusText(s); });
+    if (!endpoint.ok()) return endpoint.status();
+    daemon->metrics_ = std::move(*endpoint);
+  }
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
@@ -104,22 +112,17 @@ absl::StatusOr<std::unique_ptr<Daemon>> Daemon::Start(const ServerConfig& config
   builder.SetMaxReceiveMessageSize(static_cast<int>(config.max_message_bytes));
   builder.SetMaxSendMessageSize(static_cast<int>(config.max_message_bytes));
   daemon->server_ = builder.BuildAndStart();
-  if (!daemon->server_ || daemon->port_ == 0)
+  if (!daemon->server_ || daemon->port_ == 0) {
+    daemon->metrics_.reset();  // it reads the state, which goes first
     return absl::UnavailableError(
         absl::StrCat("--listen-address: cannot listen on ", config.listen_address));
+  }
   daemon->host_ = HostOf(config.listen_address);
   if (grpc::HealthCheckServiceInterface* health = daemon->server_->GetHealthCheckService()) {
     health->SetServingStatus(true);
     health->SetServingStatus("scape.v1.ScapeFitter", true);
   }
   daemon->state_ = std::move(state);
-  if (!config.metrics_address.empty()) {
-    DaemonState* s = daemon->state_.get();
-    auto endpoint =
-        MetricsEndpoint::Start(config.metrics_address, [s] { return PrometheusText(s); });
-    if (!endpoint.ok()) return endpoint.status();
-    daemon->metrics_ = std::move(*endpoint);
-  }
   // Idle sessions are closed by a reaper that wakes a few times per timeout.
   Daemon* self = daemon.get();
   daemon->reaper_ = std::thread([self] {

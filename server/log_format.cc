@@ -23,10 +23,30 @@ bool IsNumber(std::string_view v) {
   if (i >= v.size() || !std::isdigit(static_cast<unsigned char>(v[i]))) return false;
   if (v[i] == '0' && i + 1 < v.size() && std::isdigit(static_cast<unsigned char>(v[i + 1])))
     return false;
-  if (v.back() == '.') return false;
+  // A '.' must be followed by a digit ("1." and "1.e5" are not JSON).
+  for (size_t j = i; j < v.size(); ++j)
+    if (v[j] == '.' && (j + 1 >= v.size() || !std::isdigit(static_cast<unsigned char>(v[j + 1]))))
+      return false;
   double d = 0;
   const auto [end, ec] = std::from_chars(v.data(), v.data() + v.size(), d);
   return ec == std::errc() && end == v.data() + v.size() && std::isfinite(d);
+}
+
+// Whether `s` is well-formed UTF-8.
+bool IsUtf8(std::string_view s) {
+  for (size_t i = 0; i < s.size();) {
+    const unsigned char c = static_cast<unsigned char>(s[i]);
+    const size_t n = c < 0x80           ? 1
+                     : (c >> 5) == 0x6  ? 2
+                     : (c >> 4) == 0xe  ? 3
+                     : (c >> 3) == 0x1e ? 4
+                                        : 0;
+    if (n == 0 || i + n > s.size()) return false;
+    for (size_t j = 1; j < n; ++j)
+      if ((static_cast<unsigned char>(s[i + j]) >> 6) != 0x2) return false;
+    i += n;
+  }
+  return true;
 }
 
 }  // namespace
@@ -34,7 +54,16 @@ bool IsNumber(std::string_view v) {
 std::string JsonEscape(std::string_view s) {
   std::string out;
   out.reserve(s.size());
+  // Text that is not UTF-8 (a path's bytes, an OS message) keeps its bytes as \u00XX escapes, so
+  // that the line stays valid JSON.
+  const bool utf8 = IsUtf8(s);
   for (char c : s) {
+    if (!utf8 && static_cast<unsigned char>(c) >= 0x80) {
+      char buf[8];
+      std::snprintf(buf, sizeof(buf), "\\u%04x", static_cast<unsigned char>(c));
+      out += buf;
+      continue;
+    }
     switch (c) {
       case '"':
         out += "\\\"";

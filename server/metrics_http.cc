@@ -1,5 +1,7 @@
 #include "server/metrics_http.h"
 
+#include <chrono>
+
 #include "absl/strings/str_cat.h"
 #include "server/daemon_state.h"
 
@@ -100,6 +102,9 @@ absl::StatusOr<std::unique_ptr<MetricsEndpoint>> MetricsEndpoint::Start(
     return absl::UnavailableError(absl::StrCat("--metrics-address: cannot listen on ", address));
   httplib::Server* http = e->http_.get();
   e->thread_ = std::thread([http] { http->listen_after_bind(); });
+  // Until it runs, stop() would not stop it (and Stop() would wait for ever).
+  for (int i = 0; i < 5000 && !http->is_running(); ++i)
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
   return e;
 }
 

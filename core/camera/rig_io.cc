@@ -463,8 +463,25 @@ absl::Status ParseOneLineKRt(const std::vector<double>& v, Camera* camera) {
 
 // -----------------------------------------------------------------------------------------------
 
+// ReadOpenCvRig without its guard against FileStorage's exceptions.
+static absl::StatusOr<CameraRig> ReadOpenCvRigNodes(const std::string& intri_yml,
+                                                    const std::string& extri_yml,
+                                                    std::optional<cv::Size> default_size);
+
 absl::StatusOr<CameraRig> ReadOpenCvRig(const std::string& intri_yml, const std::string& extri_yml,
                                         std::optional<cv::Size> default_size) {
+  // FileStorage's nodes throw on a node of the wrong kind (a sequence read as a map, ...).
+  try {
+    return ReadOpenCvRigNodes(intri_yml, extri_yml, default_size);
+  } catch (const cv::Exception& e) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(intri_yml, " + ", extri_yml, ": not a readable OpenCV rig: ", e.err));
+  }
+}
+
+static absl::StatusOr<CameraRig> ReadOpenCvRigNodes(const std::string& intri_yml,
+                                                    const std::string& extri_yml,
+                                                    std::optional<cv::Size> default_size) {
   cv::FileStorage intri, extri;
   SCAPE_RETURN_IF_ERROR(OpenFileStorage(intri_yml, &intri));
   SCAPE_RETURN_IF_ERROR(OpenFileStorage(extri_yml, &extri));

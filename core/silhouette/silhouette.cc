@@ -79,9 +79,11 @@ absl::StatusOr<cv::Mat> LoadSilhouette(const std::string& path, const Camera& ca
 absl::StatusOr<cv::Mat> DecodeSilhouette(const std::string& bytes, const Camera& camera,
                                          const std::string& what, bool require_single_channel,
                                          int threshold) {
-  // The size is checked before decoding: a small PNG may declare a huge image.
+  // PNG only, its size checked before decoding: a small file may declare a huge image.
   int64_t width = 0, height = 0;
-  if (PngHeaderSize(bytes, &width, &height) && (width != camera.width || height != camera.height))
+  if (!PngHeaderSize(bytes, &width, &height))
+    return absl::InvalidArgumentError(absl::StrCat(what, ": not a decodable PNG (no PNG header)"));
+  if (width != camera.width || height != camera.height)
     return absl::InvalidArgumentError(absl::StrCat(what, ": ", width, "x", height,
                                                    " pixels, camera '", camera.name, "' is ",
                                                    camera.width, "x", camera.height));

@@ -32,8 +32,9 @@ absl::StatusOr<cv::Mat> LoadSilhouette(const std::string& path, const Camera& ca
                                        int threshold = 127);
 
 // Decodes a PNG held in memory (as sent over the wire) the same way; `what` names it in errors.
-// Only single-channel 8-bit images are accepted when `require_single_channel` is set. A PNG whose
-// header declares another size than the camera's is refused before it is decoded.
+// Only single-channel 8-bit images are accepted when `require_single_channel` is set. Other
+// formats, and a PNG whose header declares another size than the camera's, are refused before
+// anything is decoded.
 absl::StatusOr<cv::Mat> DecodeSilhouette(const std::string& bytes, const Camera& camera,
                                          const std::string& what, bool require_single_channel,
                                          int threshold = 127);

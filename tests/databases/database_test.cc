@@ -140,7 +140,7 @@ INSTANTIATE_TEST_SUITE_P(
         Corruption{"units", [](auto&, json& m) { m["units"] = "mm"; }, "units"},
         Corruption{"up",
                    [](auto&, json& m) {
-                     m["up"] = {0, 1, 0};
+                     m["up"] = json::array({0, 1, 0});
                    },
                    "up: only +Z"},
         Corruption{"no_template", [](auto&, json& m) { m.erase("template"); }, "template: missing"},
@@ -153,7 +153,7 @@ INSTANTIATE_TEST_SUITE_P(
                    "template.joints"},
         Corruption{"joint_position",
                    [](auto&, json& m) {
-                     m["template"]["joints"][1]["position"] = {1, 2};
+                     m["template"]["joints"][1]["position"] = json::array({1, 2});
                    },
                    "template.joints[1].position: expected 3 values"},
         Corruption{"dof_axis",
@@ -169,12 +169,12 @@ INSTANTIATE_TEST_SUITE_P(
                    "meshes[0].subject: missing"},
         Corruption{"body_pose",
                    [](auto&, json& m) {
-                     m["meshes"][0]["body_pose"] = {1, 2, 3};
+                     m["meshes"][0]["body_pose"] = json::array({1, 2, 3});
                    },
                    "meshes[0].body_pose: expected 2 values"},
         Corruption{"not_finite",
                    [](auto&, json& m) {
-                     m["meshes"][0]["transl"] = {1, "nan", 3};
+                     m["meshes"][0]["transl"] = json::array({1, "nan", 3});
                    },
                    "meshes[0].transl[1]: expected a number"},
         Corruption{"missing_mesh",

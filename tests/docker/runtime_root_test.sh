@@ -37,8 +37,11 @@ pid=$!
 for _ in $(seq 600); do [[ -s $root/tmp/port ]] && break; sleep 0.1; done
 [[ -s $root/tmp/port ]] || fail "scaped wrote no port file"
 port=$(cat "$root/tmp/port")
-run /usr/local/bin/scape-client --server "localhost:$port" health | grep -q SERVING \
-  || fail "health through the name localhost"
+# Through the name (the name-service modules): its IPv4 address serves (an IPv6 one, when the name
+# has one, does not: the daemon listens on 127.0.0.1).
+run /usr/local/bin/scape-client --server "localhost:$port" health > "$root/tmp/health" || true
+grep -q "^127.0.0.1:$port (localhost:$port) SERVING$" "$root/tmp/health" \
+  || fail "health through the name localhost: $(cat "$root/tmp/health")"
 c=(/usr/local/bin/scape-client --server "127.0.0.1:$port")
 run "${c[@]}" stream --capture /tmp/cap --out /tmp/s --particles 40 --layers 5 \
   --track-particles 24 --track-layers 3 --threads 1 --no-progress > /dev/null 2>&1 || fail "stream"

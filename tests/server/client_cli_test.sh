@@ -34,7 +34,7 @@ c=("$client" --server "127.0.0.1:$(cat "$tmp/port")")
 search=(--particles 40 --layers 5 --track-particles 24 --track-layers 3 --threads 1)
 
 "${c[@]}" info | grep -q '"betas": 3' || fail "info"
-"${c[@]}" health | grep -q "SERVING" || fail "health"
+"${c[@]}" health | grep -q " SERVING$" || fail "health"
 expect_code 4 "$client" --server "127.0.0.1:$(cat "$tmp/port")" --server 127.0.0.1:1 health
 "${c[@]}" stream --capture "$tmp/cap" --out "$tmp/s" "${search[@]}" --overlays \
   --no-progress > "$tmp/s.json" 2> /dev/null

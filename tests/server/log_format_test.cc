@@ -33,6 +33,12 @@ TEST(JsonLogFields, WordsReservedKeysAndOddNumbersStayInTheMessage) {
   EXPECT_EQ(JsonLogFields("level=9 Key=1 =2 n=007 m=1. k=inf j=-0.5e3"),
             "\"message\":\"level=9 Key=1 =2 n=007 m=1. k=inf j=-0.5e3\",\"n\":\"007\","
             "\"m\":\"1.\",\"k\":\"inf\",\"j\":-0.5e3");
+  EXPECT_EQ(JsonLogFields("x=1.e5 y=2.5e-3"),
+            "\"message\":\"x=1.e5 y=2.5e-3\",\"x\":\"1.e5\",\"y\":2.5e-3");
+  // Bytes that are not UTF-8 are escaped one by one; UTF-8 text stays as it is.
+  EXPECT_EQ(JsonLogFields("p=\xff\xfe"),
+            "\"message\":\"p=\\u00ff\\u00fe\",\"p\":\"\\u00ff\\u00fe\"");
+  EXPECT_EQ(JsonLogFields("p=\xce\xb1"), "\"message\":\"p=\xce\xb1\",\"p\":\"\xce\xb1\"");
   EXPECT_EQ(JsonLogFields("a=\"tab\there\" b=\x01"),
             "\"message\":\"a=\\\"tab\\there\\\" b=\\u0001\",\"a\":\"tab\\there\","
             "\"b\":\"\\u0001\"");
