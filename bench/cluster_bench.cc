@@ -3,8 +3,8 @@
 //
 //   cluster_bench failover [--frames 40] [--fps 15]         3 daemons, 3 concurrent streams paced
 //       at --fps; one daemon is SIGKILLed mid-stream: frames lost and answered twice (both must be
-//       0), the added latency (the moved stream's worst frame latency against the same stream's
-//       worst in a run without the kill) and the largest joint-angle difference from that run.
+//       0), the added latency (the largest increase of a frame's latency over the same frame's in
+//       a run without the kill) and the largest joint-angle difference from that run.
 //   cluster_bench scaling [--replicas N] [--seconds 20]     1 daemon, then N daemons, each pinned
 //       to a core of its own (sched_setaffinity, one fitting thread); as many streams as daemons,
 //       unpaced: frames per second and scaling_ratio = fps(N) / (N · fps(1)).
@@ -269,11 +269,15 @@ json Failover(const Options& o, const scape::bench::Workload& w, const std::stri
   std::vector<double> all_reference;
   for (const StreamRecord& r : reference)
     all_reference.insert(all_reference.end(), r.latency_s.begin(), r.latency_s.end());
-  const double worst_moved =
-      moved >= 0 ? *std::max_element(run[moved].latency_s.begin(), run[moved].latency_s.end()) : 0;
-  const double worst_reference = moved >= 0 ? *std::max_element(reference[moved].latency_s.begin(),
-                                                                reference[moved].latency_s.end())
-                                            : 0;
+  // Added latency: the largest increase of one frame's latency over the same frame's without the
+  // kill (the frames resent after it waited for the failover), and the two runs' worst.
+  double added = 0, worst_moved = 0, worst_reference = 0;
+  if (moved >= 0) {
+    const std::vector<double>&a = run[moved].latency_s, &r = reference[moved].latency_s;
+    for (size_t i = 0; i < a.size() && i < r.size(); ++i) added = std::max(added, a[i] - r[i]);
+    worst_moved = *std::max_element(a.begin(), a.end());
+    worst_reference = *std::max_element(r.begin(), r.end());
+  }
   return {{"benchmark", "cluster_failover"},
           {"daemons", 3},
           {"streams", 3},
@@ -283,7 +287,7 @@ json Failover(const Options& o, const scape::bench::Workload& w, const std::stri
           {"streams_moved", moved >= 0 ? 1 : 0},
           {"failover_frames_lost", lost},
           {"failover_frames_answered_twice", twice},
-          {"failover_added_latency_s", worst_moved - worst_reference},
+          {"failover_added_latency_s", added},
           {"failover_worst_latency_s", worst_moved},
           {"reference_worst_latency_s", worst_reference},
           {"reference_latency_p50_s", Quantile(all_reference, 0.5)},
