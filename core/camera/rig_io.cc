@@ -127,6 +127,15 @@ absl::StatusOr<NodeNumbers> ReadNumbers(const cv::FileNode& node, absl::string_v
       out.rows = out.cols = 1;
       return out;
     }
+    // A rig's matrices are small: bound the size before FileStorage allocates it (a mangled
+    // header can make it read gigabytes).
+    if (node.isMap()) {
+      const cv::FileNode r = node["rows"], c = node["cols"];
+      if (!r.isInt() || !c.isInt() || static_cast<int>(r) < 1 || static_cast<int>(c) < 1 ||
+          static_cast<int>(r) > 64 || static_cast<int>(c) > 64)
+        return absl::InvalidArgumentError(
+            absl::StrCat(key, ": expected a matrix with integer rows and cols in 1..64"));
+    }
     cv::Mat m;
     node >> m;
     if (m.empty() || m.channels() != 1) {
