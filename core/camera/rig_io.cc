@@ -4,6 +4,7 @@
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+#include <exception>
 #include <fstream>
 #include <initializer_list>
 #include <sstream>
@@ -479,12 +480,16 @@ static absl::StatusOr<CameraRig> ReadOpenCvRigNodes(const std::string& intri_yml
 
 absl::StatusOr<CameraRig> ReadOpenCvRig(const std::string& intri_yml, const std::string& extri_yml,
                                         std::optional<cv::Size> default_size) {
-  // FileStorage's nodes throw on a node of the wrong kind (a sequence read as a map, ...).
+  // FileStorage throws on a node of the wrong kind (a sequence read as a map, ...), and its parser
+  // on some malformed text.
   try {
     return ReadOpenCvRigNodes(intri_yml, extri_yml, default_size);
   } catch (const cv::Exception& e) {
     return absl::InvalidArgumentError(
         absl::StrCat(intri_yml, " + ", extri_yml, ": not a readable OpenCV rig: ", e.err));
+  } catch (const std::exception& e) {  // its parser's own (std::length_error, ...)
+    return absl::InvalidArgumentError(
+        absl::StrCat(intri_yml, " + ", extri_yml, ": not a readable OpenCV rig: ", e.what()));
   }
 }
 
