@@ -331,7 +331,10 @@ class PlainDaemonTest(unittest.TestCase):
         self.assertEqual(done, sorted(done))
         got = self.client.get_job(job.job_id, include_results=True)
         self.assertEqual(len(got.results), 2)
-        fit = self.client.fit(self.capture, fast_options(return_vertices=True))
+        # Without a deadline, as the job has none: a call's deadline is its fit's time budget, and
+        # a budget can stop a search early when the machine is loaded.
+        with sc.Client(PLAIN.address) as unbounded:
+            fit = unbounded.fit(self.capture, fast_options(return_vertices=True))
         for a, b, c in zip(watched, got.results, fit.results):
             assert_same_fit(self, a, b)
             assert_same_fit(self, a, c)
