@@ -21,6 +21,22 @@ absl::Status SizeError(const std::string& field, int64_t got, int64_t want) {
   return absl::InvalidArgumentError(absl::StrCat(field, ": ", got, " values (need ", want, ")"));
 }
 
+template <typename Repeated>
+void AppendRowMajor(Repeated* out, const Eigen::MatrixXd& m) {
+  const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor> r = m;
+  Append(out, r.data(), r.size());
+}
+
+// A rows × cols matrix from row-major values; SizeError names `field` when the count differs.
+template <typename Repeated>
+absl::StatusOr<Eigen::MatrixXd> RowMajor(const Repeated& values, int64_t rows, int64_t cols,
+                                         const std::string& field) {
+  if (values.size() != rows * cols) return SizeError(field, values.size(), rows * cols);
+  return Eigen::MatrixXd(
+      Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+          values.data(), rows, cols));
+}
+
 }  // namespace
 
 scape::v1::ScapeModelFile ModelToProto(const ScapeModel& model) {
@@ -67,6 +83,20 @@ scape::v1::ScapeModelFile ModelToProto(const ScapeModel& model) {
     }
   }
   for (const auto& [k, v] : model.metadata) (*file.mutable_metadata())[k] = v;
+  if (const ShapeControlMaps& c = model.controls; !c.empty()) {
+    scape::v1::ShapeControls* pc = file.mutable_controls();
+    for (const std::string& n : c.names) pc->add_names(n);
+    Append(pc->mutable_mean(), c.mean.data(), c.mean.size());
+    Append(pc->mutable_stddev(), c.stddev.data(), c.stddev.size());
+    AppendRowMajor(pc->mutable_correlation(), c.correlation);
+    for (size_t j = 0; j < c.part_inputs.size(); ++j) {
+      scape::v1::PartControls* part = pc->add_parts();
+      Append(part->mutable_inputs(), c.part_inputs[j].data(), c.part_inputs[j].size());
+      AppendRowMajor(part->mutable_map(), c.part_map[j]);
+    }
+    AppendRowMajor(pc->mutable_unrestricted_map(), c.unrestricted_map);
+    AppendRowMajor(pc->mutable_measure_map(), c.measure_map);
+  }
   return file;
 }
 
@@ -167,6 +197,31 @@ absl::StatusOr<ScapeModel> ModelFromProto(const scape::v1::ScapeModelFile& file)
   m.joint_regressor.resize(nj, nv);
   m.joint_regressor.setFromTriplets(t.begin(), t.end());
   for (const auto& [key, value] : file.metadata()) m.metadata[key] = value;
+  if (file.has_controls()) {
+    const scape::v1::ShapeControls& pc = file.controls();
+    ShapeControlMaps& c = m.controls;
+    const int nc = pc.names_size();
+    c.names.assign(pc.names().begin(), pc.names().end());
+    if (pc.mean_size() != nc) return SizeError("controls.mean", pc.mean_size(), nc);
+    if (pc.stddev_size() != nc) return SizeError("controls.stddev", pc.stddev_size(), nc);
+    c.mean = Eigen::Map<const Eigen::VectorXd>(pc.mean().data(), nc);
+    c.stddev = Eigen::Map<const Eigen::VectorXd>(pc.stddev().data(), nc);
+    SCAPE_ASSIGN_OR_RETURN(c.correlation,
+                           RowMajor(pc.correlation(), nc, nc, "controls.correlation"));
+    if (pc.parts_size() != nj) return SizeError("controls.parts", pc.parts_size(), nj);
+    for (int j = 0; j < nj; ++j) {
+      const auto& part = pc.parts(j);
+      c.part_inputs.emplace_back(part.inputs().begin(), part.inputs().end());
+      SCAPE_ASSIGN_OR_RETURN(Eigen::MatrixXd map,
+                             RowMajor(part.map(), k, 1 + part.inputs_size(),
+                                      absl::StrCat("controls.parts[", j, "].map")));
+      c.part_map.push_back(std::move(map));
+    }
+    SCAPE_ASSIGN_OR_RETURN(c.unrestricted_map,
+                           RowMajor(pc.unrestricted_map(), k, 1 + nc, "controls.unrestricted_map"));
+    SCAPE_ASSIGN_OR_RETURN(c.measure_map,
+                           RowMajor(pc.measure_map(), nc, 1 + k, "controls.measure_map"));
+  }
   SCAPE_RETURN_IF_ERROR(m.Validate());
   return m;
 }

@@ -51,7 +51,8 @@ scape_test(NAME analysis_test LABEL unit
     analysis/shape_analysis_test.cc
   LINK scape_analysis scape_databases)
 scape_test(NAME measure_test LABEL unit SRCS measure/measurements_test.cc
-  LINK scape_measure scape_databases)
+  measure/shape_controls_test.cc
+  LINK scape_measure scape_databases scape_learn)
 scape_test(NAME databases_test LABEL unit
   SRCS databases/database_test.cc databases/makehuman_test.cc databases/procedural_body_test.cc
   LINK scape_databases)

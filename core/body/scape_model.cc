@@ -7,6 +7,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "core/geometry/mesh_ops.h"
+#include "core/util/status_macros.h"
 
 namespace scape {
 namespace {
@@ -21,6 +22,40 @@ Eigen::Index FirstNonFinite(const Eigen::DenseBase<Derived>& m) {
     if (!std::isfinite(data[i])) return i;
   }
   return -1;
+}
+
+absl::Status ValidateControls(const ShapeControlMaps& c, int nj, Eigen::Index k) {
+  const Eigen::Index nc = static_cast<Eigen::Index>(c.names.size());
+  const auto bad = [](const std::string& what) { return Invalid("controls." + what); };
+  if (c.mean.size() != nc || c.stddev.size() != nc)
+    return bad(absl::StrCat("mean, stddev: need ", nc, " values each (one per name)"));
+  for (Eigen::Index i = 0; i < nc; ++i) {
+    if (!std::isfinite(c.mean[i]) || !(c.stddev[i] > 0) || !std::isfinite(c.stddev[i]))
+      return bad(absl::StrCat("'", c.names[i], "': mean not finite or stddev not positive"));
+  }
+  if (c.correlation.rows() != nc || c.correlation.cols() != nc || !c.correlation.allFinite())
+    return bad(absl::StrCat("correlation: need a finite ", nc, " by ", nc, " matrix"));
+  if (static_cast<int>(c.part_inputs.size()) != nj || static_cast<int>(c.part_map.size()) != nj)
+    return bad(absl::StrCat("parts: need one per part (", nj, ")"));
+  for (int j = 0; j < nj; ++j) {
+    const std::vector<int>& in = c.part_inputs[j];
+    for (size_t i = 0; i < in.size(); ++i) {
+      if (in[i] < 0 || in[i] >= nc || (i > 0 && in[i] <= in[i - 1]))
+        return bad(
+            absl::StrCat("parts[", j, "].inputs: not increasing control indices in [0, ", nc, ")"));
+    }
+    if (c.part_map[j].rows() != k ||
+        c.part_map[j].cols() != 1 + static_cast<Eigen::Index>(in.size()) ||
+        !c.part_map[j].allFinite())
+      return bad(
+          absl::StrCat("parts[", j, "].map: need a finite ", k, " by ", 1 + in.size(), " matrix"));
+  }
+  if (c.unrestricted_map.rows() != k || c.unrestricted_map.cols() != 1 + nc ||
+      !c.unrestricted_map.allFinite())
+    return bad(absl::StrCat("unrestricted_map: need a finite ", k, " by ", 1 + nc, " matrix"));
+  if (c.measure_map.rows() != nc || c.measure_map.cols() != 1 + k || !c.measure_map.allFinite())
+    return bad(absl::StrCat("measure_map: need a finite ", nc, " by ", 1 + k, " matrix"));
+  return absl::OkStatus();
 }
 
 }  // namespace
@@ -160,6 +195,7 @@ absl::Status ScapeModel::Validate() const {
                                   skeleton.joint(j).name, "' sum to ", sum, " (must be 1)"));
     }
   }
+  if (!controls.empty()) SCAPE_RETURN_IF_ERROR(ValidateControls(controls, nj, k));
   return absl::OkStatus();
 }
 

@@ -33,6 +33,25 @@ inline void PoseFeatures(const Eigen::Matrix3d& local_rotation, double* out) {
     for (int c = 0; c < 3; ++c) out[3 * r + c] = local_rotation(r, c) - (r == c ? 1.0 : 0.0);
 }
 
+// Intuitive shape controls (learned and applied by core/measure/shape_controls.h): maps from C
+// named measurements θ, standardized as z = (θ − mean) / stddev, to shape coefficients (betas, in
+// units of σ). Empty (no names) when the model has none.
+struct ShapeControlMaps {
+  std::vector<std::string>
+      names;  // C, "height", "weight", … (units: core/measure/shape_controls.h)
+  Eigen::VectorXd mean, stddev;  // C, over the bodies the maps were learned from; stddev > 0
+  Eigen::MatrixXd correlation;   // C by C, of those bodies' z
+  // Part-restricted map (seed kinematic-consensus-correspondence Eq. 12): the betas of the faces
+  // of part j are part_map[j] · [1; z_Γj], Γj = part_inputs[j] (increasing control indices).
+  std::vector<std::vector<int>> part_inputs;  // #J
+  std::vector<Eigen::MatrixXd> part_map;      // #J, each K by 1 + |part_inputs[j]|
+  // Unrestricted map (Eq. 11): every part's betas are unrestricted_map · [1; z], K by 1 + C.
+  Eigen::MatrixXd unrestricted_map;
+  // Linear measurement model: θ ≈ measure_map · [1; betas], C by 1 + K (in θ's units).
+  Eigen::MatrixXd measure_map;
+  bool empty() const { return names.empty(); }
+};
+
 struct ScapeModel {
   // Template mesh in the canonical rest pose, body frame, metres (#V by 3, #F by 3). Must be
   // connected.
@@ -66,6 +85,9 @@ struct ScapeModel {
   // Joint positions of a synthesized mesh: joints (#J by 3) = joint_regressor (#J by #V) ·
   // vertices. Each row's weights sum to 1 so that the regressor follows rigid motions.
   Eigen::SparseMatrix<double, Eigen::RowMajor> joint_regressor;
+
+  // Intuitive shape controls; optional (empty).
+  ShapeControlMaps controls;
 
   // Length unit of all positions (only "m" is accepted) and the body's up axis (unit vector).
   std::string units = "m";

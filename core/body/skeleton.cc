@@ -202,6 +202,15 @@ absl::Status Skeleton::CheckParams(const BodyParams& params, int num_betas) cons
       return absl::InvalidArgumentError(absl::StrCat("betas[", i, "] is not finite"));
     }
   }
+  if (params.part_betas.size() > 0) {
+    if (params.part_betas.rows() != NumJoints() || params.part_betas.cols() > num_betas) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("part_betas is ", params.part_betas.rows(), " by ", params.part_betas.cols(),
+                       "; the model has ", NumJoints(), " parts and ", num_betas, " components"));
+    }
+    if (!params.part_betas.allFinite())
+      return absl::InvalidArgumentError("part_betas is not finite");
+  }
   return absl::OkStatus();
 }
 

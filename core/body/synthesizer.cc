@@ -30,7 +30,8 @@ class Synthesizer::Kernel {
  public:
   virtual ~Kernel() = default;
   virtual void Run(const ScapeModel& model, const SkeletonPose& pose, const Eigen::VectorXd& betas,
-                   const Eigen::Vector3d& transl, BodyMesh* out) const = 0;
+                   const Eigen::MatrixXd& part_betas, const Eigen::Vector3d& transl,
+                   BodyMesh* out) const = 0;
   virtual int64_t FactorNonZeros() const = 0;
 };
 
@@ -89,10 +90,10 @@ struct Scratch {
   std::vector<S> soa;  // 3 × (the tallest supernode's rows, at least kMaxWidth): x, y, z planes
   std::vector<Eigen::Matrix<S, 3, 3, Eigen::RowMajor>> part_rot;  // #J world_from_part rotations
   std::vector<S> features;  // kPoseFeaturesPerJoint × #J: each joint's PoseFeatures
-  std::vector<S> betas;     // K, zero-padded
+  std::vector<S> betas;     // #J × K, part j's betas at j·K, zero-padded
   // The per-face terms of the last call, kept for the next: a refinement step or a tracked frame
   // changes one joint angle, or none of the betas, so most of them are the same. `shape` is
-  // D = μ + (U·diag σ)·β (9 × #F, entry c of internal face f at c·#F + f) for `shape_betas`;
+  // D = μ + (U·diag σ)·β_part (9 × #F, entry c of internal face f at c·#F + f) for `shape_betas`;
   // `pose` is q_e = M_e · t (6 × #F, row at row·#F + f) for the faces of run i, valid when
   // `run_t` (kRunFeatures per run) holds that run's t bit for bit.
   std::vector<S> shape, pose, shape_betas, run_t;
@@ -137,7 +138,8 @@ class KernelImpl final : public Synthesizer::Kernel {
                                                             FillOrdering ordering);
 
   void Run(const ScapeModel& model, const SkeletonPose& pose, const Eigen::VectorXd& betas,
-           const Eigen::Vector3d& transl, BodyMesh* out) const override;
+           const Eigen::MatrixXd& part_betas, const Eigen::Vector3d& transl,
+           BodyMesh* out) const override;
   int64_t FactorNonZeros() const override { return factor_nnz_; }
 
  private:
@@ -446,23 +448,26 @@ void KernelImpl<S>::AccumulateEdges(
   S* d = scratch->shape.data();
   S* q = scratch->pose.data();
   const std::vector<S>& betas = scratch->betas;
-  // Shape: D = μ + (U·diag σ)·β, unless the betas are those of the last call.
+  // Shape: D = μ + (U·diag σ)·β of each face's part, unless the betas are those of the last call.
   if (!scratch->shape_valid ||
       std::memcmp(betas.data(), scratch->shape_betas.data(), betas.size() * sizeof(S)) != 0) {
-    for (size_t c0 = 0; c0 < nf; c0 += kChunk) {
-      const size_t n = std::min<size_t>(kChunk, nf - c0);
-      for (int c = 0; c < 9; ++c) {
-        const S* mean = &shape_mean_[c * nf + c0];
-        S* dc = d + c * nf + c0;
-        for (size_t f = 0; f < n; ++f) dc[f] = mean[f];
-      }
-      for (int b = 0; b < num_betas_; ++b) {
-        const S beta = betas[b];
-        if (beta == S(0)) continue;
+    for (const FaceRun& run : runs_) {
+      const S* part_betas = &betas[static_cast<size_t>(run.part) * num_betas_];
+      for (size_t c0 = run.begin; c0 < static_cast<size_t>(run.end); c0 += kChunk) {
+        const size_t n = std::min<size_t>(kChunk, run.end - c0);
         for (int c = 0; c < 9; ++c) {
-          const S* u = &shape_basis_[(9 * static_cast<size_t>(b) + c) * nf + c0];
+          const S* mean = &shape_mean_[c * nf + c0];
           S* dc = d + c * nf + c0;
-          for (size_t f = 0; f < n; ++f) dc[f] += u[f] * beta;
+          for (size_t f = 0; f < n; ++f) dc[f] = mean[f];
+        }
+        for (int b = 0; b < num_betas_; ++b) {
+          const S beta = part_betas[b];
+          if (beta == S(0)) continue;
+          for (int c = 0; c < 9; ++c) {
+            const S* u = &shape_basis_[(9 * static_cast<size_t>(b) + c) * nf + c0];
+            S* dc = d + c * nf + c0;
+            for (size_t f = 0; f < n; ++f) dc[f] += u[f] * beta;
+          }
         }
       }
     }
@@ -605,8 +610,8 @@ void KernelImpl<S>::Solve(Row4<S>* x, S* soa) const {
 
 template <typename S>
 void KernelImpl<S>::Run(const ScapeModel& model, const SkeletonPose& pose,
-                        const Eigen::VectorXd& params_betas, const Eigen::Vector3d& transl,
-                        BodyMesh* out) const {
+                        const Eigen::VectorXd& params_betas, const Eigen::MatrixXd& part_betas,
+                        const Eigen::Vector3d& transl, BodyMesh* out) const {
   thread_local Scratch<S> scratch;
   if (scratch.owner != id_) {
     scratch = Scratch<S>();
@@ -616,7 +621,7 @@ void KernelImpl<S>::Run(const ScapeModel& model, const SkeletonPose& pose,
     scratch.part_rot.resize(model.skeleton.NumJoints());
     scratch.features.resize(kPoseFeaturesPerJoint *
                             static_cast<size_t>(model.skeleton.NumJoints()));
-    scratch.betas.resize(num_betas_);
+    scratch.betas.resize(static_cast<size_t>(num_betas_) * model.skeleton.NumJoints());
     scratch.shape.resize(9 * static_cast<size_t>(num_faces_));
     scratch.pose.resize(6 * static_cast<size_t>(num_faces_));
     scratch.run_t.resize(kRunFeatures * runs_.size());
@@ -639,7 +644,14 @@ void KernelImpl<S>::Run(const ScapeModel& model, const SkeletonPose& pose,
   }
   std::vector<S>& betas = scratch.betas;
   std::fill(betas.begin(), betas.end(), S(0));
-  for (int b = 0; b < params_betas.size(); ++b) betas[b] = static_cast<S>(params_betas[b]);
+  for (int j = 0; j < nj; ++j) {
+    S* to = &betas[static_cast<size_t>(j) * num_betas_];
+    if (part_betas.size() > 0) {
+      for (int b = 0; b < part_betas.cols(); ++b) to[b] = static_cast<S>(part_betas(j, b));
+    } else {
+      for (int b = 0; b < params_betas.size(); ++b) to[b] = static_cast<S>(params_betas[b]);
+    }
+  }
 
   // Target edges scattered into the permuted right-hand side, then the two triangular solves.
   Row4<S>* x = scratch.x.data();
@@ -700,7 +712,8 @@ absl::StatusOr<std::unique_ptr<Synthesizer>> Synthesizer::Create(
 
 absl::Status Synthesizer::Synthesize(const BodyParams& params, BodyMesh* out) const {
   SCAPE_RETURN_IF_ERROR(model_->skeleton.CheckParams(params, model_->NumBetas()));
-  kernel_->Run(*model_, model_->skeleton.Pose(params), params.betas, params.transl, out);
+  kernel_->Run(*model_, model_->skeleton.Pose(params), params.betas, params.part_betas,
+               params.transl, out);
   return absl::OkStatus();
 }
 
@@ -718,7 +731,7 @@ absl::Status Synthesizer::SynthesizeFromPose(const SkeletonPose& pose, const Eig
   for (int j = 0; j < nj; ++j)
     if (!pose.world_rotations[j].allFinite() || !pose.local_rotations[j].allFinite())
       return absl::InvalidArgumentError(absl::StrCat("pose: rotation of part ", j, " not finite"));
-  kernel_->Run(*model_, pose, betas, transl, out);
+  kernel_->Run(*model_, pose, betas, Eigen::MatrixXd(), transl, out);
   return absl::OkStatus();
 }
 

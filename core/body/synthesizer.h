@@ -55,7 +55,8 @@ class Synthesizer {
   Synthesizer& operator=(const Synthesizer&) = delete;
 
   // Synthesizes the body: vertices in the template's correspondence and regressed joints. Betas may
-  // be shorter than the model's components (missing ones are 0). InvalidArgument names a bad field.
+  // be shorter than the model's components (missing ones are 0); part_betas, when given, shape each
+  // part's faces instead. InvalidArgument names a bad field.
   absl::Status Synthesize(const BodyParams& params, BodyMesh* out) const;
 
   // Synthesizes from part rotations given directly (world_from_part per part and parent_from_part

@@ -94,7 +94,9 @@ std::vector<std::pair<std::string, double>> MeasurementList(const BodyMeasuremen
           {"chest_girth", m.chest_girth},
           {"waist_girth", m.waist_girth},
           {"hip_girth", m.hip_girth},
-          {"volume", m.volume}};
+          {"volume", m.volume},
+          {"arm_length", m.arm_length},
+          {"shoulder_width", m.shoulder_width}};
 }
 
 absl::Status MeasurementOptions::Validate() const {
@@ -234,6 +236,10 @@ absl::StatusOr<BodyMeasurements> MeasureMesh(const TriMesh& mesh, const std::vec
   arm_axis.normalize();
   const Eigen::VectorXd along = mesh.vertices * arm_axis;
   m.arm_span = along.maxCoeff() - along.minCoeff();
+  const double shoulder_left = joints.row(mj.upper_arm[0]).dot(arm_axis);
+  const double shoulder_right = joints.row(mj.upper_arm[1]).dot(arm_axis);
+  m.shoulder_width = std::abs(shoulder_right - shoulder_left);
+  m.arm_length = 0.5 * ((shoulder_left - along.minCoeff()) + (along.maxCoeff() - shoulder_right));
 
   const Eigen::Vector3d hips =
       0.5 * (joints.row(mj.thigh[0]) + joints.row(mj.thigh[1])).transpose();
@@ -289,12 +295,19 @@ absl::StatusOr<BodyMeasurements> MeasureMesh(const TriMesh& mesh, const std::vec
 
 absl::StatusOr<BodyParams> CanonicalPose(const Synthesizer& synthesizer,
                                          const Eigen::VectorXd& betas) {
+  BodyParams shape;
+  shape.betas = betas;
+  return CanonicalPose(synthesizer, shape);
+}
+
+absl::StatusOr<BodyParams> CanonicalPose(const Synthesizer& synthesizer, const BodyParams& shape) {
   const ScapeModel& model = synthesizer.model();
   const Skeleton& skeleton = model.skeleton;
   SCAPE_ASSIGN_OR_RETURN(const MeasurementJoints mj, FindMeasurementJoints(skeleton));
   BodyParams params;
   params.body_pose = Eigen::VectorXd::Zero(skeleton.NumPoseDofs());
-  params.betas = betas;
+  params.betas = shape.betas;
+  params.part_betas = shape.part_betas;
   BodyMesh body;
   SCAPE_RETURN_IF_ERROR(synthesizer.Synthesize(params, &body));
   // In the rest pose every part's world rotation is the identity, so an upper-arm joint's local
@@ -336,11 +349,19 @@ absl::StatusOr<BodyParams> CanonicalPose(const Synthesizer& synthesizer,
 absl::StatusOr<BodyMeasurements> MeasureBody(const Synthesizer& synthesizer,
                                              const Eigen::VectorXd& betas,
                                              const MeasurementOptions& options) {
+  BodyParams shape;
+  shape.betas = betas;
+  return MeasureBody(synthesizer, shape, options);
+}
+
+absl::StatusOr<BodyMeasurements> MeasureBody(const Synthesizer& synthesizer,
+                                             const BodyParams& shape,
+                                             const MeasurementOptions& options) {
   SCAPE_RETURN_IF_ERROR(options.Validate());
   const ScapeModel& model = synthesizer.model();
   if ((model.up - Eigen::Vector3d::UnitZ()).norm() > 1e-6)
     return Invalid("the model's up must be +Z");
-  SCAPE_ASSIGN_OR_RETURN(const BodyParams params, CanonicalPose(synthesizer, betas));
+  SCAPE_ASSIGN_OR_RETURN(const BodyParams params, CanonicalPose(synthesizer, shape));
   BodyMesh body;
   SCAPE_RETURN_IF_ERROR(synthesizer.Synthesize(params, &body));
   const TriMesh mesh{body.vertices, model.template_mesh.faces};

@@ -15,6 +15,10 @@
 //   height       top of the head to the soles: max z − min z of the vertices;
 //   arm_span     fingertip to fingertip: the vertices' extent along the arm axis (the horizontal
 //                direction from the left to the right hand joint); meaningful in the T-pose;
+//   arm_length   shoulder joint to fingertip along the arm axis (the vertices' extent beyond each
+//                upper-arm joint, outwards), the mean of both arms; meaningful in the T-pose;
+//   shoulder_width  the spacing of the two upper-arm joints along the arm axis (a biacromial
+//                breadth: so arm_span ≈ 2 · arm_length + shoulder_width);
 //   leg_length   inside leg length (crotch height): from the soles (min z) up to the crotch, where
 //                the vertical line through the midpoint of the hip joints leaves the body going
 //                down (where the thighs part when they touch);
@@ -57,10 +61,13 @@ struct BodyMeasurements {
   double waist_girth = 0;
   double hip_girth = 0;
   double volume = 0;
+  double arm_length = 0;
+  double shoulder_width = 0;
 };
 
 // The measurements as (name, value) pairs in declaration order, named "height", "arm_span",
-// "leg_length", "chest_girth", "waist_girth", "hip_girth", "volume" (for JSON and tables).
+// "leg_length", "chest_girth", "waist_girth", "hip_girth", "volume", "arm_length",
+// "shoulder_width" (for JSON and tables).
 std::vector<std::pair<std::string, double>> MeasurementList(const BodyMeasurements& m);
 
 struct MeasurementOptions {
@@ -121,11 +128,17 @@ absl::StatusOr<BodyMeasurements> MeasureMesh(const TriMesh& mesh, const std::vec
 // syntheses). `betas` may be shorter than the model's components (the others are 0).
 absl::StatusOr<BodyParams> CanonicalPose(const Synthesizer& synthesizer,
                                          const Eigen::VectorXd& betas);
+// The same for a shape given as a body's betas and part_betas (its other fields are ignored).
+absl::StatusOr<BodyParams> CanonicalPose(const Synthesizer& synthesizer, const BodyParams& shape);
 
 // Measurements of the body synthesized with `betas` in CanonicalPose (vertices in the model's
 // template correspondence, joints regressed). The model's up must be +Z.
 absl::StatusOr<BodyMeasurements> MeasureBody(const Synthesizer& synthesizer,
                                              const Eigen::VectorXd& betas,
+                                             const MeasurementOptions& options = {});
+// The same for a shape given as a body's betas and part_betas (its other fields are ignored).
+absl::StatusOr<BodyMeasurements> MeasureBody(const Synthesizer& synthesizer,
+                                             const BodyParams& shape,
                                              const MeasurementOptions& options = {});
 
 }  // namespace scape

@@ -95,6 +95,8 @@ absl::StatusOr<SequenceShape> PostureInvariantSequenceShape(const Synthesizer& s
   s.waist_girth = sd.at("waist_girth");
   s.hip_girth = sd.at("hip_girth");
   s.volume = sd.at("volume");
+  s.arm_length = sd.at("arm_length");
+  s.shoulder_width = sd.at("shoulder_width");
   double mean = 0, sq = 0;
   for (const double x : variation) mean += x / variation.size();
   for (const double x : variation) sq += (x - mean) * (x - mean);

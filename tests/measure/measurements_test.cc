@@ -175,6 +175,8 @@ struct PrismBody {
     }
     expected.height = 1.75;
     expected.arm_span = 1.80;
+    expected.arm_length = 0.70;      // shoulder joint at |x| = 0.20 to the arm's end at 0.90
+    expected.shoulder_width = 0.40;  // the upper-arm joints' spacing
     expected.leg_length = 0.80;  // the hips' floor: the legs are beside the midline
     // Torso length 0.5 above z = 0.9: hip band [0.825, 0.975], waist [0.975, 1.175] (the waist
     // prism and a bit of the hips), chest [1.175, 1.3] (a bit of the waist, then the chest; the
@@ -196,13 +198,16 @@ TEST(MeasureMesh, PrismBodyHasItsKnownMeasurements) {
   EXPECT_NEAR(m->waist_girth, body.expected.waist_girth, 1e-12);
   EXPECT_NEAR(m->chest_girth, body.expected.chest_girth, 1e-12);
   EXPECT_NEAR(m->volume, body.expected.volume, 1e-12);
+  EXPECT_NEAR(m->arm_length, body.expected.arm_length, 1e-12);
+  EXPECT_NEAR(m->shoulder_width, body.expected.shoulder_width, 1e-12);
   const auto list = MeasurementList(*m);
-  ASSERT_EQ(list.size(), 7u);
-  const char* names[] = {"height",      "arm_span",  "leg_length", "chest_girth",
-                         "waist_girth", "hip_girth", "volume"};
-  for (int i = 0; i < 7; ++i) EXPECT_EQ(list[i].first, names[i]);
+  ASSERT_EQ(list.size(), 9u);
+  const char* names[] = {"height",    "arm_span", "leg_length", "chest_girth",   "waist_girth",
+                         "hip_girth", "volume",   "arm_length", "shoulder_width"};
+  for (int i = 0; i < 9; ++i) EXPECT_EQ(list[i].first, names[i]);
   EXPECT_EQ(list[2].second, m->leg_length);
   EXPECT_EQ(list[6].second, m->volume);
+  EXPECT_EQ(list[8].second, m->shoulder_width);
 }
 
 TEST(MeasureMesh, BadInputNamesTheField) {
@@ -309,6 +314,10 @@ TEST_F(ProceduralMeasurements, TemplateSubjectIsAnAdult) {
   EXPECT_NEAR(m.height, 1.75, 0.02);
   EXPECT_GT(m.arm_span, 0.95 * m.height);  // long mitten hands: about 1.05–1.1 × height
   EXPECT_LT(m.arm_span, 1.15 * m.height);
+  // The fingertips are the arm axis's extremes, so the span is both arms and the shoulders.
+  EXPECT_NEAR(m.arm_span, 2 * m.arm_length + m.shoulder_width, 1e-9);
+  EXPECT_GT(m.shoulder_width, 0.25);  // an adult's biacromial breadth: ~0.35–0.41 m
+  EXPECT_LT(m.shoulder_width, 0.50);
   EXPECT_GT(m.leg_length, 0.42 * m.height);  // the crotch: ~0.47 of stature
   EXPECT_LT(m.leg_length, 0.50 * m.height);
   EXPECT_GT(m.chest_girth, 0.80);

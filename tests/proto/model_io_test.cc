@@ -60,6 +60,56 @@ TEST(ModelIo, SaveLoadGivesIdenticalSynthesis) {
   }
 }
 
+// Shape controls of arbitrary values (the file stores whatever maps a model has).
+ShapeControlMaps SomeControls(const ScapeModel& model) {
+  ShapeControlMaps c;
+  const int k = model.NumBetas(), nj = model.skeleton.NumJoints();
+  c.names = {"height", "weight"};
+  c.mean = Eigen::Vector2d(1.7, 70);
+  c.stddev = Eigen::Vector2d(0.08, 9);
+  c.correlation = Eigen::Matrix2d{{1, 0.6}, {0.6, 1}};
+  for (int j = 0; j < nj; ++j) {
+    c.part_inputs.push_back(j % 2 == 0 ? std::vector<int>{0} : std::vector<int>{0, 1});
+    c.part_map.push_back(Eigen::MatrixXd::Random(k, 1 + c.part_inputs.back().size()));
+  }
+  c.unrestricted_map = Eigen::MatrixXd::Random(k, 3);
+  c.measure_map = Eigen::MatrixXd::Random(2, 1 + k);
+  return c;
+}
+
+TEST(ModelIo, ShapeControlsSurviveSaveAndLoad) {
+  TempDir dir;
+  ScapeModel model = Small();
+  model.controls = SomeControls(model);
+  ASSERT_TRUE(SaveModel(model, dir.File("c.scape")).ok());
+  const auto loaded = LoadModel(dir.File("c.scape"));
+  ASSERT_TRUE(loaded.ok()) << loaded.status();
+  const ShapeControlMaps &a = model.controls, &b = loaded->controls;
+  EXPECT_EQ(b.names, a.names);
+  EXPECT_EQ(b.mean, a.mean);
+  EXPECT_EQ(b.stddev, a.stddev);
+  EXPECT_EQ(b.correlation, a.correlation);
+  EXPECT_EQ(b.part_inputs, a.part_inputs);
+  ASSERT_EQ(b.part_map.size(), a.part_map.size());
+  for (size_t j = 0; j < a.part_map.size(); ++j) EXPECT_EQ(b.part_map[j], a.part_map[j]);
+  EXPECT_EQ(b.unrestricted_map, a.unrestricted_map);
+  EXPECT_EQ(b.measure_map, a.measure_map);
+  // A model without them stays without.
+  EXPECT_TRUE(ModelFromProto(ModelToProto(Small()))->controls.empty());
+  // Bad maps in a file are named.
+  scape::v1::ScapeModelFile f = ModelToProto(model);
+  f.mutable_controls()->mutable_parts(1)->mutable_map()->RemoveLast();
+  EXPECT_THAT(std::string(ModelFromProto(f).status().message()),
+              HasSubstr("controls.parts[1].map: "));
+  f = ModelToProto(model);
+  f.mutable_controls()->mutable_parts(0)->set_inputs(0, 7);
+  EXPECT_THAT(std::string(ModelFromProto(f).status().message()),
+              HasSubstr("controls.parts[0].inputs"));
+  f = ModelToProto(model);
+  f.mutable_controls()->mutable_stddev()->RemoveLast();
+  EXPECT_THAT(std::string(ModelFromProto(f).status().message()), HasSubstr("controls.stddev"));
+}
+
 TEST(ModelIo, TruncatedAndCorruptFilesAreErrorsNotCrashes) {
   TempDir dir;
   ASSERT_TRUE(SaveModel(Small(), dir.File("m.scape")).ok());
