@@ -88,6 +88,9 @@ absl::StatusOr<v1::FitOptions> RequestOptions(const FitFlags& f) {
   if (f.plain) o.set_hierarchical(false);
   if (f.no_jumps) o.set_kinematic_jumps(false);
   if (!bad.ok()) return bad;
+  auto known = f.KnownMeasurements();
+  if (!known.ok()) return known.status();
+  for (const auto& [name, value] : *known) (*o.mutable_known_measurements())[name] = value;
   return o;
 }
 

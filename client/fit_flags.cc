@@ -2,6 +2,9 @@
 
 #include <algorithm>
 
+#include "absl/strings/str_cat.h"
+#include "core/measure/shape_controls.h"
+
 namespace scape {
 
 void FitFlags::Add(CLI::App* c, FitFlagSet set) {
@@ -60,6 +63,17 @@ void FitFlags::Add(CLI::App* c, FitFlagSet set) {
                   "pi)");
   option("--seed", seed, "search seed");
   option("--time-budget", time_budget_s, "seconds per frame (0: none)");
+  option("--known", known,
+         "measurements of the person the fit keeps, name=value,... (height, arm_length, "
+         "leg_length, shoulder_width and girths in metres, weight in kg)");
+}
+
+absl::StatusOr<std::map<std::string, double>> FitFlags::KnownMeasurements() const {
+  if (known.empty()) return std::map<std::string, double>();
+  auto values = ParseControlValues(known);
+  if (!values.ok())
+    return absl::InvalidArgumentError(absl::StrCat("--known: ", values.status().message()));
+  return values;
 }
 
 bool FitFlags::Given(const std::string& flag) const {

@@ -11,6 +11,7 @@
 
 #include <CLI/CLI.hpp>
 
+#include "absl/status/statusor.h"
 #include "core/fit/sequence_fitter.h"
 
 namespace scape {
@@ -21,7 +22,8 @@ enum class FitFlagSet {
   // --layers, --track-particles, --track-layers, --threads, --betas, --refine-sweeps,
   // --track-refine-sweeps, --outline-iterations, --track-outline-iterations, --cold-restarts,
   // --shape-frames, --shape-rounds, --motion-prior, --motion-prediction, --plain, --no-jumps,
-  // --seed, --time-budget. A flag not given takes the daemon's default, so the help shows none.
+  // --seed, --time-budget, --known. A flag not given takes the daemon's default, so the help shows
+  // none.
   kService,
   // Those and the offline tool's own: --cost-a, --jump-rounds, --headings, --heading-branches,
   // --prior-weight; the help shows each default.
@@ -58,6 +60,9 @@ struct FitFlags {
   bool no_jumps = false;
   uint64_t seed = 1;
   double time_budget_s = 0;  // seconds per frame, 0: none
+  // --known "height=1.82,weight=78": measurements of the person the fit keeps (the model's shape
+  // controls, core/measure/shape_controls.h); empty: none.
+  std::string known;
 
   // Adds the flags of `set` to `app`, bound to this object's fields (which must outlive parsing).
   void Add(CLI::App* app, FitFlagSet set);
@@ -67,6 +72,8 @@ struct FitFlags {
   // time_budget_s applied (the one-value fields to the cold and the tracked frames' options
   // alike); the time budget is each frame's FitControl.
   SequenceFitOptions Options() const;
+  // --known parsed (empty when not given); InvalidArgument names a malformed entry.
+  absl::StatusOr<std::map<std::string, double>> KnownMeasurements() const;
 
  private:
   std::map<std::string, const CLI::Option*> added_;

@@ -4,6 +4,7 @@
 #include <set>
 
 #include "absl/strings/str_cat.h"
+#include "core/measure/shape_controls.h"
 #include "core/util/status_macros.h"
 
 namespace scape {
@@ -412,6 +413,15 @@ void ModelInfoToProto(const ScapeModel& model, bool include_template, v1::ModelI
   }
   for (int k = 0; k < 3; ++k) out->add_up(model.up[k]);
   for (const auto& [key, value] : model.metadata) (*out->mutable_metadata())[key] = value;
+  const ShapeControlMaps& controls = model.controls;
+  for (size_t c = 0; c < controls.names.size(); ++c) {
+    v1::ShapeControlInfo* info = out->add_controls();
+    info->set_name(controls.names[c]);
+    for (const ShapeControlSpec& spec : ShapeControlSpecs())
+      if (controls.names[c] == spec.name) info->set_unit(spec.unit);
+    info->set_mean(controls.mean[c]);
+    info->set_stddev(controls.stddev[c]);
+  }
   if (include_template) {
     const TriMesh& m = model.template_mesh;
     out->mutable_template_vertices()->Reserve(3 * m.NumVertices());

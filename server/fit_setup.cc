@@ -3,8 +3,11 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <map>
+#include <string>
 
 #include "absl/strings/str_cat.h"
+#include "core/util/status_macros.h"
 #include "proto/service_convert.h"
 
 namespace scape::server {
@@ -21,6 +24,12 @@ absl::StatusOr<FitSetup> ParseFitSetup(const DaemonState* state, bool has_rig, c
                                state->engine.model->NumBetas(), "options");
   if (!o.ok()) return o.status();
   out.options = std::move(*o);
+  if (options.known_measurements_size() > 0) {
+    const std::map<std::string, double> known(options.known_measurements().begin(),
+                                              options.known_measurements().end());
+    if (absl::Status s = SetKnownMeasurements(*state->engine.model, known, &out.options); !s.ok())
+      return Prefixed("options.known_measurements", s);
+  }
   out.fields = ResultFields::From(options);
   if (HasBody(start)) {
     auto b = BodyParamsFromProto(start, *state->engine.model, "start");

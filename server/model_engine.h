@@ -31,9 +31,11 @@ struct ModelEngine {
   SequenceFitOptions defaults;
   Metrics* metrics = nullptr;
 
-  // Full-resolution silhouettes of a body in `cameras`, one per camera (CV_8UC1, 255 = body).
+  // Full-resolution silhouettes of a body in `cameras`, one per camera (CV_8UC1, 255 = body); the
+  // synthesized body goes to `body` when it is not null.
   absl::StatusOr<std::vector<cv::Mat>> RenderBody(const BodyParams& params,
-                                                  const std::vector<Camera>& cameras) const;
+                                                  const std::vector<Camera>& cameras,
+                                                  BodyMesh* body = nullptr) const;
 };
 
 }  // namespace scape::server

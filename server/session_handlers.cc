@@ -6,6 +6,8 @@
 #include <opencv2/core.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "core/measure/shape_controls.h"
+#include "core/util/status_macros.h"
 #include "proto/service_convert.h"
 #include "server/call_admission.h"
 #include "server/call_log.h"
@@ -141,11 +143,32 @@ grpc::ServerUnaryReactor* HandleRender(DaemonState* state, grpc::CallbackServerC
   std::shared_ptr<Session> s = *session;
   auto params = std::make_shared<BodyParams>(std::move(*body));
   const bool posted =
-      state->prep_executor->NewStrand()->Post([state, response, reactor, log, s, params] {
-        auto masks = state->engine.RenderBody(*params, s->rig().cameras);
+      state->prep_executor->NewStrand()->Post([state, request, response, reactor, log, s, params] {
+        if (request->measurements_size() > 0) {
+          // The shape from the measurements: a few syntheses and measurements of the T-pose.
+          ControlRequest controls;
+          controls.values.insert(request->measurements().begin(), request->measurements().end());
+          auto shaped = ShapeFromControls(*state->engine.synthesizer, controls);
+          if (!shaped.ok()) {
+            reactor->Finish(log->Done(ToGrpcStatus(Prefixed("measurements", shaped.status()))));
+            return;
+          }
+          params->betas = shaped->shape.betas;
+          params->part_betas = shaped->shape.part_betas;
+          const std::vector<std::string>& names = state->engine.model->controls.names;
+          for (size_t c = 0; c < names.size(); ++c)
+            (*response->mutable_measured())[names[c]] = shaped->measured[c];
+        }
+        BodyMesh mesh;
+        auto masks = state->engine.RenderBody(*params, s->rig().cameras, &mesh);
         if (!masks.ok()) {
           reactor->Finish(log->Done(ToGrpcStatus(masks.status())));
           return;
+        }
+        if (request->return_vertices()) {
+          response->mutable_vertices()->Reserve(static_cast<int>(mesh.vertices.size()));
+          for (int v = 0; v < mesh.vertices.rows(); ++v)
+            for (int k = 0; k < 3; ++k) response->add_vertices(mesh.vertices(v, k));
         }
         for (int c = 0; c < s->rig().NumCameras(); ++c) {
           const Camera& cam = s->rig().cameras[c];

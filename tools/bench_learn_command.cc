@@ -61,7 +61,7 @@ int RunBenchLearn(const BenchLearnArgs& a) {
       spdlog::warn("bench learn: no MakeHuman data at '{}': skipping that source", src.makehuman);
       continue;
     }
-    auto out = RunLearn(src, a.options, a.out_dir + "/" + source + ".scape");
+    auto out = RunLearn(src, a.options, a.out_dir + "/" + source + ".scape", /*control_samples=*/0);
     if (!out.ok()) return Fail(out.status());
     (*out)["source"] = source;
     (*out)["heldout_shape_coefficient_rms5"] = CoefficientRms5((*out)["shape_error_by_components"]);

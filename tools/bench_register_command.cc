@@ -14,7 +14,7 @@
 // Correspondence error of a source vertex: the distance between its correspondent on the target
 // and its true position. Pictures (DIR/best_pair.png, DIR/worst_pair.png, by pairwise error):
 // source, target, pairwise and consensus correspondents coloured by error (blue 0, red >= 20 mm).
-// Prints a summary and writes DIR/bench_register.json.
+// Shape controls (§4): BenchControls below. Prints a summary and writes DIR/bench_register.json.
 
 #include <algorithm>
 #include <chrono>
@@ -27,6 +27,7 @@
 #include <string>
 #include <vector>
 
+#include <spdlog/spdlog.h>
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
@@ -34,6 +35,9 @@
 #include "core/geometry/mesh_ops.h"
 #include "core/geometry/mesh_preview.h"
 #include "core/geometry/remesh.h"
+#include "core/learn/scape_learner.h"
+#include "core/measure/measurements.h"
+#include "core/measure/shape_controls.h"
 #include "core/register/consensus_registration.h"
 #include "core/register/nonrigid_registration.h"
 #include "core/register/scan_registration.h"
@@ -41,6 +45,7 @@
 #include "core/util/log.h"
 #include "core/util/status_macros.h"
 #include "tools/command.h"
+#include "tools/database_source.h"
 
 namespace scape::tools {
 namespace {
@@ -92,6 +97,123 @@ std::vector<double> FaceHeat(const Faces& faces, const Eigen::VectorXd& error) {
   for (int f = 0; f < faces.rows(); ++f)
     h[f] = (error[faces(f, 0)] + error[faces(f, 1)] + error[faces(f, 2)]) / 3 / 0.02;
   return h;
+}
+
+// Intuitive shape controls (seed §4, Fig. 16) on a model learned from MakeHuman subjects (the
+// database generated here: a few poses, `subjects` shapes). Requests: every control of bodies
+// sampled from the model's shape space (another seed than the controls' own), all eight given;
+// requested against measured, as the largest error over the requests of the lengths (height, arm
+// and leg length, shoulder width), the girths (chest, waist, hip) and the weight. Leak: the mean
+// body and the same with the leg length 3 cm longer, through each map alone (no correction): the
+// largest PartShapeChange over the head, the chest and each arm's parts. Picture
+// (DIR/controls.png): the mean body, +3 cm of leg by the part-restricted map and by the
+// unrestricted one, coloured by each part's shape change (blue 0, red >= 5 mm).
+absl::StatusOr<json> BenchControls(const BenchRegisterArgs& a, int subjects, int requests) {
+  const auto t0 = Clock::now();
+  DatabaseSource source;
+  source.source = "makehuman";
+  source.makehuman = a.makehuman_data;
+  source.poses = 8;
+  source.subjects = subjects;
+  source.seed = a.seed;
+  SCAPE_ASSIGN_OR_RETURN(const Database db, source.Load());
+  LearnOptions lo;
+  lo.holdout_every = 0;
+  SCAPE_ASSIGN_OR_RETURN(ScapeModel learned, LearnScapeModel(db, lo));
+  auto model = std::make_shared<ScapeModel>(std::move(learned));
+  {
+    SCAPE_ASSIGN_OR_RETURN(const auto bare, Synthesizer::Create(model));
+    const auto tc = Clock::now();
+    SCAPE_ASSIGN_OR_RETURN(model->controls, LearnShapeControls(*bare));
+    spdlog::info("bench register: controls of a {}-component MakeHuman model learned ({:.1f} s)",
+                 model->NumBetas(), Seconds(tc));
+  }
+  SCAPE_ASSIGN_OR_RETURN(const auto synth, Synthesizer::Create(model));
+  const ShapeControlMaps& c = model->controls;
+  const int nc = static_cast<int>(c.names.size());
+  const auto is = [&](int i, const char* name) { return c.names[i] == name; };
+  std::mt19937_64 rng(a.seed + 101);
+  std::normal_distribution<double> normal;
+  json per_kind = json::object();
+  double length_err[2] = {0, 0}, girth_err[2] = {0, 0}, weight_err[2] = {0, 0};
+  double iterations[2] = {0, 0};
+  for (int r = 0; r < requests; ++r) {
+    Eigen::VectorXd betas(model->NumBetas());
+    for (int b = 0; b < betas.size(); ++b) betas[b] = std::clamp(normal(rng), -2.0, 2.0);
+    SCAPE_ASSIGN_OR_RETURN(const BodyMeasurements truth, MeasureBody(*synth, betas));
+    const Eigen::VectorXd want = ControlValues(truth);
+    for (int kind = 0; kind < 2; ++kind) {
+      ControlRequest request;
+      request.kind = kind == 0 ? ControlMapKind::kPartRestricted : ControlMapKind::kUnrestricted;
+      for (int i = 0; i < nc; ++i) request.values[c.names[i]] = want[i];
+      SCAPE_ASSIGN_OR_RETURN(const ControlledBody body, ShapeFromControls(*synth, request));
+      iterations[kind] += static_cast<double>(body.iterations) / requests;
+      for (int i = 0; i < nc; ++i) {
+        const double e = std::abs(body.measured[i] - want[i]);
+        double& slot = is(i, "weight")                                 ? weight_err[kind]
+                       : c.names[i].find("girth") != std::string::npos ? girth_err[kind]
+                                                                       : length_err[kind];
+        slot = std::max(slot, e);
+      }
+    }
+  }
+  // The leak of a 3 cm leg-length change.
+  const int leg =
+      static_cast<int>(std::find(c.names.begin(), c.names.end(), "leg_length") - c.names.begin());
+  Eigen::VectorXd z0 = Eigen::VectorXd::Zero(nc), z1 = z0;
+  z1[leg] = 0.03 / c.stddev[leg];
+  const Skeleton& skel = model->skeleton;
+  std::vector<int> untouched;
+  for (const char* p : {"head", "chest", "l_upper_arm", "r_upper_arm", "l_forearm", "r_forearm",
+                        "l_hand", "r_hand"})
+    untouched.push_back(skel.FindJoint(p));
+  double leak[2] = {0, 0}, legs[2] = {0, 0};
+  std::vector<TriMesh> shown;
+  std::vector<std::vector<double>> heat;
+  BodyMesh base;
+  for (int kind = 0; kind < 2; ++kind) {
+    const ControlMapKind k =
+        kind == 0 ? ControlMapKind::kPartRestricted : ControlMapKind::kUnrestricted;
+    BodyParams pa = MapControls(c, z0, k), pb = MapControls(c, z1, k);
+    pa.body_pose = pb.body_pose = Eigen::VectorXd::Zero(skel.NumPoseDofs());
+    BodyMesh mb;
+    SCAPE_RETURN_IF_ERROR(synth->Synthesize(pa, &base));
+    SCAPE_RETURN_IF_ERROR(synth->Synthesize(pb, &mb));
+    const TriMesh ta{base.vertices, model->template_mesh.faces};
+    std::vector<double> part_change(skel.NumJoints());
+    for (int j = 0; j < skel.NumJoints(); ++j)
+      part_change[j] = PartShapeChange(ta, mb.vertices, model->face_part, j);
+    for (int j : untouched) leak[kind] = std::max(leak[kind], part_change[j]);
+    legs[kind] =
+        std::max(part_change[skel.FindJoint("l_thigh")], part_change[skel.FindJoint("l_shin")]);
+    if (kind == 0) {
+      shown.push_back(ta);
+      heat.push_back(std::vector<double>(model->NumFaces(), 0.0));
+    }
+    shown.push_back(TriMesh{mb.vertices, model->template_mesh.faces});
+    std::vector<double> h(model->NumFaces());
+    for (int f = 0; f < model->NumFaces(); ++f) h[f] = part_change[model->face_part[f]] / 0.005;
+    heat.push_back(std::move(h));
+  }
+  PreviewOptions po;
+  po.face_heat = heat;
+  SCAPE_RETURN_IF_ERROR(WriteMeshPreview(a.out + "/controls.png", shown, {}, po));
+  return json{{"control_model_components", model->NumBetas()},
+              {"control_model_subjects", subjects},
+              {"control_requests", requests},
+              {"control_length_error_mm", 1000 * length_err[0]},
+              {"control_girth_error_mm", 1000 * girth_err[0]},
+              {"control_weight_error_kg", weight_err[0]},
+              {"control_iterations", iterations[0]},
+              {"unrestricted_control_length_error_mm", 1000 * length_err[1]},
+              {"unrestricted_control_girth_error_mm", 1000 * girth_err[1]},
+              {"unrestricted_control_weight_error_kg", weight_err[1]},
+              {"unrestricted_control_iterations", iterations[1]},
+              {"control_leak_mm", 1000 * leak[0]},
+              {"unrestricted_control_leak_mm", 1000 * leak[1]},
+              {"control_leg_change_mm", 1000 * legs[0]},
+              {"unrestricted_control_leg_change_mm", 1000 * legs[1]},
+              {"control_seconds", Seconds(t0)}};
 }
 
 int RunBenchRegister(const BenchRegisterArgs& a) {
@@ -313,33 +435,37 @@ int RunBenchRegister(const BenchRegisterArgs& a) {
       RegisterNonrigid(TriMesh{templ.vertices, faces}, *dense_index, speed_markers, options);
   if (!speed.ok()) return Fail(speed.status());
 
-  const json out = {{"benchmark", "register"},
-                    {"quick", a.quick},
-                    {"source_vertices", nv},
-                    {"source_postures", sources.scans.size()},
-                    {"targets", nt},
-                    {"target_vertices", remeshed->NumVertices()},
-                    {"markers", plan.markers},
-                    {"portion", a.portion},
-                    {"pairs_in_joint_fit", cr->used.size()},
-                    {"correspondence_error_mm", 1000 * Mean(e_cons)},
-                    {"correspondence_error_p95_mm", 1000 * Percentile(e_cons, 0.95)},
-                    {"pairwise_correspondence_error_mm", 1000 * Mean(e_pair)},
-                    {"pairwise_correspondence_error_p95_mm", 1000 * Percentile(e_pair, 0.95)},
-                    {"large_posture_correspondence_error_mm", 1000 * Mean(e_cons_large)},
-                    {"large_posture_pairwise_correspondence_error_mm", 1000 * Mean(e_pair_large)},
-                    {"floor_correspondence_error_mm", 1000 * Mean(e_floor_all)},
-                    {"floor_correspondence_error_p95_mm", 1000 * Percentile(e_floor_all, 0.95)},
-                    {"part_floor_correspondence_error_mm", part_errors(e_floor)},
-                    {"part_correspondence_error_mm", part_errors(e_consensus)},
-                    {"part_pairwise_correspondence_error_mm", part_errors(e_pairwise)},
-                    {"pairwise_seconds", cr->pairwise_seconds},
-                    {"joint_fit_seconds", cr->joint_seconds},
-                    {"registration_seconds", speed->seconds},
-                    {"registration_scan_vertices", dense->NumVertices()},
-                    {"registration_threads", a.threads},
-                    {"pairs", pairs},
-                    {"seconds", Seconds(t_start)}};
+  auto controls = BenchControls(a, a.quick ? 24 : 60, a.quick ? 8 : 24);
+  if (!controls.ok()) return Fail(controls.status());
+
+  json out = {{"benchmark", "register"},
+              {"quick", a.quick},
+              {"source_vertices", nv},
+              {"source_postures", sources.scans.size()},
+              {"targets", nt},
+              {"target_vertices", remeshed->NumVertices()},
+              {"markers", plan.markers},
+              {"portion", a.portion},
+              {"pairs_in_joint_fit", cr->used.size()},
+              {"correspondence_error_mm", 1000 * Mean(e_cons)},
+              {"correspondence_error_p95_mm", 1000 * Percentile(e_cons, 0.95)},
+              {"pairwise_correspondence_error_mm", 1000 * Mean(e_pair)},
+              {"pairwise_correspondence_error_p95_mm", 1000 * Percentile(e_pair, 0.95)},
+              {"large_posture_correspondence_error_mm", 1000 * Mean(e_cons_large)},
+              {"large_posture_pairwise_correspondence_error_mm", 1000 * Mean(e_pair_large)},
+              {"floor_correspondence_error_mm", 1000 * Mean(e_floor_all)},
+              {"floor_correspondence_error_p95_mm", 1000 * Percentile(e_floor_all, 0.95)},
+              {"part_floor_correspondence_error_mm", part_errors(e_floor)},
+              {"part_correspondence_error_mm", part_errors(e_consensus)},
+              {"part_pairwise_correspondence_error_mm", part_errors(e_pairwise)},
+              {"pairwise_seconds", cr->pairwise_seconds},
+              {"joint_fit_seconds", cr->joint_seconds},
+              {"registration_seconds", speed->seconds},
+              {"registration_scan_vertices", dense->NumVertices()},
+              {"registration_threads", a.threads},
+              {"pairs", pairs},
+              {"seconds", Seconds(t_start)}};
+  out.update(*controls);
   if (absl::Status s = WriteJsonFile(a.out + "/bench_register.json", out); !s.ok()) return Fail(s);
   std::fprintf(stderr,
                "correspondence (%d targets of %d vertices, %d-vertex source, %zu source scans):\n"
@@ -347,13 +473,24 @@ int RunBenchRegister(const BenchRegisterArgs& a) {
                "  large posture differences: consensus %.2f mm, pairwise %.2f mm\n"
                "  floor (a target's own body registered to it): %.2f mm mean, %.2f mm p95\n"
                "registration of the %d-vertex template to a %d-vertex scan: %.2f s on %d threads\n"
+               "shape controls (%d requests): lengths %.2f mm, girths %.2f mm, weight %.3f kg "
+               "(unrestricted %.2f, %.2f, %.3f); leg +3 cm leaks %.2f mm into head, chest, arms "
+               "(unrestricted %.2f mm)\n"
                "whole benchmark %.1f s\n",
                nt, remeshed->NumVertices(), nv, sources.scans.size(), 1000 * Mean(e_cons),
                1000 * Percentile(e_cons, 0.95), 1000 * Mean(e_pair),
                1000 * Percentile(e_pair, 0.95), 1000 * Mean(e_cons_large),
                1000 * Mean(e_pair_large), 1000 * Mean(e_floor_all),
                1000 * Percentile(e_floor_all, 0.95), nv, dense->NumVertices(), speed->seconds,
-               a.threads, Seconds(t_start));
+               a.threads, (*controls)["control_requests"].get<int>(),
+               (*controls)["control_length_error_mm"].get<double>(),
+               (*controls)["control_girth_error_mm"].get<double>(),
+               (*controls)["control_weight_error_kg"].get<double>(),
+               (*controls)["unrestricted_control_length_error_mm"].get<double>(),
+               (*controls)["unrestricted_control_girth_error_mm"].get<double>(),
+               (*controls)["unrestricted_control_weight_error_kg"].get<double>(),
+               (*controls)["control_leak_mm"].get<double>(),
+               (*controls)["unrestricted_control_leak_mm"].get<double>(), Seconds(t_start));
   std::cout << out.dump(2) << "\n";
   return 0;
 }

@@ -45,6 +45,8 @@ Command AddSynthesizeCommand(CLI::App& app);
 Command AddDatabaseCommand(CLI::App& app);
 // `scape learn` (tools/learn_command.cc).
 Command AddLearnCommand(CLI::App& app);
+// `scape controls` (tools/learn_command.cc).
+Command AddControlsCommand(CLI::App& app);
 // `scape bench learn` on the `bench` subcommand (tools/bench_learn_command.cc).
 Command AddBenchLearnCommand(CLI::App& bench);
 // `scape bench eval` on the `bench` subcommand (tools/bench_eval_command.cc).

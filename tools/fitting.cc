@@ -77,8 +77,11 @@ absl::StatusOr<Fitted> FitCapture(std::shared_ptr<const ScapeModel> model, const
                                   const std::string& format, bool overlays, bool summary,
                                   const json& extra, bool report) {
   SCAPE_ASSIGN_OR_RETURN(auto renderer, MakeRenderer(search.renderer, "--renderer"));
-  SCAPE_ASSIGN_OR_RETURN(auto fitter,
-                         SequenceFitter::Create(model, cap.rig, renderer, search.Options()));
+  SequenceFitOptions options = search.Options();
+  SCAPE_ASSIGN_OR_RETURN(const auto known, search.KnownMeasurements());
+  if (absl::Status s = SetKnownMeasurements(*model, known, &options); !s.ok())
+    return absl::Status(s.code(), absl::StrCat("--known: ", s.message()));
+  SCAPE_ASSIGN_OR_RETURN(auto fitter, SequenceFitter::Create(model, cap.rig, renderer, options));
   if (!(search.fps > 0)) return absl::InvalidArgumentError("--fps must be > 0");
   if (format != "ply" && format != "obj")
     return absl::InvalidArgumentError(

@@ -10,6 +10,7 @@
 #include "core/util/json.h"
 #include "proto/model_io.h"
 #include "tools/command.h"
+#include "tools/learning.h"
 
 namespace scape::tools {
 namespace {
@@ -47,6 +48,7 @@ int RunInfo(const std::string& model_path) {
                     {"units", model->units},
                     {"up", JsonArray(model->up)},
                     {"joints", joints},
+                    {"controls", ControlsJson(*model)},
                     {"metadata", model->metadata}}
                    .dump(2)
             << "\n";

@@ -2,13 +2,16 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
+#include <memory>
 
 #include <spdlog/spdlog.h>
 
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
+#include "core/body/synthesizer.h"
 #include "core/util/status_macros.h"
 #include "proto/model_io.h"
 
@@ -55,8 +58,37 @@ json ReportJson(const LearnReport& r, const std::string& model_path) {
 
 }  // namespace
 
+json ControlsJson(const ScapeModel& model) {
+  const ShapeControlMaps& c = model.controls;
+  if (c.empty()) return nullptr;
+  json out = json::object();
+  const auto& specs = ShapeControlSpecs();
+  for (size_t i = 0; i < c.names.size(); ++i) {
+    const auto spec = std::find_if(specs.begin(), specs.end(),
+                                   [&](const ShapeControlSpec& s) { return c.names[i] == s.name; });
+    out[c.names[i]] = {{"unit", spec == specs.end() ? "" : spec->unit},
+                       {"mean", c.mean[i]},
+                       {"stddev", c.stddev[i]}};
+  }
+  return out;
+}
+
+absl::StatusOr<json> LearnControlsInto(ScapeModel* model, const ShapeControlOptions& options) {
+  const auto t0 = std::chrono::steady_clock::now();
+  model->controls = ShapeControlMaps();
+  SCAPE_ASSIGN_OR_RETURN(const auto synth,
+                         Synthesizer::Create(std::make_shared<const ScapeModel>(*model)));
+  SCAPE_ASSIGN_OR_RETURN(model->controls, LearnShapeControls(*synth, options));
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  spdlog::info("learn: shape controls from {} sampled bodies ({:.1f} s)", options.samples, seconds);
+  return json{{"controls", ControlsJson(*model)},
+              {"control_samples", options.samples},
+              {"control_seconds", seconds}};
+}
+
 absl::StatusOr<json> RunLearn(const DatabaseSource& source, const LearnOptions& options,
-                              const std::string& model_path) {
+                              const std::string& model_path, int control_samples) {
   const auto t0 = std::chrono::steady_clock::now();
   auto db = source.Load();
   if (!db.ok()) return db.status();
@@ -85,8 +117,17 @@ absl::StatusOr<json> RunLearn(const DatabaseSource& source, const LearnOptions& 
   if (!model.ok()) return model.status();
   model->metadata["date"] =
       absl::FormatTime("%Y-%m-%dT%H:%M:%SZ", absl::Now(), absl::UTCTimeZone());
+  json controls = {{"controls", nullptr}};
+  if (control_samples > 0 && !PartControlInputs(model->skeleton).ok()) {
+    controls["controls_skipped"] = PartControlInputs(model->skeleton).status().message();
+  } else if (control_samples > 0) {
+    ShapeControlOptions co;
+    co.samples = control_samples;
+    SCAPE_ASSIGN_OR_RETURN(controls, LearnControlsInto(&*model, co));
+  }
   SCAPE_RETURN_IF_ERROR(SaveModel(*model, model_path));
   json out = ReportJson(report, model_path);
+  out.update(controls);
   out["database"] = db->name;
   out["database_seconds"] = load_seconds;
   out["vertices"] = model->NumVertices();

@@ -40,6 +40,7 @@ int Main(int argc, char** argv) {
   commands.push_back(AddSynthesizeCommand(app));
   commands.push_back(AddDatabaseCommand(app));
   commands.push_back(AddLearnCommand(app));
+  commands.push_back(AddControlsCommand(app));
   CLI::App* bench = app.add_subcommand("bench", "benchmarks that print figures and write JSON");
   bench->require_subcommand(1);
   commands.push_back(AddBenchLearnCommand(*bench));

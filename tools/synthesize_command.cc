@@ -1,6 +1,8 @@
-// `scape synthesize --model M.scape [--betas ...] [--body-pose ...] [--global-orient x,y,z]
-// [--transl x,y,z] [--random-pose SEED] [--float] [--out mesh.ply]`: synthesizes one body, writes
-// its mesh and prints its pose, bounding box, joints and timings as JSON.
+// `scape synthesize --model M.scape [--betas ... | --measure name=value,... [--unrestricted]]
+// [--body-pose ...] [--global-orient x,y,z] [--transl x,y,z] [--random-pose SEED] [--float]
+// [--out mesh.ply]`: synthesizes one body, its shape from PCA coefficients or from measurements
+// through the model's intuitive shape controls, writes its mesh and prints its pose, bounding box,
+// joints, timings and, for measurements, each control's requested and measured value as JSON.
 #include <chrono>
 #include <iostream>
 #include <memory>
@@ -10,8 +12,10 @@
 
 #include <nlohmann/json.hpp>
 
+#include "absl/strings/str_cat.h"
 #include "core/body/synthesizer.h"
 #include "core/geometry/mesh_io.h"
+#include "core/measure/shape_controls.h"
 #include "core/util/json.h"
 #include "proto/model_io.h"
 #include "tools/command.h"
@@ -24,6 +28,8 @@ using nlohmann::json;
 struct SynthesizeArgs {
   std::string model, out;
   std::vector<double> betas, body_pose, global_orient, transl;
+  std::string measure;
+  bool unrestricted = false;
   int random_pose_seed = -1;
   bool use_float = false;
 };
@@ -62,6 +68,33 @@ int RunSynthesize(const SynthesizeArgs& a) {
     params.body_pose = Eigen::Map<const Eigen::VectorXd>(a.body_pose.data(), a.body_pose.size());
   params.betas =
       Eigen::Map<const Eigen::VectorXd>(a.betas.data(), static_cast<Eigen::Index>(a.betas.size()));
+  json controls = nullptr;
+  int control_iterations = 0;
+  if (!a.measure.empty()) {
+    if (!a.betas.empty())
+      return Fail(absl::InvalidArgumentError("give --betas or --measure, not both"));
+    auto values = ParseControlValues(a.measure);
+    if (!values.ok()) return Fail(values.status());
+    ControlRequest request;
+    request.values = *values;
+    if (a.unrestricted) request.kind = ControlMapKind::kUnrestricted;
+    auto shaped = ShapeFromControls(**synthesizer, request);
+    if (!shaped.ok())
+      return Fail(absl::Status(shaped.status().code(),
+                               absl::StrCat(a.model, ": ", shaped.status().message())));
+    params.betas = shaped->shape.betas;
+    params.part_betas = shaped->shape.part_betas;
+    control_iterations = shaped->iterations;
+    controls = json::object();
+    const std::vector<std::string>& names = model->controls.names;
+    for (size_t c = 0; c < names.size(); ++c) {
+      controls[names[c]] = {{"requested", shaped->requested[c]},
+                            {"measured", shaped->measured[c]},
+                            {"given", static_cast<bool>(shaped->given[c])}};
+    }
+  } else if (a.unrestricted) {
+    return Fail(absl::InvalidArgumentError("--unrestricted needs --measure"));
+  }
   if (!a.global_orient.empty() && a.global_orient.size() != 3) {
     return Fail(absl::InvalidArgumentError("--global-orient needs 3 values"));
   }
@@ -79,17 +112,21 @@ int RunSynthesize(const SynthesizeArgs& a) {
   }
   const Eigen::Vector3d lo = body.vertices.colwise().minCoeff(),
                         hi = body.vertices.colwise().maxCoeff();
-  std::cout << json{{"vertices", body.vertices.rows()},
-                    {"faces", model->NumFaces()},
-                    {"body_pose", JsonArray(params.body_pose)},
-                    {"bbox_min", JsonArray(lo)},
-                    {"bbox_max", JsonArray(hi)},
-                    {"joints", JointsJson(model->skeleton, body.joints)},
-                    {"factor_seconds", std::chrono::duration<double>(t1 - t0).count()},
-                    {"synthesis_seconds", std::chrono::duration<double>(t2 - t1).count()},
-                    {"mesh", a.out}}
-                   .dump(2)
-            << "\n";
+  json out{{"vertices", body.vertices.rows()},
+           {"faces", model->NumFaces()},
+           {"body_pose", JsonArray(params.body_pose)},
+           {"bbox_min", JsonArray(lo)},
+           {"bbox_max", JsonArray(hi)},
+           {"joints", JointsJson(model->skeleton, body.joints)},
+           {"factor_seconds", std::chrono::duration<double>(t1 - t0).count()},
+           {"synthesis_seconds", std::chrono::duration<double>(t2 - t1).count()},
+           {"mesh", a.out}};
+  if (!controls.is_null()) {
+    out["controls"] = controls;
+    out["control_map"] = a.unrestricted ? "unrestricted" : "part_restricted";
+    out["control_iterations"] = control_iterations;
+  }
+  std::cout << out.dump(2) << "\n";
   return 0;
 }
 
@@ -107,6 +144,12 @@ Command AddSynthesizeCommand(CLI::App& app) {
       ->add_option("--body-pose", a->body_pose,
                    "joint angles, radians, in the skeleton's DOF order")
       ->delimiter(',');
+  synth->add_option("--measure", a->measure,
+                    "the body's measurements, name=value,… (height, weight in kg, arm_length, "
+                    "leg_length, shoulder_width, chest_girth, waist_girth, hip_girth in metres; "
+                    "the others the most likely for them)");
+  synth->add_flag("--unrestricted", a->unrestricted,
+                  "with --measure: every control shapes every part (Eq. 11) instead of its own");
   synth->add_option("--global-orient", a->global_orient, "root rotation, axis-angle, radians")
       ->delimiter(',');
   synth->add_option("--transl", a->transl, "root translation, metres")->delimiter(',');

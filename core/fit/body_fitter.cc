@@ -279,7 +279,8 @@ class BodySearch {
         budget_(TimeBudget(options, control)),
         skel_(evaluator.synthesizer().model().skeleton),
         layout_{skel_.NumPoseDofs(),
-                std::min(options.betas, evaluator.synthesizer().model().NumBetas())},
+                std::min(options.betas, evaluator.synthesizer().model().NumBetas()),
+                options.shape_constraint},
         partition_(skel_, anatomy, layout_, options.fix_betas),
         next_seed_(options.search.seed) {
     const int nb = layout_.num_betas;
@@ -701,10 +702,22 @@ absl::Status CheckSizes(const BodyFitOptions& options, const ParameterLayout& la
     return absl::InvalidArgumentError(absl::StrCat("BodyFitOptions.motion_prior_mean has ",
                                                    options.motion_prior_mean.size(),
                                                    " entries, the skeleton has ", nd, " DOFs"));
-  return absl::OkStatus();
+  return CheckShapeConstraint(options.shape_constraint, nb);
 }
 
 }  // namespace
+
+absl::Status CheckShapeConstraint(const ShapeConstraint& c, int num_betas) {
+  if (c.empty()) return absl::OkStatus();
+  if (c.offset.size() != num_betas || c.projector.rows() != num_betas ||
+      c.projector.cols() != num_betas)
+    return absl::InvalidArgumentError(absl::StrCat("BodyFitOptions.shape_constraint is over ",
+                                                   c.offset.size(), " betas, the fit searches ",
+                                                   num_betas));
+  if (!c.offset.allFinite() || !c.projector.allFinite())
+    return absl::InvalidArgumentError("BodyFitOptions.shape_constraint is not finite");
+  return absl::OkStatus();
+}
 
 double TimeBudget(const BodyFitOptions& options, const FitControl& control) {
   const double own = options.search.time_budget_s;
@@ -733,7 +746,8 @@ absl::StatusOr<BodyFitResult> FitBody(const HypothesisEvaluator& evaluator,
   const ScapeModel& model = evaluator.synthesizer().model();
   SCAPE_RETURN_IF_ERROR(CheckSizes(
       options,
-      ParameterLayout{model.skeleton.NumPoseDofs(), std::min(options.betas, model.NumBetas())}));
+      ParameterLayout{model.skeleton.NumPoseDofs(), std::min(options.betas, model.NumBetas()),
+                      options.shape_constraint}));
   SCAPE_RETURN_IF_ERROR(CheckAnatomy(anatomy, model.skeleton));
 
   BodySearch search(evaluator, anatomy, options, control, team, t0);
@@ -771,6 +785,8 @@ absl::StatusOr<SharedShapeResult> FitSharedShape(
   std::optional<ForkJoinTeam> own_team;
   SCAPE_ASSIGN_OR_RETURN(ForkJoinTeam* const team,
                          TeamFor(control.team, options.search.threads, &own_team, "shared shape"));
+  SCAPE_RETURN_IF_ERROR(CheckShapeConstraint(options.shape_constraint, nb));
+  const ShapeConstraint& known = options.shape_constraint;
   const Eigen::VectorXd beta_mean = options.beta_prior_mean.size() == 0
                                         ? Eigen::VectorXd::Zero(nb)
                                         : Eigen::VectorXd(options.beta_prior_mean.head(nb));
@@ -787,7 +803,7 @@ absl::StatusOr<SharedShapeResult> FitSharedShape(
     double total = 0;
     for (int f = 0; f < frames; ++f) {
       BodyParams p = (*bodies)[f];
-      p.betas = betas;
+      p.betas = known.Apply(betas);
       auto c = evaluators[f]->Evaluate(p, {0, false});
       if (!c.ok()) {
         failed = true;
@@ -803,6 +819,7 @@ absl::StatusOr<SharedShapeResult> FitSharedShape(
   for (const BodyParams& b : *bodies) candidates[0] += b.betas.head(nb) / frames;
   if (frames > 1)
     for (const BodyParams& b : *bodies) candidates.push_back(b.betas.head(nb));
+  for (Eigen::VectorXd& c : candidates) c = known.Apply(c);
   Eigen::VectorXd betas;
   double best = std::numeric_limits<double>::infinity();
   for (const Eigen::VectorXd& c : candidates) {
@@ -838,7 +855,7 @@ absl::StatusOr<SharedShapeResult> FitSharedShape(
     if (failed) return absl::InternalError("shared shape: an evaluation failed");
     out.evaluations += rr.evaluations * frames;
     out.stopped = rr.stopped;
-    betas = rr.x;
+    betas = known.Apply(rr.x);
     for (BodyParams& b : *bodies) b.betas = betas;
     // (2) Each frame's pose, the shape held.
     for (int f = 0; f < frames && !out.stopped; ++f) {

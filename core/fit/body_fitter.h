@@ -92,6 +92,10 @@ struct BodyFitOptions {
   // units of σ, > 0.
   Eigen::VectorXd beta_prior_mean;
   double beta_prior_stddev = 1.0;
+  // Measurements known in advance (an actor's height): the searched betas stay in this affine
+  // subspace of the first min(betas, K) (KnownMeasurementConstraint, core/measure/
+  // shape_controls.h), of that size; empty: free.
+  ShapeConstraint shape_constraint;
   // A tracked frame's dynamics p(θ_t | θ_t−1): the joint angles also ~ N(motion_prior_mean
   // (#DOF radians), motion_prior_stddev² (radians, > 0)), weighed by prior_weight like the rest of
   // the prior (empty: none).
@@ -145,6 +149,9 @@ struct BodyFitResult {
 // centroid; `masks` are full-resolution, one per camera (empty = dropped).
 absl::StatusOr<Eigen::Vector3d> SilhouetteCentre(const CameraRig& rig,
                                                  const std::vector<cv::Mat>& masks);
+
+// InvalidArgument unless `c` is empty or a finite subspace of num_betas betas.
+absl::Status CheckShapeConstraint(const ShapeConstraint& c, int num_betas);
 
 // The seconds a fit may run: the tighter of options.search.time_budget_s and
 // control.time_budget_s (0: no budget).

@@ -48,7 +48,7 @@ absl::StatusOr<MeshRegistrationResult> RegisterToMesh(
                                                    start.body_pose.size(),
                                                    " joint angles, the skeleton ", nd));
   const int nb = std::min<int>(options.betas, model.NumBetas());
-  const ParameterLayout layout{nd, nb};
+  const ParameterLayout layout{nd, nb, {}};
   const int d = layout.Size();
 
   Eigen::VectorXd lower, upper;

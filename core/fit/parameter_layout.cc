@@ -20,7 +20,7 @@ BodyParams ParameterLayout::FromVector(const Eigen::VectorXd& x) const {
   p.transl = x.segment<3>(0);
   p.global_orient = x.segment<3>(3);
   p.body_pose = x.segment(6, num_dofs);
-  p.betas = x.segment(6 + num_dofs, num_betas);
+  p.betas = shape.Apply(x.segment(6 + num_dofs, num_betas));
   return p;
 }
 

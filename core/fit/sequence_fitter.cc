@@ -10,8 +10,9 @@
 #include "core/body/human_skeleton.h"
 #include "core/body/rotation.h"
 #include "core/measure/measurements.h"
-#include "core/util/status_macros.h"
+#include "core/measure/shape_controls.h"
 #include "core/util/log.h"
+#include "core/util/status_macros.h"
 
 namespace scape {
 
@@ -528,6 +529,24 @@ absl::StatusOr<std::vector<cv::Mat>> SequenceFitter::RenderSilhouettes(
   std::vector<cv::Mat> masks;
   SCAPE_RETURN_IF_ERROR(renderer_->Render(mesh.vertices, mesh.faces, rig_.cameras, &masks));
   return masks;
+}
+
+absl::Status SetKnownMeasurements(const ScapeModel& model,
+                                  const std::map<std::string, double>& known,
+                                  SequenceFitOptions* options) {
+  const int nb = std::min(options->cold.betas, model.NumBetas());
+  if (known.empty()) {
+    options->cold.shape_constraint = options->track.shape_constraint = ShapeConstraint();
+    return absl::OkStatus();
+  }
+  if (std::min(options->track.betas, model.NumBetas()) != nb)
+    return absl::InvalidArgumentError(
+        "known measurements: the cold and the tracked fits must search as many betas");
+  if (nb == 0) return absl::InvalidArgumentError("known measurements: the fit searches no betas");
+  SCAPE_ASSIGN_OR_RETURN(const ShapeConstraint c,
+                         KnownMeasurementConstraint(model.controls, known, nb));
+  options->cold.shape_constraint = options->track.shape_constraint = c;
+  return absl::OkStatus();
 }
 
 }  // namespace scape

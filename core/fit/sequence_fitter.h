@@ -15,6 +15,7 @@
 
 #include <atomic>
 #include <functional>
+#include <map>
 #include <memory>
 #include <numbers>
 #include <optional>
@@ -280,5 +281,14 @@ class SequenceFitter {
 // of its turn, in world axes), the angles kept inside their limits; the betas are previous's.
 BodyParams PredictMotion(const Skeleton& skeleton, const BodyParams& before,
                          const BodyParams& previous, double fraction);
+
+// Measurements of the person known in advance (by control name, core/measure/shape_controls.h:
+// height in metres, weight in kg, …) kept by every frame's fit: the cold and the tracked fits'
+// shape_constraint over min(cold.betas, K) betas, which the tracked fit must search alike. An empty
+// map clears them. InvalidArgument names an unknown control or a bad value; FailedPrecondition when
+// the model has no controls.
+absl::Status SetKnownMeasurements(const ScapeModel& model,
+                                  const std::map<std::string, double>& known,
+                                  SequenceFitOptions* options);
 
 }  // namespace scape

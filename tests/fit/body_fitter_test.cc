@@ -12,7 +12,7 @@ namespace scape {
 namespace {
 
 TEST(BodyFitter, ParameterLayoutRoundTrips) {
-  const ParameterLayout layout{5, 2};
+  const ParameterLayout layout{5, 2, {}};
   BodyParams p;
   p.transl = Eigen::Vector3d(1, 2, 3);
   p.global_orient = Eigen::Vector3d(0.1, 0.2, 0.3);
@@ -31,7 +31,7 @@ TEST(BodyFitter, ParameterLayoutBoundsAreTheJointLimitsAndThreeSigmaBetas) {
   o.parts = 3;
   o.betas = 2;
   const ScapeModel m = MakeTubeModel(o).value();
-  const ParameterLayout layout{m.skeleton.NumPoseDofs(), 2};
+  const ParameterLayout layout{m.skeleton.NumPoseDofs(), 2, {}};
   Eigen::VectorXd lower, upper;
   layout.Bounds(m.skeleton, &lower, &upper);
   ASSERT_EQ(lower.size(), layout.Size());
@@ -192,6 +192,43 @@ TEST_F(BodyFitterTest, ARefinementGivesUpAfterAStepSizeThatLeavesItAboveItsThres
 
   o.refine_give_up_above = std::numeric_limits<double>::quiet_NaN();
   EXPECT_FALSE(FitBody(*evaluator_, anatomy_, o, &start, Eigen::Vector3d::Zero()).ok());
+}
+
+// Known measurements as a subspace of the betas (here β0 + β1 = 0.5): every answer of the fit and
+// of the shared shape lies in it; a subspace of the wrong size is named.
+TEST_F(BodyFitterTest, AShapeConstraintHoldsTheBetasInItsSubspace) {
+  const Eigen::RowVector3d a(1, 1, 0);
+  ShapeConstraint c;
+  c.projector = Eigen::Matrix3d::Identity() - a.transpose() * a / 2;
+  c.offset = a.transpose() * 0.25;
+  const ParameterLayout layout{model_->skeleton.NumPoseDofs(), 3, c};
+  BodyParams p = truth_;
+  p.betas = Eigen::Vector3d(2, 0, -1);
+  EXPECT_NEAR(layout.FromVector(layout.ToVector(p)).betas.head(2).sum(), 0.5, 1e-12);
+  EXPECT_EQ(layout.FromVector(layout.ToVector(p)).betas[2], -1);
+
+  BodyParams start = truth_;
+  start.transl.x() += 0.02;
+  BodyFitOptions o;
+  o.refine_only = true;
+  o.betas = 3;
+  o.search.threads = 2;
+  o.shape_constraint = c;
+  auto fit = FitBody(*evaluator_, anatomy_, o, &start, Eigen::Vector3d::Zero());
+  ASSERT_TRUE(fit.ok()) << fit.status();
+  EXPECT_NEAR(fit->params.betas.head(2).sum(), 0.5, 1e-9) << fit->params.betas;
+  std::vector<BodyParams> bodies = {truth_};
+  auto shared = FitSharedShape({evaluator_.get()}, o, 1, &bodies);
+  ASSERT_TRUE(shared.ok()) << shared.status();
+  EXPECT_NEAR(shared->betas.head(2).sum(), 0.5, 1e-9) << shared->betas;
+  EXPECT_EQ(bodies[0].betas, shared->betas);
+
+  o.betas = 2;
+  auto wrong = FitBody(*evaluator_, anatomy_, o, &start, Eigen::Vector3d::Zero());
+  ASSERT_FALSE(wrong.ok());
+  EXPECT_NE(wrong.status().message().find("shape_constraint is over 3 betas, the fit searches 2"),
+            std::string::npos)
+      << wrong.status();
 }
 
 TEST_F(BodyFitterTest, StopsWhenCancelled) {

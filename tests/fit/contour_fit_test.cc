@@ -15,7 +15,7 @@ class ContourFitTest : public ::testing::Test {
   void SetUp() override {
     testing::MakeTubeScene(50, 32, 3, 3, 800, testing::BentTubeTruth, &scene_);
     ASSERT_TRUE(scene_.evaluator->SetObservations(scene_.masks).ok());
-    layout_ = ParameterLayout{scene_.model->skeleton.NumPoseDofs(), 3};
+    layout_ = ParameterLayout{scene_.model->skeleton.NumPoseDofs(), 3, {}};
     layout_.Bounds(scene_.model->skeleton, &lower_, &upper_);
     for (int i = 0; i < layout_.Size(); ++i) all_.push_back(i);
     prior_.hessian = Eigen::VectorXd::Zero(layout_.Size());

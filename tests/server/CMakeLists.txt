@@ -2,7 +2,7 @@
 # in-process (server_test, bad_input_test) and the scaped binary as a subprocess (scaped_process,
 # the scape_client_cli script).
 scape_test(NAME server_test LABEL integration SRCS server_test.cc bad_input_test.cc
-  LINK scape_server scape_capture scape_databases PkgConfig::HTTPLIB)
+  LINK scape_server scape_capture scape_databases scape_learn PkgConfig::HTTPLIB)
 scape_test(NAME scaped_process_test LABEL integration SRCS scaped_process_test.cc
   LINK scape_server scape_client scape_databases)
 target_compile_definitions(scaped_process_test PRIVATE SCAPED_PATH="$<TARGET_FILE:scaped>")

@@ -17,7 +17,10 @@
 
 #include "core/geometry/mesh_ops.h"
 
+#include "core/databases/procedural_body.h"
 #include "core/fit/sequence_fitter.h"
+#include "core/learn/scape_learner.h"
+#include "core/measure/shape_controls.h"
 #include "tests/server/daemon_fixture.h"
 
 // Last: <resolv.h>, which httplib includes, defines `_res`, a name Eigen's headers use.
@@ -873,6 +876,127 @@ TEST_F(AuthTest, MutualTlsRejectsClientsWithoutACertificate) {
   EXPECT_FALSE(stub_->GetModelInfo(&context, {}, &info).ok());
   std::error_code ec;
   std::filesystem::remove_all(d, ec);
+}
+
+// A daemon on a small procedural body model with intuitive shape controls: ModelInfo lists them,
+// Render shapes its body from measurements, a fit keeps the measurements it is told; bad names are
+// named, and a model without controls says so.
+TEST(ShapeControlsServiceTest, ControlsThroughTheService) {
+  ProceduralBodyOptions po;
+  po.target_vertices = 3000;
+  po.cell_size = 0.012;
+  po.pose_count = 12;
+  po.shape_subjects = 30;
+  auto db = MakeProceduralDatabase(po);
+  ASSERT_TRUE(db.ok()) << db.status();
+  LearnOptions lo;
+  lo.components = 6;
+  auto learned = LearnScapeModel(*db, lo);
+  ASSERT_TRUE(learned.ok()) << learned.status();
+  auto model = std::make_shared<ScapeModel>(std::move(*learned));
+  {
+    auto synth = Synthesizer::Create(model);
+    ASSERT_TRUE(synth.ok());
+    ShapeControlOptions co;
+    co.samples = 96;
+    auto controls = LearnShapeControls(**synth, co);
+    ASSERT_TRUE(controls.ok()) << controls.status();
+    model->controls = std::move(*controls);
+  }
+  auto daemon = server::Daemon::Start(TestConfig(), model);
+  ASSERT_TRUE(daemon.ok()) << daemon.status();
+  auto stub = Stub((*daemon)->port());
+
+  v1::ModelInfo info;
+  {
+    grpc::ClientContext context;
+    ASSERT_TRUE(stub->GetModelInfo(&context, {}, &info).ok());
+  }
+  ASSERT_EQ(info.controls_size(), 8);
+  EXPECT_EQ(info.controls(0).name(), "height");
+  EXPECT_EQ(info.controls(1).unit(), "kg");
+  const double height = info.controls(0).mean() + info.controls(0).stddev();
+
+  const CameraRig rig = MakeRingRig(4, 3.0, 1.0, Eigen::Vector3d(0, 0, 0.9), 80, 120, 50.0);
+  v1::FitOptions options = FastOptions();
+  options.set_betas(4);
+  const std::string session = CreateSession(*stub, rig, options);
+  v1::RenderRequest render;
+  render.set_session_id(session);
+  for (int i = 0; i < model->skeleton.NumPoseDofs(); ++i) render.mutable_body()->add_body_pose(0);
+  (*render.mutable_measurements())["height"] = height;
+  render.set_return_vertices(true);
+  v1::RenderResponse rendered;
+  {
+    grpc::ClientContext context;
+    const grpc::Status s = stub->Render(&context, render, &rendered);
+    ASSERT_TRUE(s.ok()) << s.error_message();
+  }
+  EXPECT_NEAR(rendered.measured().at("height"), height, 0.005);
+  ASSERT_EQ(rendered.vertices_size(), 3 * model->NumVertices());
+  double low = 1e9, high = -1e9;
+  for (int v = 0; v < model->NumVertices(); ++v) {
+    low = std::min(low, rendered.vertices(3 * v + 2));
+    high = std::max(high, rendered.vertices(3 * v + 2));
+  }
+  EXPECT_GT(high - low, height - 0.1);  // the rest pose stands about as tall as the T-pose measures
+  EXPECT_EQ(rendered.views_size(), 4);
+  {
+    (*render.mutable_measurements())["shoe_size"] = 44;
+    grpc::ClientContext context;
+    const grpc::Status s = stub->Render(&context, render, &rendered);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_THAT(s.error_message(),
+                HasSubstr("measurements: shape controls: 'shoe_size' is not a control"));
+  }
+
+  // A fit told the height keeps it, whatever the silhouettes of another body say.
+  BodyParams truth;
+  truth.body_pose = Eigen::VectorXd::Zero(model->skeleton.NumPoseDofs());
+  truth.betas = Eigen::VectorXd::Zero(model->NumBetas());
+  truth.betas[0] = -1.0;
+  std::vector<cv::Mat> masks = RenderMasks(*model, rig, truth);
+  v1::FitRequest fit;
+  RigToProto(rig, fit.mutable_rig());
+  *fit.mutable_options() = options;
+  (*fit.mutable_options()->mutable_known_measurements())["height"] = height;
+  v1::Frame* frame = fit.add_frames();
+  for (int c = 0; c < rig.NumCameras(); ++c)
+    (*frame->mutable_views())[rig.cameras[c].name] = Png(masks[c]);
+  v1::FitResponse fitted;
+  {
+    grpc::ClientContext context;
+    const grpc::Status s = stub->Fit(&context, fit, &fitted);
+    ASSERT_TRUE(s.ok()) << s.error_message();
+  }
+  ASSERT_EQ(fitted.results_size(), 1);
+  double fitted_height = 0;
+  for (const auto& m : fitted.results(0).measurements())
+    if (m.name() == "height") fitted_height = m.value();
+  EXPECT_NEAR(fitted_height, height, 0.01);
+  // A bad name is refused when the session is made.
+  (*options.mutable_known_measurements())["wingspan"] = 1.8;
+  {
+    grpc::ClientContext context;
+    v1::Session s;
+    const grpc::Status st = stub->CreateSession(&context, SessionRequest(rig, options), &s);
+    EXPECT_EQ(st.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_THAT(st.error_message(),
+                HasSubstr("options.known_measurements: shape controls: 'wingspan'"));
+  }
+  daemon->reset();
+
+  // The tube model has no controls.
+  auto tube = StartServer(TestConfig());
+  ASSERT_NE(tube, nullptr);
+  auto tube_stub = Stub(tube->port());
+  const CameraRig small = SmallRing();
+  v1::FitOptions known = FastOptions();
+  (*known.mutable_known_measurements())["height"] = 1.8;
+  grpc::ClientContext context;
+  v1::Session s;
+  const grpc::Status st = tube_stub->CreateSession(&context, SessionRequest(small, known), &s);
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::FAILED_PRECONDITION) << st.error_message();
 }
 
 }  // namespace

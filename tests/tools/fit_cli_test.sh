@@ -59,6 +59,23 @@ cmp -s "$dir/fit/meshes/000001.obj" "$dir/again/meshes/000001.obj" \
   || { echo "the same fit twice wrote different meshes"; exit 1; }
 cmp -s "$dir/fit/motion.bvh" "$dir/again/motion.bvh" || { echo "different BVHs"; exit 1; }
 
+# A height known in advance (the model's mean + 1 sd, not the subject's): every frame's shape keeps
+# it; an unknown control is refused.
+known=$("$scape" info --model "$dir/m.scape" | python3 -c 'import json,sys; c=json.load(sys.stdin)["controls"]["height"]; print(round(c["mean"] + c["stddev"], 3))')
+"$scape" --log-level warn fit --model "$dir/m.scape" --capture "$dir/cap" --out "$dir/known" \
+  "${search[@]}" --cold-restarts 1 --known "height=$known" > /dev/null
+python3 - "$dir/known/frames.jsonl" "$known" <<'PY'
+import json, sys
+for line in open(sys.argv[1]):
+    h = json.loads(line)["measurements"]["height"]
+    assert abs(h - float(sys.argv[2])) < 0.01, (h, sys.argv[2])
+PY
+if "$scape" fit --model "$dir/m.scape" --capture "$dir/cap" --out "$dir/bad" --known shoe=44 \
+    2> "$dir/known_err.txt"; then
+  echo "expected failure for an unknown control"; exit 1
+fi
+grep -q "known: shape controls: 'shoe' is not a control" "$dir/known_err.txt"
+
 # The cold frame alone (frame 0), fitted with more or less of the search: each part of it costs
 # evaluations, and without kinematic jumps or with fewer headings the frame costs fewer.
 mkdir -p "$dir/cap0/frames"

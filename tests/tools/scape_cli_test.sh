@@ -43,6 +43,44 @@ assert knee["axis"] == [1.0, 0.0, 0.0] and knee["min_deg"] < knee["max_deg"] <= 
 assert all(abs(sum(a * a for a in d["axis"]) - 1) < 1e-9 for d in dofs), dofs
 PY
 "$scape" synthesize --model "$dir/learned.scape" --betas 1 --out "$dir/learned.ply" > /dev/null
+# Intuitive shape controls, learned with the model: a body asked for by its height and weight
+# measures so; bad requests are named.
+python3 - "$dir/learned_info.json" <<'PY'
+import json, sys
+c = json.load(open(sys.argv[1]))["controls"]
+assert set(c) == {"height", "weight", "arm_length", "leg_length", "shoulder_width", "chest_girth",
+                  "waist_girth", "hip_girth"}, c
+assert c["weight"]["unit"] == "kg" and 1.4 < c["height"]["mean"] < 2.0, c
+PY
+height=$(python3 -c 'import json,sys; c=json.load(open(sys.argv[1]))["controls"]; print(round(c["height"]["mean"] + 1.5 * c["height"]["stddev"], 3))' "$dir/learned_info.json")
+"$scape" synthesize --model "$dir/learned.scape" --measure "height=$height" --out "$dir/tall.ply" \
+  > "$dir/tall.json"
+python3 - "$dir/tall.json" "$height" <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1]))
+h = d["controls"]["height"]
+assert h["given"] and abs(h["measured"] - float(sys.argv[2])) < 0.005, h
+assert not d["controls"]["weight"]["given"] and d["control_map"] == "part_restricted", d
+PY
+if "$scape" synthesize --model "$dir/learned.scape" --measure shoe=44 2> "$dir/err5.txt"; then
+  echo "expected failure"; exit 1
+fi
+grep -q "'shoe' is not a control" "$dir/err5.txt"
+if "$scape" synthesize --model "$dir/learned.scape" --measure height=3.2 2> "$dir/err6.txt"; then
+  echo "expected failure"; exit 1
+fi
+grep -q "height = 3.2 m is outside what the model can make" "$dir/err6.txt"
+if "$scape" synthesize --model "$dir/m.scape" --measure height=1.8 2> "$dir/err7.txt"; then
+  echo "expected failure"; exit 1
+fi
+grep -q "the model has none" "$dir/err7.txt"
+if "$scape" controls --model "$dir/m.scape" --out "$dir/mc.scape" 2> "$dir/err8.txt"; then
+  echo "expected failure"; exit 1
+fi
+grep -q "m.scape: shape controls: part .* is not one of the human skeleton's" "$dir/err8.txt"
+"$scape" controls --model "$dir/learned.scape" --out "$dir/relearned.scape" --samples 64 > "$dir/controls.json"
+grep -q '"control_samples": 64' "$dir/controls.json"
+test -s "$dir/relearned.scape"
 "$scape" preview --mesh "$dir/learned.ply" --parts "$dir/learned.scape" --out "$dir/p.png" > /dev/null
 head -c 4 "$dir/p.png" | grep -q PNG
 "$scape" bench eval --model "$dir/learned.scape" --seconds 0.2 --threads 1 --out "$dir/eval.json" \
