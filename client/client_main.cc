@@ -15,7 +15,8 @@
 //   job submit (same inputs and options) [--meshes --bvh --overlays]   prints the job (JSON)
 //   job watch ID [--out DIR ... --capture DIR]   progress until it ends; results → DIR
 //   job get ID [--results] [--out DIR ...] | job cancel ID | job list [--state S] [--limit N]
-//   render --rig rig.json|--intri --extri [--body body.json] --out DIR   silhouettes of a body
+//   render --rig rig.json|--intri --extri [--body body.json] [--measure name=value,...] --out DIR
+//                                                                      silhouettes of a body
 // The summary (JSON) goes to stdout, progress and errors (`scape-client: error: ...`) to stderr.
 // Exit codes: see ExitCode in client/scape_client.h (0 ok, 2 bad input, 3 not found, 4 no daemon
 // reachable or deadline, 5 unauthenticated, 6 at capacity, 7 failed precondition, 8 cancelled, 1
@@ -27,6 +28,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <map>
 #include <memory>
 #include <string>
 
@@ -40,6 +42,7 @@
 #include "client/client_io.h"
 #include "client/fit_flags.h"
 #include "client/scape_client.h"
+#include "core/measure/shape_controls.h"
 #include "core/util/file_io.h"
 #include "proto/service_convert.h"
 
@@ -435,7 +438,7 @@ absl::StatusOr<v1::JobState> ParseState(const std::string& s) {
 }
 
 int RunRender(ScapeClient& client, const InputFlags& in, const std::string& body_file,
-              const std::string& out) {
+              const std::string& measure, const std::string& out) {
   auto rig = ReadRig(in.input.rig, in.input.intri, in.input.extri);
   if (!rig.ok()) return Fail(Local(rig.status()));
   v1::BodyParams body;
@@ -446,7 +449,15 @@ int RunRender(ScapeClient& client, const InputFlags& in, const std::string& body
   }
   v1::Rig r;
   RigToProto(*rig, &r);
-  auto response = client.Render(r, body);
+  std::map<std::string, double> measurements;
+  if (!measure.empty()) {
+    auto parsed = ParseControlValues(measure);
+    if (!parsed.ok())
+      return Fail(Local(
+          absl::InvalidArgumentError(absl::StrCat("--measure: ", parsed.status().message()))));
+    measurements = std::move(*parsed);
+  }
+  auto response = client.Render(r, body, measurements);
   if (!response.ok()) return Fail(response.status());
   std::error_code ec;
   fs::create_directories(out, ec);
@@ -457,7 +468,12 @@ int RunRender(ScapeClient& client, const InputFlags& in, const std::string& body
     views.push_back(
         {{"camera", v.camera()}, {"file", path}, {"foreground_pixels", v.foreground_pixels()}});
   }
-  std::cout << json({{"views", views}}).dump(2) << "\n";
+  json printed = {{"views", views}};
+  if (response->measured_size() > 0) {
+    printed["measured"] = json::object();
+    for (const auto& [name, value] : response->measured()) printed["measured"][name] = value;
+  }
+  std::cout << printed.dump(2) << "\n";
   return 0;
 }
 
@@ -579,6 +595,10 @@ int Main(int argc, char** argv) {
   render->add_option("--intri", render_in.input.intri, "OpenCV intri.yml (with --extri)");
   render->add_option("--extri", render_in.input.extri, "OpenCV extri.yml");
   render->add_option("--body", body_file, "body JSON (betas, body_pose, global_orient, transl)");
+  std::string render_measure;
+  render->add_option("--measure", render_measure,
+                     "the body's shape from measurements, name=value,... (the model's controls: "
+                     "scape-client info)");
   render->add_option("--out", render_out, "folder for <camera>.png")->required();
 
   try {
@@ -646,7 +666,7 @@ int Main(int argc, char** argv) {
     std::cout << out.dump(2) << "\n";
     return 0;
   }
-  if (*render) return RunRender(c, render_in, body_file, render_out);
+  if (*render) return RunRender(c, render_in, body_file, render_measure, render_out);
   return 2;
 }
 

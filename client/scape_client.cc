@@ -669,8 +669,9 @@ absl::Status ScapeClient::CreateSessionOnNext(const v1::CreateSessionRequest& cr
                      UnaryCall(&v1::ScapeFitter::Stub::CreateSession, create, session), index);
 }
 
-absl::StatusOr<v1::RenderResponse> ScapeClient::Render(const v1::Rig& rig,
-                                                       const v1::BodyParams& body) {
+absl::StatusOr<v1::RenderResponse> ScapeClient::Render(
+    const v1::Rig& rig, const v1::BodyParams& body,
+    const std::map<std::string, double>& measurements) {
   v1::CreateSessionRequest create;
   *create.mutable_rig() = rig;
   create.set_label("scape-client render");
@@ -682,6 +683,7 @@ absl::StatusOr<v1::RenderResponse> ScapeClient::Render(const v1::Rig& rig,
   v1::RenderRequest request;
   request.set_session_id(session.session_id());
   *request.mutable_body() = body;
+  request.mutable_measurements()->insert(measurements.begin(), measurements.end());
   v1::RenderResponse response;
   grpc::Status status;
   {

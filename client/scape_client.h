@@ -18,6 +18,7 @@
 #include <atomic>
 #include <cstdint>
 #include <functional>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -151,8 +152,10 @@ class ScapeClient {
   absl::StatusOr<std::vector<v1::Job>> ListJobs(v1::JobState state, int limit,
                                                 std::vector<std::string>* unreachable = nullptr);
 
-  // Silhouettes of a body in a rig, through a temporary session.
-  absl::StatusOr<v1::RenderResponse> Render(const v1::Rig& rig, const v1::BodyParams& body);
+  // Silhouettes of a body in a rig, through a temporary session; with `measurements` (the model's
+  // shape controls by name), its shape made from them (RenderResponse.measured).
+  absl::StatusOr<v1::RenderResponse> Render(const v1::Rig& rig, const v1::BodyParams& body,
+                                            const std::map<std::string, double>& measurements = {});
 
   int num_servers() const { return static_cast<int>(servers_.size()); }
 

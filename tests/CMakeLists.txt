@@ -40,7 +40,7 @@ scape_test(NAME raster_test LABEL unit SRCS raster/cpu_rasterizer_test.cc
 scape_test(NAME silhouette_test LABEL unit SRCS silhouette/silhouette_test.cc LINK scape_silhouette scape_body)
 scape_test(NAME register_test LABEL unit
   SRCS register/nonrigid_registration_test.cc register/scan_registration_test.cc
-       register/consensus_registration_test.cc
+       register/consensus_registration_test.cc register/hole_filling_test.cc
   LINK scape_register scape_learn scape_databases)
 scape_test(NAME body_test LABEL unit
   SRCS body/bvh_test.cc body/skeleton_test.cc body/human_skeleton_test.cc body/synthesizer_test.cc

@@ -14,7 +14,8 @@
 // Correspondence error of a source vertex: the distance between its correspondent on the target
 // and its true position. Pictures (DIR/best_pair.png, DIR/worst_pair.png, by pairwise error):
 // source, target, pairwise and consensus correspondents coloured by error (blue 0, red >= 20 mm).
-// Shape controls (§4): BenchControls below. Prints a summary and writes DIR/bench_register.json.
+// Incomplete scans (§3.3) and shape controls (§4): BenchHoles and BenchControls below. Prints a
+// summary and writes DIR/bench_register.json.
 
 #include <algorithm>
 #include <chrono>
@@ -23,6 +24,7 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <numeric>
 #include <random>
 #include <string>
 #include <vector>
@@ -31,6 +33,7 @@
 #include <nlohmann/json.hpp>
 
 #include "absl/strings/str_cat.h"
+#include "core/body/human_skeleton.h"
 #include "core/databases/makehuman.h"
 #include "core/geometry/mesh_ops.h"
 #include "core/geometry/mesh_preview.h"
@@ -39,6 +42,7 @@
 #include "core/measure/measurements.h"
 #include "core/measure/shape_controls.h"
 #include "core/register/consensus_registration.h"
+#include "core/register/hole_filling.h"
 #include "core/register/nonrigid_registration.h"
 #include "core/register/scan_registration.h"
 #include "core/register/surface_index.h"
@@ -99,16 +103,10 @@ std::vector<double> FaceHeat(const Faces& faces, const Eigen::VectorXd& error) {
   return h;
 }
 
-// Intuitive shape controls (seed §4, Fig. 16) on a model learned from MakeHuman subjects (the
-// database generated here: a few poses, `subjects` shapes). Requests: every control of bodies
-// sampled from the model's shape space (another seed than the controls' own), all eight given;
-// requested against measured, as the largest error over the requests of the lengths (height, arm
-// and leg length, shoulder width), the girths (chest, waist, hip) and the weight. Leak: the mean
-// body and the same with the leg length 3 cm longer, through each map alone (no correction): the
-// largest PartShapeChange over the head, the chest and each arm's parts. Picture
-// (DIR/controls.png): the mean body, +3 cm of leg by the part-restricted map and by the
-// unrestricted one, coloured by each part's shape change (blue 0, red >= 5 mm).
-absl::StatusOr<json> BenchControls(const BenchRegisterArgs& a, int subjects, int requests) {
+// The model §3.3 and §4 are measured on: learned from MakeHuman subjects (the database generated
+// here: a few poses, `subjects` shapes), with its shape controls.
+absl::StatusOr<std::shared_ptr<const ScapeModel>> LearnBenchModel(const BenchRegisterArgs& a,
+                                                                  int subjects) {
   const auto t0 = Clock::now();
   DatabaseSource source;
   source.source = "makehuman";
@@ -121,13 +119,26 @@ absl::StatusOr<json> BenchControls(const BenchRegisterArgs& a, int subjects, int
   lo.holdout_every = 0;
   SCAPE_ASSIGN_OR_RETURN(ScapeModel learned, LearnScapeModel(db, lo));
   auto model = std::make_shared<ScapeModel>(std::move(learned));
-  {
-    SCAPE_ASSIGN_OR_RETURN(const auto bare, Synthesizer::Create(model));
-    const auto tc = Clock::now();
-    SCAPE_ASSIGN_OR_RETURN(model->controls, LearnShapeControls(*bare));
-    spdlog::info("bench register: controls of a {}-component MakeHuman model learned ({:.1f} s)",
-                 model->NumBetas(), Seconds(tc));
-  }
+  SCAPE_ASSIGN_OR_RETURN(const auto bare, Synthesizer::Create(model));
+  SCAPE_ASSIGN_OR_RETURN(model->controls, LearnShapeControls(*bare));
+  spdlog::info(
+      "bench register: a {}-component model of {} MakeHuman subjects and its controls "
+      "({:.1f} s)",
+      model->NumBetas(), subjects, Seconds(t0));
+  return std::shared_ptr<const ScapeModel>(model);
+}
+
+// Intuitive shape controls (seed §4, Fig. 16) on the bench's model. Requests: every control of
+// bodies sampled from the model's shape space (another seed than the controls' own), all eight
+// given; requested against measured, as the largest error over the requests of the lengths
+// (height, arm and leg length, shoulder width), the girths (chest, waist, hip) and the weight.
+// Leak: the mean body and the same with the leg length 3 cm longer, through each map alone (no
+// correction): the largest PartShapeChange over the head, the chest and each arm's parts. Picture
+// (DIR/controls.png): the mean body, +3 cm of leg by the part-restricted map and by the
+// unrestricted one, coloured by each part's shape change (blue 0, red >= 5 mm).
+absl::StatusOr<json> BenchControls(const BenchRegisterArgs& a,
+                                   const std::shared_ptr<const ScapeModel>& model, int requests) {
+  const auto t0 = Clock::now();
   SCAPE_ASSIGN_OR_RETURN(const auto synth, Synthesizer::Create(model));
   const ShapeControlMaps& c = model->controls;
   const int nc = static_cast<int>(c.names.size());
@@ -199,7 +210,6 @@ absl::StatusOr<json> BenchControls(const BenchRegisterArgs& a, int subjects, int
   po.face_heat = heat;
   SCAPE_RETURN_IF_ERROR(WriteMeshPreview(a.out + "/controls.png", shown, {}, po));
   return json{{"control_model_components", model->NumBetas()},
-              {"control_model_subjects", subjects},
               {"control_requests", requests},
               {"control_length_error_mm", 1000 * length_err[0]},
               {"control_girth_error_mm", 1000 * girth_err[0]},
@@ -214,6 +224,117 @@ absl::StatusOr<json> BenchControls(const BenchRegisterArgs& a, int subjects, int
               {"control_leg_change_mm", 1000 * legs[0]},
               {"unrestricted_control_leg_change_mm", 1000 * legs[1]},
               {"control_seconds", Seconds(t0)}};
+}
+
+// Incomplete scans (§3.3): held-out MakeHuman subjects at rest carried into the targets' topology
+// (the scans), cut where scanners miss: both armpits (6 cm around a point 7 cm below each shoulder
+// joint), the crotch (7 cm around a point 9 cm below the hip joints' midpoint), the soles (the
+// lowest 12 mm), the top of the head (the highest 35 mm) and three random patches (4.5 cm around
+// random body points between 0.5 and 1.4 m high). The bench's model's template is registered onto
+// each (markers whose true point lies in a hole dropped) and its holes filled (FillHoles); the
+// error of the template vertices whose true point lies in a hole, filled by the model's patches
+// and by the registration's deformed template alone: their distance to the true surface (and,
+// *_correspondence_error_mm, to their true points). Picture (DIR/holes.png, the first subject): the
+// scan, the template fill and the model's fill coloured by the distance (blue 0, red >= 10 mm).
+absl::StatusOr<json> BenchHoles(const BenchRegisterArgs& a, const MakeHumanGenerator& gen,
+                                const SurfacePoints& binding, const Faces& scan_faces,
+                                const std::vector<int>& marker_vertices,
+                                const std::shared_ptr<const ScapeModel>& model, int subjects) {
+  const auto t0 = Clock::now();
+  SCAPE_ASSIGN_OR_RETURN(const auto synth, Synthesizer::Create(model));
+  const Faces& faces = model->template_mesh.faces;
+  std::mt19937_64 rng(a.seed + 202);
+  NonrigidOptions options;
+  options.threads = a.threads;
+  std::vector<double> e_model, e_template, c_model, c_template;
+  double removed = 0;
+  for (int i = 0; i < subjects; ++i) {
+    SCAPE_ASSIGN_OR_RETURN(const MakeHumanBody body, gen.MakeBody(gen.SampleSubject(rng)));
+    const Vertices& truth = body.vertices;
+    const double lo = truth.col(2).minCoeff(), hi = truth.col(2).maxCoeff();
+    std::vector<std::pair<Eigen::Vector3d, double>> balls;
+    for (int part : {kLeftUpperArm, kRightUpperArm})
+      balls.emplace_back(body.joints.row(part).transpose() + Eigen::Vector3d(0, 0, -0.07), 0.06);
+    balls.emplace_back(
+        0.5 * (body.joints.row(kLeftThigh) + body.joints.row(kRightThigh)).transpose() +
+            Eigen::Vector3d(0, 0, -0.09),
+        0.07);
+    for (int patch = 0; patch < 3;) {
+      const int v = std::uniform_int_distribution<int>(0, truth.rows() - 1)(rng);
+      if (truth(v, 2) < 0.5 || truth(v, 2) > 1.4) continue;
+      balls.emplace_back(truth.row(v).transpose(), 0.045);
+      ++patch;
+    }
+    const auto in_hole = [&](const Eigen::Vector3d& p) {
+      if (p.z() < lo + 0.012 || p.z() > hi - 0.035) return true;
+      for (const auto& [c, r] : balls)
+        if ((p - c).norm() < r) return true;
+      return false;
+    };
+    const Vertices scan = binding.On(truth, faces);
+    std::vector<int> kept;
+    for (int f = 0; f < scan_faces.rows(); ++f) {
+      const Eigen::Vector3d c =
+          (scan.row(scan_faces(f, 0)) + scan.row(scan_faces(f, 1)) + scan.row(scan_faces(f, 2)))
+              .transpose() /
+          3;
+      if (!in_hole(c)) kept.push_back(f);
+    }
+    removed += (1.0 - static_cast<double>(kept.size()) / scan_faces.rows()) / subjects;
+    Faces holey(kept.size(), 3);
+    for (size_t f = 0; f < kept.size(); ++f) holey.row(f) = scan_faces.row(kept[f]);
+    SCAPE_ASSIGN_OR_RETURN(const SurfaceIndex index,
+                           SurfaceIndex::Build(TargetSurface{scan, {}, holey}, "holey scan"));
+    std::vector<RegistrationMarker> markers;
+    for (int v : marker_vertices)
+      if (!in_hole(truth.row(v).transpose())) markers.push_back({v, truth.row(v).transpose()});
+    SCAPE_ASSIGN_OR_RETURN(const NonrigidResult reg,
+                           RegisterNonrigid(model->template_mesh, index, markers, options));
+    SCAPE_ASSIGN_OR_RETURN(const HoleFillResult fill, FillHoles(*synth, reg));
+    // A filled vertex's error: its distance to the true surface (the fill's shape; how far it slid
+    // along the surface is the correspondence's error, measured above).
+    SCAPE_ASSIGN_OR_RETURN(const SurfaceIndex truth_index,
+                           SurfaceIndex::Build(TargetSurface{truth, {}, faces}, "truth"));
+    const auto off_surface = [&](const Eigen::Vector3d& p) {
+      SurfaceMatch m;
+      truth_index.Closest(p, Eigen::Vector3d::UnitZ(), -2, &m, 16);
+      return m.distance;
+    };
+    Eigen::VectorXd err_model = Eigen::VectorXd::Zero(truth.rows()), err_template = err_model;
+    for (int v = 0; v < truth.rows(); ++v) {
+      if (!in_hole(truth.row(v).transpose())) continue;
+      err_model[v] = off_surface(fill.filled.row(v).transpose());
+      err_template[v] = off_surface(reg.vertices.row(v).transpose());
+      e_model.push_back(err_model[v]);
+      e_template.push_back(err_template[v]);
+      c_model.push_back((fill.filled.row(v) - truth.row(v)).norm());
+      c_template.push_back((reg.vertices.row(v) - truth.row(v)).norm());
+    }
+    if (i == 0) {
+      PreviewOptions po;
+      po.face_heat = {{}, FaceHeat(faces, 2 * err_template), FaceHeat(faces, 2 * err_model)};
+      SCAPE_RETURN_IF_ERROR(WriteMeshPreview(
+          a.out + "/holes.png",
+          {TriMesh{scan, holey}, TriMesh{reg.vertices, faces}, TriMesh{fill.filled, faces}}, {},
+          po));
+    }
+  }
+  const Eigen::VectorXd em = Eigen::Map<const Eigen::VectorXd>(e_model.data(), e_model.size());
+  const Eigen::VectorXd et =
+      Eigen::Map<const Eigen::VectorXd>(e_template.data(), e_template.size());
+  return json{
+      {"hole_subjects", subjects},
+      {"hole_scan_faces_removed", removed},
+      {"hole_vertices", e_model.size()},
+      {"hole_fill_error_mm", 1000 * Mean(em)},
+      {"hole_fill_error_p95_mm", 1000 * Percentile(em, 0.95)},
+      {"template_fill_error_mm", 1000 * Mean(et)},
+      {"template_fill_error_p95_mm", 1000 * Percentile(et, 0.95)},
+      {"hole_fill_correspondence_error_mm",
+       1000 * std::accumulate(c_model.begin(), c_model.end(), 0.0) / c_model.size()},
+      {"template_fill_correspondence_error_mm",
+       1000 * std::accumulate(c_template.begin(), c_template.end(), 0.0) / c_template.size()},
+      {"hole_seconds", Seconds(t0)}};
 }
 
 int RunBenchRegister(const BenchRegisterArgs& a) {
@@ -435,8 +556,14 @@ int RunBenchRegister(const BenchRegisterArgs& a) {
       RegisterNonrigid(TriMesh{templ.vertices, faces}, *dense_index, speed_markers, options);
   if (!speed.ok()) return Fail(speed.status());
 
-  auto controls = BenchControls(a, a.quick ? 24 : 60, a.quick ? 8 : 24);
+  const int model_subjects = a.quick ? 24 : 60;
+  auto bench_model = LearnBenchModel(a, model_subjects);
+  if (!bench_model.ok()) return Fail(bench_model.status());
+  auto controls = BenchControls(a, *bench_model, a.quick ? 8 : 24);
   if (!controls.ok()) return Fail(controls.status());
+  auto holes =
+      BenchHoles(a, *gen, binding, remeshed->faces, marker_vertices, *bench_model, a.quick ? 3 : 8);
+  if (!holes.ok()) return Fail(holes.status());
 
   json out = {{"benchmark", "register"},
               {"quick", a.quick},
@@ -465,7 +592,9 @@ int RunBenchRegister(const BenchRegisterArgs& a) {
               {"registration_threads", a.threads},
               {"pairs", pairs},
               {"seconds", Seconds(t_start)}};
+  out["control_model_subjects"] = model_subjects;
   out.update(*controls);
+  out.update(*holes);
   if (absl::Status s = WriteJsonFile(a.out + "/bench_register.json", out); !s.ok()) return Fail(s);
   std::fprintf(stderr,
                "correspondence (%d targets of %d vertices, %d-vertex source, %zu source scans):\n"
@@ -476,6 +605,7 @@ int RunBenchRegister(const BenchRegisterArgs& a) {
                "shape controls (%d requests): lengths %.2f mm, girths %.2f mm, weight %.3f kg "
                "(unrestricted %.2f, %.2f, %.3f); leg +3 cm leaks %.2f mm into head, chest, arms "
                "(unrestricted %.2f mm)\n"
+               "holes (%d subjects): the model's fill %.2f mm, the template's %.2f mm\n"
                "whole benchmark %.1f s\n",
                nt, remeshed->NumVertices(), nv, sources.scans.size(), 1000 * Mean(e_cons),
                1000 * Percentile(e_cons, 0.95), 1000 * Mean(e_pair),
@@ -490,7 +620,9 @@ int RunBenchRegister(const BenchRegisterArgs& a) {
                (*controls)["unrestricted_control_girth_error_mm"].get<double>(),
                (*controls)["unrestricted_control_weight_error_kg"].get<double>(),
                (*controls)["control_leak_mm"].get<double>(),
-               (*controls)["unrestricted_control_leak_mm"].get<double>(), Seconds(t_start));
+               (*controls)["unrestricted_control_leak_mm"].get<double>(),
+               (*holes)["hole_subjects"].get<int>(), (*holes)["hole_fill_error_mm"].get<double>(),
+               (*holes)["template_fill_error_mm"].get<double>(), Seconds(t_start));
   std::cout << out.dump(2) << "\n";
   return 0;
 }

@@ -79,6 +79,10 @@ job=$("${c[@]}" job submit --capture "$tmp/cap" "${search[@]}" --label cli --mes
 head -1 "$tmp/s/frames.jsonl" > "$tmp/body.json"
 "${c[@]}" render --rig "$tmp/cap/rig.json" --body "$tmp/body.json" --out "$tmp/r" > /dev/null
 [[ -s $tmp/r/cam03.png ]] || fail "render"
+# The tube model has no shape controls: measurements are a failed precondition, a bad one bad input.
+expect_code 7 "${c[@]}" render --rig "$tmp/cap/rig.json" --measure height=1.8 --out "$tmp/r2"
+expect_code 2 "${c[@]}" render --rig "$tmp/cap/rig.json" --measure shoe=44 --out "$tmp/r2"
+expect_code 7 "${c[@]}" fit --capture "$tmp/cap" --out "$tmp/f2" "${search[@]}" --known height=1.8
 
 expect_code 3 "${c[@]}" job get j-nope
 expect_code 7 "${c[@]}" job cancel "$job"
