@@ -18,6 +18,7 @@
 #include "absl/strings/str_cat.h"
 #include "core/fit/sequence_fitter.h"
 #include "core/util/file_io.h"
+#include "core/util/host_port.h"
 
 namespace scape::client {
 namespace {
@@ -28,23 +29,6 @@ absl::StatusOr<std::string> ReadFile(const std::string& path, const char* what) 
   if (!bytes.ok())
     return absl::InvalidArgumentError(absl::StrCat(what, ": ", bytes.status().message()));
   return bytes;
-}
-
-// Splits "host:port" or "[v6]:port" into host (without brackets) and port; false when it is not.
-bool SplitHostPort(const std::string& s, std::string* host, std::string* port) {
-  const size_t colon = s.rfind(':');
-  if (colon == std::string::npos || colon == 0 || colon + 1 == s.size()) return false;
-  *host = s.substr(0, colon);
-  *port = s.substr(colon + 1);
-  if (!std::all_of(port->begin(), port->end(), [](char c) { return c >= '0' && c <= '9'; }))
-    return false;
-  if (host->front() == '[') {
-    if (host->size() < 3 || host->back() != ']') return false;
-    *host = host->substr(1, host->size() - 2);
-  } else if (host->find(':') != std::string::npos) {
-    return false;  // a bare IPv6 address needs brackets
-  }
-  return true;
 }
 
 // True when `body` has any value set.

@@ -8,6 +8,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/string_view.h"
 #include "core/util/file_io.h"
+#include "core/util/host_port.h"
 #include "proto/model_io.h"
 #include "render/renderer_factory.h"
 #include "server/daemon_state.h"
@@ -20,12 +21,6 @@ namespace {
 // A start-up failure caused by a flag's value: InvalidArgument "<flag>: <status's message>".
 absl::Status FlagError(absl::string_view flag, const absl::Status& status) {
   return absl::InvalidArgumentError(absl::StrCat(flag, ": ", status.message()));
-}
-
-// "host:port" → host (brackets of IPv6 kept).
-std::string HostOf(const std::string& address) {
-  const size_t colon = address.rfind(':');
-  return colon == std::string::npos ? address : address.substr(0, colon);
 }
 
 }  // namespace
@@ -117,7 +112,8 @@ absl::StatusOr<std::unique_ptr<Daemon>> Daemon::Start(const ServerConfig& config
     return absl::UnavailableError(
         absl::StrCat("--listen-address: cannot listen on ", config.listen_address));
   }
-  daemon->host_ = HostOf(config.listen_address);
+  if (std::string port; !SplitHostPort(config.listen_address, &daemon->host_, &port))
+    daemon->host_ = config.listen_address;  // a form gRPC reads and this does not
   if (grpc::HealthCheckServiceInterface* health = daemon->server_->GetHealthCheckService()) {
     health->SetServingStatus(true);
     health->SetServingStatus("scape.v1.ScapeFitter", true);
@@ -157,7 +153,7 @@ absl::StatusOr<std::unique_ptr<Daemon>> Daemon::Start(const ServerConfig& config
   return daemon;
 }
 
-std::string Daemon::address() const { return absl::StrCat(host_, ":", port_); }
+std::string Daemon::address() const { return JoinHostPort(host_, port_); }
 
 int Daemon::metrics_port() const { return metrics_ ? metrics_->port() : 0; }
 

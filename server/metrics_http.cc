@@ -3,6 +3,7 @@
 #include <chrono>
 
 #include "absl/strings/str_cat.h"
+#include "core/util/host_port.h"
 #include "server/daemon_state.h"
 
 // Last: <resolv.h>, which httplib includes, defines `_res`, a name Eigen's headers use.
@@ -69,22 +70,14 @@ std::string PrometheusText(DaemonState* state) {
 
 absl::StatusOr<std::unique_ptr<MetricsEndpoint>> MetricsEndpoint::Start(
     const std::string& address, std::function<std::string()> render) {
-  const size_t colon = address.rfind(':');
-  if (colon == std::string::npos || colon == 0)
+  std::string host, digits;
+  if (!SplitHostPort(address, &host, &digits))
     return absl::InvalidArgumentError(
         absl::StrCat("--metrics-address: \"", address, "\" is not host:port"));
-  std::string host = address.substr(0, colon);
-  if (host.size() > 2 && host.front() == '[' && host.back() == ']')
-    host = host.substr(1, host.size() - 2);
-  int port = 0;
-  try {
-    size_t used = 0;
-    port = std::stoi(address.substr(colon + 1), &used);
-    if (used != address.size() - colon - 1 || port < 0 || port > 65535) throw std::out_of_range("");
-  } catch (const std::exception&) {
+  const int port = digits.size() <= 5 ? std::stoi(digits) : 65536;
+  if (port > 65535)
     return absl::InvalidArgumentError(
         absl::StrCat("--metrics-address: \"", address, "\" has no port in 0..65535"));
-  }
   std::unique_ptr<MetricsEndpoint> e(new MetricsEndpoint());
   e->http_ = std::make_unique<httplib::Server>();
   e->http_->Get("/metrics", [render](const httplib::Request&, httplib::Response& res) {

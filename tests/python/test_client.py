@@ -467,6 +467,22 @@ class PlainDaemonTest(unittest.TestCase):
         with self.assertRaises(sc.RpcError) as e:
             self.client.fit(frames, fast_options(), rig=rig)
         self.assertEqual(e.exception.code, grpc.StatusCode.INVALID_ARGUMENT)
+        # Known measurements: carried to the daemon and back; the tube model has no shape
+        # controls, which the daemon says.
+        known = sc.FitOptions(known_measurements={"height": 1.8, "weight": 75})
+        self.assertEqual(sc.FitOptions.from_proto(known.to_proto()).known_measurements,
+                         {"height": 1.8, "weight": 75.0})
+        with self.assertRaises(sc.InputError) as e:
+            sc.FitOptions(known_measurements={"height": "tall"}).to_proto()
+        self.assertIn("known_measurements", str(e.exception))
+        with self.assertRaises(sc.RpcError) as e:
+            self.client.fit(self.capture, fast_options(known_measurements={"height": 1.8}))
+        self.assertEqual(e.exception.code, grpc.StatusCode.FAILED_PRECONDITION)
+        self.assertIn("options.known_measurements", e.exception.details)
+        with self.assertRaises(sc.RpcError) as e:
+            self.client.render_measured(rig, sc.BodyParams(), {"height": 1.8})
+        self.assertEqual(e.exception.code, grpc.StatusCode.FAILED_PRECONDITION)
+        self.assertIn("measurements", e.exception.details)
         # No daemon there.
         with self.assertRaises(sc.RpcError) as e:
             sc.Client("127.0.0.1:1", retries=0).model_info()

@@ -373,6 +373,15 @@ class Client:
         with self.session(rig, label="scape_client render") as s:
             return s.render(body)
 
+    def render_measured(
+        self, rig: Union[Rig, Capture], body: BodyParams, measurements: Dict[str, float]
+    ) -> Tuple[Dict[str, Silhouette], Dict[str, float]]:
+        """The body shaped from measurements (the model's controls, ModelInfo.controls: "height"
+        in metres, "weight" in kg, ...; the others the most likely for them) in a rig: its
+        silhouettes (camera name -> Silhouette) and every control's value on it."""
+        with self.session(rig, label="scape_client render") as s:
+            return s.render_measured(body, measurements)
+
 
 class Session:
     """A fitting session on the daemon (CreateSession): a rig, options and the tracking state of
@@ -455,6 +464,23 @@ class Session:
         body.to_proto(request.body)
         response = self._client._unary("Render", request)
         return {v.camera: Silhouette.from_proto(v) for v in response.views}
+
+    def render_measured(
+        self, body: BodyParams, measurements: Dict[str, float]
+    ) -> Tuple[Dict[str, Silhouette], Dict[str, float]]:
+        """The body shaped from measurements, in the session's rig: its silhouettes and every
+        control's value on it (Client.render_measured)."""
+        if not isinstance(measurements, dict) or not measurements:
+            raise InputError("measurements: a non-empty dict of control name -> value is needed")
+        request = pb.RenderRequest(session_id=self.session_id)
+        body.to_proto(request.body)
+        try:
+            request.measurements.update({k: float(v) for k, v in measurements.items()})
+        except (TypeError, ValueError) as e:
+            raise InputError(f"measurements: {measurements!r} ({e})") from None
+        response = self._client._unary("Render", request)
+        views = {v.camera: Silhouette.from_proto(v) for v in response.views}
+        return views, dict(response.measured)
 
     def close(self, shape_frames: int = 0) -> CloseResult:
         """Closes the session; with shape_frames > 0 also returns the posture-invariant shape of

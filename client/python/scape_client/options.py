@@ -7,7 +7,7 @@ The daemon checks the ranges and names the bad field (INVALID_ARGUMENT, e.g.
 from __future__ import annotations
 
 from dataclasses import dataclass, field, fields
-from typing import Optional
+from typing import Dict, Optional
 
 from ._stubs import pb
 from .errors import InputError
@@ -44,7 +44,9 @@ class FitOptions:
 
     threads: evaluating threads of one frame's search; betas: shape coefficients searched; seed:
     the same seed gives the same fit; frame_time_budget_s: seconds per frame (0 none);
-    return_vertices / return_silhouettes / return_rest_joints: what the results carry.
+    return_vertices / return_silhouettes / return_rest_joints: what the results carry;
+    known_measurements: measurements of the person the fit's shape keeps, by the model's control
+    names (ModelInfo.controls: "height" in metres, "weight" in kg, ...).
     """
 
     cold: SearchOptions = field(default_factory=SearchOptions)
@@ -67,6 +69,7 @@ class FitOptions:
     supersample: Optional[int] = None
     cold_restarts: Optional[int] = None
     motion_prediction: Optional[float] = None
+    known_measurements: Optional[Dict[str, float]] = None
 
     def to_proto(self, m=None):
         """Fills (or makes) a scape.v1.FitOptions; InputError naming a field of the wrong type."""
@@ -81,6 +84,15 @@ class FitOptions:
                         f"FitOptions.{f.name}: a SearchOptions, got {type(v).__name__}"
                     )
                 v.to_proto(getattr(m, f.name))
+            elif f.name == "known_measurements":
+                if not isinstance(v, dict) or not all(
+                    isinstance(k, str) and isinstance(x, (int, float)) for k, x in v.items()
+                ):
+                    raise InputError(
+                        "FitOptions.known_measurements: a dict of name -> number, got "
+                        f"{v!r}"
+                    )
+                m.known_measurements.update({k: float(x) for k, x in v.items()})
             else:
                 _set(m, f.name, v, "FitOptions")
         return m
@@ -95,6 +107,7 @@ class FitOptions:
             return_vertices=m.return_vertices,
             return_silhouettes=m.return_silhouettes,
             return_rest_joints=m.return_rest_joints,
+            known_measurements=dict(m.known_measurements) or None,
         )
         for name in (
             "betas",
