@@ -12,10 +12,9 @@
 #include <mutex>
 #include <thread>
 
-#include <grpcpp/generic/generic_stub.h>
-
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "client/raw_unary.h"
 #include "core/fit/sequence_fitter.h"
 #include "core/util/file_io.h"
 #include "core/util/host_port.h"
@@ -261,34 +260,14 @@ absl::StatusOr<bool> ScapeClient::Health(int server_index, const std::string& se
     request.push_back(static_cast<char>(service.size()));
     request += service;
   }
-  grpc::GenericStub stub(server.channel);
   grpc::ClientContext context;
   Prepare(&context, true);
   if (options_.timeout_s <= 0)
     context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
-  grpc::Slice slice(request);
-  grpc::ByteBuffer in(&slice, 1), out;
-  std::mutex mu;
-  std::condition_variable cv;
-  bool done = false;
-  grpc::Status status;
-  stub.UnaryCall(&context, "/grpc.health.v1.Health/Check", grpc::StubOptions(), &in, &out,
-                 [&](grpc::Status s) {
-                   std::lock_guard<std::mutex> lock(mu);
-                   status = std::move(s);
-                   done = true;
-                   cv.notify_all();
-                 });
-  {
-    std::unique_lock<std::mutex> lock(mu);
-    cv.wait(lock, [&] { return done; });
-  }
-  if (!status.ok()) return Error(server, status);
-  std::vector<grpc::Slice> slices;
-  (void)out.Dump(&slices);
   std::string bytes;
-  for (const grpc::Slice& s : slices)
-    bytes.append(reinterpret_cast<const char*>(s.begin()), s.size());
+  const grpc::Status status =
+      RawUnaryCall(server.channel, &context, "/grpc.health.v1.Health/Check", request, &bytes);
+  if (!status.ok()) return Error(server, status);
   // Field 1, varint: 0x08 then the value (absent = UNKNOWN, 0).
   int value = 0;
   for (size_t i = 0; i + 1 < bytes.size(); ++i)

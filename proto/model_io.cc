@@ -197,7 +197,7 @@ absl::StatusOr<ScapeModel> ModelFromProto(const scape::v1::ScapeModelFile& file)
   m.joint_regressor.resize(nj, nv);
   m.joint_regressor.setFromTriplets(t.begin(), t.end());
   for (const auto& [key, value] : file.metadata()) m.metadata[key] = value;
-  if (file.has_controls()) {
+  if (file.has_controls() && file.controls().names_size() > 0) {  // no names: no controls
     const scape::v1::ShapeControls& pc = file.controls();
     ShapeControlMaps& c = m.controls;
     const int nc = pc.names_size();

@@ -307,6 +307,8 @@ void FitOptionsToProto(const SequenceFitOptions& o, v1::FitOptions* out) {
   out->set_low_detail_faces(o.evaluator.low_detail_faces);
   out->set_supersample(o.evaluator.supersample);
   out->set_cold_restarts(o.cold_restarts);
+  out->mutable_known_measurements()->insert(o.known_measurements.begin(),
+                                            o.known_measurements.end());
 }
 
 void SequenceShapeToProto(const SequenceShape& shape, v1::SequenceShape* out) {

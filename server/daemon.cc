@@ -112,8 +112,13 @@ absl::StatusOr<std::unique_ptr<Daemon>> Daemon::Start(const ServerConfig& config
     return absl::UnavailableError(
         absl::StrCat("--listen-address: cannot listen on ", config.listen_address));
   }
-  if (std::string port; !SplitHostPort(config.listen_address, &daemon->host_, &port))
-    daemon->host_ = config.listen_address;  // a form gRPC reads and this does not
+  // The host as an address writes it (an IPv6 one in brackets); for a form gRPC reads and
+  // SplitHostPort does not ("dns:///name:port"), all before the last colon.
+  if (std::string host, port; SplitHostPort(config.listen_address, &host, &port)) {
+    daemon->host_ = host.find(':') == std::string::npos ? host : "[" + host + "]";
+  } else {
+    daemon->host_ = config.listen_address.substr(0, config.listen_address.rfind(':'));
+  }
   if (grpc::HealthCheckServiceInterface* health = daemon->server_->GetHealthCheckService()) {
     health->SetServingStatus(true);
     health->SetServingStatus("scape.v1.ScapeFitter", true);
@@ -153,7 +158,7 @@ absl::StatusOr<std::unique_ptr<Daemon>> Daemon::Start(const ServerConfig& config
   return daemon;
 }
 
-std::string Daemon::address() const { return JoinHostPort(host_, port_); }
+std::string Daemon::address() const { return absl::StrCat(host_, ":", port_); }
 
 int Daemon::metrics_port() const { return metrics_ ? metrics_->port() : 0; }
 

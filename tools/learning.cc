@@ -9,6 +9,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
 #include "core/body/synthesizer.h"
@@ -89,6 +90,12 @@ absl::StatusOr<json> LearnControlsInto(ScapeModel* model, const ShapeControlOpti
 
 absl::StatusOr<json> RunLearn(const DatabaseSource& source, const LearnOptions& options,
                               const std::string& model_path, int control_samples) {
+  if (control_samples > 0) {
+    ShapeControlOptions co;
+    co.samples = control_samples;
+    if (absl::Status st = co.Validate(); !st.ok())
+      return absl::InvalidArgumentError(absl::StrCat("--control-samples: ", st.message()));
+  }
   const auto t0 = std::chrono::steady_clock::now();
   auto db = source.Load();
   if (!db.ok()) return db.status();
@@ -117,13 +124,26 @@ absl::StatusOr<json> RunLearn(const DatabaseSource& source, const LearnOptions& 
   if (!model.ok()) return model.status();
   model->metadata["date"] =
       absl::FormatTime("%Y-%m-%dT%H:%M:%SZ", absl::Now(), absl::UTCTimeZone());
+  // The controls when the skeleton is human; a model whose controls cannot be learned is kept
+  // without them, the report saying why.
   json controls = {{"controls", nullptr}};
-  if (control_samples > 0 && !PartControlInputs(model->skeleton).ok()) {
-    controls["controls_skipped"] = PartControlInputs(model->skeleton).status().message();
-  } else if (control_samples > 0) {
-    ShapeControlOptions co;
-    co.samples = control_samples;
-    SCAPE_ASSIGN_OR_RETURN(controls, LearnControlsInto(&*model, co));
+  if (control_samples > 0) {
+    absl::Status why = PartControlInputs(model->skeleton).status();
+    if (why.ok()) {
+      ShapeControlOptions co;
+      co.samples = control_samples;
+      absl::StatusOr<json> learned = LearnControlsInto(&*model, co);
+      if (learned.ok()) {
+        controls = std::move(*learned);
+      } else {
+        why = learned.status();
+        model->controls = ShapeControlMaps();
+      }
+    }
+    if (!why.ok()) {
+      spdlog::warn("learn: no shape controls: {}", std::string(why.message()));
+      controls["controls_skipped"] = std::string(why.message());
+    }
   }
   SCAPE_RETURN_IF_ERROR(SaveModel(*model, model_path));
   json out = ReportJson(report, model_path);

@@ -27,7 +27,7 @@ absl::StatusOr<nlohmann::json> LearnControlsInto(ScapeModel* model,
                                                  const ShapeControlOptions& options);
 
 // The controls as JSON: per name its unit, mean and standard deviation over the bodies learned
-// from, and how well the linear measurement model predicts it (rms residual); null when none.
+// from; null when none.
 nlohmann::json ControlsJson(const ScapeModel& model);
 
 }  // namespace scape::tools

@@ -6,6 +6,7 @@
 #include <Eigen/Dense>
 
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
 #include "core/geometry/mesh_ops.h"
 #include "core/util/status_macros.h"
 
@@ -27,6 +28,9 @@ Eigen::Index FirstNonFinite(const Eigen::DenseBase<Derived>& m) {
 absl::Status ValidateControls(const ShapeControlMaps& c, int nj, Eigen::Index k) {
   const Eigen::Index nc = static_cast<Eigen::Index>(c.names.size());
   const auto bad = [](const std::string& what) { return Invalid("controls." + what); };
+  if (c.names != ShapeControlNames())
+    return bad("names: not the controls this build knows, in its order (" +
+               absl::StrJoin(ShapeControlNames(), ", ") + ")");
   if (c.mean.size() != nc || c.stddev.size() != nc)
     return bad(absl::StrCat("mean, stddev: need ", nc, " values each (one per name)"));
   for (Eigen::Index i = 0; i < nc; ++i) {

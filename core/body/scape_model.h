@@ -33,12 +33,19 @@ inline void PoseFeatures(const Eigen::Matrix3d& local_rotation, double* out) {
     for (int c = 0; c < 3; ++c) out[3 * r + c] = local_rotation(r, c) - (r == c ? 1.0 : 0.0);
 }
 
+// The controls' names, in the order the maps use (units: core/measure/shape_controls.h).
+inline const std::vector<std::string>& ShapeControlNames() {
+  static const std::vector<std::string> names = {"height",      "weight",         "arm_length",
+                                                 "leg_length",  "shoulder_width", "chest_girth",
+                                                 "waist_girth", "hip_girth"};
+  return names;
+}
+
 // Intuitive shape controls (learned and applied by core/measure/shape_controls.h): maps from C
 // named measurements θ, standardized as z = (θ − mean) / stddev, to shape coefficients (betas, in
 // units of σ). Empty (no names) when the model has none.
 struct ShapeControlMaps {
-  std::vector<std::string>
-      names;  // C, "height", "weight", … (units: core/measure/shape_controls.h)
+  std::vector<std::string> names;  // ShapeControlNames(), or empty
   Eigen::VectorXd mean, stddev;  // C, over the bodies the maps were learned from; stddev > 0
   Eigen::MatrixXd correlation;   // C by C, of those bodies' z
   // Part-restricted map (seed kinematic-consensus-correspondence Eq. 12): the betas of the faces

@@ -452,7 +452,7 @@ void KernelImpl<S>::AccumulateEdges(
   if (!scratch->shape_valid ||
       std::memcmp(betas.data(), scratch->shape_betas.data(), betas.size() * sizeof(S)) != 0) {
     for (const FaceRun& run : runs_) {
-      const S* part_betas = &betas[static_cast<size_t>(run.part) * num_betas_];
+      const S* part_betas = betas.data() + static_cast<size_t>(run.part) * num_betas_;
       for (size_t c0 = run.begin; c0 < static_cast<size_t>(run.end); c0 += kChunk) {
         const size_t n = std::min<size_t>(kChunk, run.end - c0);
         for (int c = 0; c < 9; ++c) {
@@ -645,7 +645,7 @@ void KernelImpl<S>::Run(const ScapeModel& model, const SkeletonPose& pose,
   std::vector<S>& betas = scratch.betas;
   std::fill(betas.begin(), betas.end(), S(0));
   for (int j = 0; j < nj; ++j) {
-    S* to = &betas[static_cast<size_t>(j) * num_betas_];
+    S* to = betas.data() + static_cast<size_t>(j) * num_betas_;
     if (part_betas.size() > 0) {
       for (int b = 0; b < part_betas.cols(); ++b) to[b] = static_cast<S>(part_betas(j, b));
     } else {

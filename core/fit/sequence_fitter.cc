@@ -537,6 +537,7 @@ absl::Status SetKnownMeasurements(const ScapeModel& model,
   const int nb = std::min(options->cold.betas, model.NumBetas());
   if (known.empty()) {
     options->cold.shape_constraint = options->track.shape_constraint = ShapeConstraint();
+    options->known_measurements.clear();
     return absl::OkStatus();
   }
   if (std::min(options->track.betas, model.NumBetas()) != nb)
@@ -546,6 +547,7 @@ absl::Status SetKnownMeasurements(const ScapeModel& model,
   SCAPE_ASSIGN_OR_RETURN(const ShapeConstraint c,
                          KnownMeasurementConstraint(model.controls, known, nb));
   options->cold.shape_constraint = options->track.shape_constraint = c;
+  options->known_measurements = known;
   return absl::OkStatus();
 }
 

@@ -66,6 +66,9 @@ struct SequenceFitOptions {
     o.contour.iterations = 12;
     return o;
   }();
+  // Measurements of the person known in advance, by control name, which cold.shape_constraint and
+  // track.shape_constraint keep (set both with SetKnownMeasurements); empty: none.
+  std::map<std::string, double> known_measurements;
   // Frames whose searched betas make up the sequence's shape, >= 1; later frames fix betas to it.
   int shape_frames = 3;
   // With shape_rounds > 0 (in [0, 8]), from the second shape frame on the shape is fitted to the

@@ -68,9 +68,14 @@ Eigen::VectorXd Features(const Eigen::VectorXd& z, const std::vector<int>& input
 }  // namespace
 
 const std::vector<ShapeControlSpec>& ShapeControlSpecs() {
-  static const std::vector<ShapeControlSpec> specs = {
-      {"height", "m"},         {"weight", "kg"},     {"arm_length", "m"},  {"leg_length", "m"},
-      {"shoulder_width", "m"}, {"chest_girth", "m"}, {"waist_girth", "m"}, {"hip_girth", "m"}};
+  // The names are ScapeModel's ShapeControlNames(), which a model's maps must use.
+  static const std::vector<ShapeControlSpec> specs = [] {
+    const char* units[kNumControls] = {"m", "kg", "m", "m", "m", "m", "m", "m"};
+    std::vector<ShapeControlSpec> out;
+    for (int c = 0; c < kNumControls; ++c)
+      out.push_back({ShapeControlNames()[c].c_str(), units[c]});
+    return out;
+  }();
   return specs;
 }
 
@@ -128,6 +133,9 @@ absl::StatusOr<ShapeControlMaps> LearnShapeControls(const Synthesizer& synthesiz
   SCAPE_ASSIGN_OR_RETURN(std::vector<std::vector<int>> inputs, PartControlInputs(model.skeleton));
   const int k = model.NumBetas(), n = options.samples;
   if (k == 0) return Invalid("the model has no shape components");
+  if (n < 2 * (k + 1))
+    return Invalid(
+        absl::StrCat("samples must be >= ", 2 * (k + 1), " for a model of ", k, " components"));
   Eigen::MatrixXd betas(n, k);
   std::mt19937_64 rng(options.seed);
   std::normal_distribution<double> normal;
@@ -148,7 +156,7 @@ absl::StatusOr<ShapeControlMaps> LearnShapeControls(const Synthesizer& synthesiz
   std::vector<int> kept;
   for (int i = 0; i < n; ++i)
     if (status[i].ok()) kept.push_back(i);
-  if (static_cast<int>(kept.size()) < 4 * kNumControls) {
+  if (static_cast<int>(kept.size()) < std::max(4 * kNumControls, 2 * (k + 1))) {
     const auto bad =
         std::find_if(status.begin(), status.end(), [](const absl::Status& s) { return !s.ok(); });
     return Invalid(
@@ -189,7 +197,7 @@ absl::StatusOr<ShapeControlMaps> LearnShapeControls(const Synthesizer& synthesiz
   Eigen::MatrixXd xb(m, 1 + k);
   xb.col(0).setOnes();
   xb.rightCols(k) = b;
-  out.measure_map = Regress(xb, t, 0.0);
+  out.measure_map = Regress(xb, t, options.ridge);
   return out;
 }
 
@@ -302,7 +310,14 @@ absl::StatusOr<ControlledBody> ShapeFromControls(const Synthesizer& synthesizer,
   double best = std::numeric_limits<double>::infinity();
   for (int it = 0; it < request.max_iterations; ++it) {
     const BodyParams shape = MapControls(maps, z_in, request.kind);
-    SCAPE_ASSIGN_OR_RETURN(const BodyMeasurements m, MeasureBody(synthesizer, shape));
+    const absl::StatusOr<BodyMeasurements> measured_body = MeasureBody(synthesizer, shape);
+    if (!measured_body.ok()) {
+      // A correction went where the body cannot be measured (an armpit folded shut): the best
+      // body so far stands; with none, the request cannot be made.
+      if (it == 0) return measured_body.status();
+      break;
+    }
+    const BodyMeasurements& m = *measured_body;
     const Eigen::VectorXd measured = ControlValues(m);
     // The worst given control's error in units of its tolerance.
     double worst = 0;

@@ -49,10 +49,13 @@ absl::StatusOr<HoleFillResult> FillHoles(const Synthesizer& synthesizer,
   const ScapeModel& model = synthesizer.model();
   const Faces& faces = model.template_mesh.faces;
   const int nv = model.NumVertices(), nf = model.NumFaces(), k = model.NumBetas();
-  if (registered.vertices.rows() != nv || registered.distance.size() != nv ||
-      static_cast<int>(registered.matched.size()) != nv)
+  if (registered.vertices.rows() != nv)
     return Invalid(absl::StrCat("the registration has ", registered.vertices.rows(),
                                 " vertices; the model's template has ", nv));
+  if (registered.distance.size() != nv || static_cast<int>(registered.matched.size()) != nv)
+    return Invalid(absl::StrCat("the registration's distances (", registered.distance.size(),
+                                ") and matches (", registered.matched.size(),
+                                ") are not one per vertex (", nv, ")"));
   if (k == 0) return Invalid("the model has no shape components");
   HoleFillResult out;
   out.observed.assign(nv, 0);

@@ -26,10 +26,4 @@ inline bool SplitHostPort(const std::string& address, std::string* host, std::st
   return true;
 }
 
-// `host` and `port` as one address, an IPv6 host in brackets.
-inline std::string JoinHostPort(const std::string& host, int port) {
-  const std::string h = host.find(':') != std::string::npos ? "[" + host + "]" : host;
-  return h + ":" + std::to_string(port);
-}
-
 }  // namespace scape

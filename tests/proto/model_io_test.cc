@@ -64,16 +64,18 @@ TEST(ModelIo, SaveLoadGivesIdenticalSynthesis) {
 ShapeControlMaps SomeControls(const ScapeModel& model) {
   ShapeControlMaps c;
   const int k = model.NumBetas(), nj = model.skeleton.NumJoints();
-  c.names = {"height", "weight"};
-  c.mean = Eigen::Vector2d(1.7, 70);
-  c.stddev = Eigen::Vector2d(0.08, 9);
-  c.correlation = Eigen::Matrix2d{{1, 0.6}, {0.6, 1}};
+  c.names = ShapeControlNames();
+  const int nc = static_cast<int>(c.names.size());
+  c.mean = Eigen::VectorXd::LinSpaced(nc, 0.5, 70);
+  c.stddev = Eigen::VectorXd::LinSpaced(nc, 0.02, 9);
+  c.correlation = Eigen::MatrixXd::Identity(nc, nc);
+  c.correlation(0, 1) = c.correlation(1, 0) = 0.6;
   for (int j = 0; j < nj; ++j) {
     c.part_inputs.push_back(j % 2 == 0 ? std::vector<int>{0} : std::vector<int>{0, 1});
     c.part_map.push_back(Eigen::MatrixXd::Random(k, 1 + c.part_inputs.back().size()));
   }
-  c.unrestricted_map = Eigen::MatrixXd::Random(k, 3);
-  c.measure_map = Eigen::MatrixXd::Random(2, 1 + k);
+  c.unrestricted_map = Eigen::MatrixXd::Random(k, 1 + nc);
+  c.measure_map = Eigen::MatrixXd::Random(nc, 1 + k);
   return c;
 }
 
@@ -102,12 +104,27 @@ TEST(ModelIo, ShapeControlsSurviveSaveAndLoad) {
   EXPECT_THAT(std::string(ModelFromProto(f).status().message()),
               HasSubstr("controls.parts[1].map: "));
   f = ModelToProto(model);
-  f.mutable_controls()->mutable_parts(0)->set_inputs(0, 7);
+  f.mutable_controls()->mutable_parts(0)->set_inputs(0, 9);
   EXPECT_THAT(std::string(ModelFromProto(f).status().message()),
               HasSubstr("controls.parts[0].inputs"));
   f = ModelToProto(model);
   f.mutable_controls()->mutable_stddev()->RemoveLast();
   EXPECT_THAT(std::string(ModelFromProto(f).status().message()), HasSubstr("controls.stddev"));
+  // Names other than this build's controls, or in another order, are refused (the maps'
+  // columns follow the names).
+  f = ModelToProto(model);
+  f.mutable_controls()->set_names(0, "weight");
+  f.mutable_controls()->set_names(1, "height");
+  EXPECT_THAT(std::string(ModelFromProto(f).status().message()), HasSubstr("controls.names"));
+  f = ModelToProto(model);
+  f.mutable_controls()->add_names("shoe_size");
+  EXPECT_FALSE(ModelFromProto(f).ok());
+  // A controls message without names is no controls.
+  f = ModelToProto(model);
+  f.mutable_controls()->clear_names();
+  const auto none = ModelFromProto(f);
+  ASSERT_TRUE(none.ok()) << none.status();
+  EXPECT_TRUE(none->controls.empty());
 }
 
 TEST(ModelIo, TruncatedAndCorruptFilesAreErrorsNotCrashes) {

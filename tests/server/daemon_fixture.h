@@ -11,11 +11,11 @@
 #include <thread>
 #include <vector>
 
-#include <grpcpp/generic/generic_stub.h>
 #include <grpcpp/grpcpp.h>
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 
+#include "client/raw_unary.h"
 #include "core/body/synthesizer.h"
 #include "core/camera/rig_io.h"
 #include "core/databases/tube_model.h"
@@ -161,35 +161,13 @@ inline v1::Metrics GetMetrics(v1::ScapeFitter::Stub& stub) {
 }
 
 // One unary call by method name with raw message bytes (for grpc.health.v1, whose stubs are not
-// installed).
+// installed), with a 30 s deadline.
 inline grpc::Status RawUnary(const std::shared_ptr<grpc::Channel>& channel,
                              const std::string& method, const std::string& request,
                              std::string* response) {
-  grpc::GenericStub stub(channel);
   grpc::ClientContext context;
   context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
-  grpc::Slice slice(request);
-  grpc::ByteBuffer in(&slice, 1), out;
-  std::mutex mu;
-  std::condition_variable cv;
-  bool done = false;
-  grpc::Status status;
-  stub.UnaryCall(&context, method, grpc::StubOptions(), &in, &out, [&](grpc::Status s) {
-    std::lock_guard<std::mutex> lock(mu);
-    status = s;
-    done = true;
-    cv.notify_all();
-  });
-  std::unique_lock<std::mutex> lock(mu);
-  cv.wait(lock, [&] { return done; });
-  if (status.ok()) {
-    std::vector<grpc::Slice> slices;
-    (void)out.Dump(&slices);
-    response->clear();
-    for (const grpc::Slice& s : slices)
-      response->append(reinterpret_cast<const char*>(s.begin()), s.size());
-  }
-  return status;
+  return RawUnaryCall(channel, &context, method, request, response);
 }
 
 }  // namespace scape::testing

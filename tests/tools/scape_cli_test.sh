@@ -78,6 +78,10 @@ if "$scape" controls --model "$dir/m.scape" --out "$dir/mc.scape" 2> "$dir/err8.
   echo "expected failure"; exit 1
 fi
 grep -q "m.scape: shape controls: part .* is not one of the human skeleton's" "$dir/err8.txt"
+if "$scape" learn --database "$dir/db" --out "$dir/few.scape" --control-samples 5 2> "$dir/err9.txt"; then
+  echo "expected failure"; exit 1
+fi
+grep -q -- "--control-samples: shape controls: samples must be >= 32" "$dir/err9.txt"
 "$scape" controls --model "$dir/learned.scape" --out "$dir/relearned.scape" --samples 64 > "$dir/controls.json"
 grep -q '"control_samples": 64' "$dir/controls.json"
 test -s "$dir/relearned.scape"
