@@ -419,8 +419,7 @@ void ModelInfoToProto(const ScapeModel& model, bool include_template, v1::ModelI
   for (size_t c = 0; c < controls.names.size(); ++c) {
     v1::ShapeControlInfo* info = out->add_controls();
     info->set_name(controls.names[c]);
-    for (const ShapeControlSpec& spec : ShapeControlSpecs())
-      if (controls.names[c] == spec.name) info->set_unit(spec.unit);
+    info->set_unit(ShapeControlSpecs()[c].unit);  // the names are the specs' (Validate)
     info->set_mean(controls.mean[c]);
     info->set_stddev(controls.stddev[c]);
   }

@@ -119,8 +119,7 @@ absl::StatusOr<std::shared_ptr<const ScapeModel>> LearnBenchModel(const BenchReg
   lo.holdout_every = 0;
   SCAPE_ASSIGN_OR_RETURN(ScapeModel learned, LearnScapeModel(db, lo));
   auto model = std::make_shared<ScapeModel>(std::move(learned));
-  SCAPE_ASSIGN_OR_RETURN(const auto bare, Synthesizer::Create(model));
-  SCAPE_ASSIGN_OR_RETURN(model->controls, LearnShapeControls(*bare));
+  SCAPE_ASSIGN_OR_RETURN(model->controls, LearnShapeControls(*model));
   spdlog::info(
       "bench register: a {}-component model of {} MakeHuman subjects and its controls "
       "({:.1f} s)",
@@ -136,11 +135,11 @@ absl::StatusOr<std::shared_ptr<const ScapeModel>> LearnBenchModel(const BenchReg
 // correction): the largest PartShapeChange over the head, the chest and each arm's parts. Picture
 // (DIR/controls.png): the mean body, +3 cm of leg by the part-restricted map and by the
 // unrestricted one, coloured by each part's shape change (blue 0, red >= 5 mm).
-absl::StatusOr<json> BenchControls(const BenchRegisterArgs& a,
-                                   const std::shared_ptr<const ScapeModel>& model, int requests) {
+absl::StatusOr<json> BenchControls(const BenchRegisterArgs& a, const Synthesizer& synthesizer,
+                                   int requests) {
   const auto t0 = Clock::now();
-  SCAPE_ASSIGN_OR_RETURN(const auto synth, Synthesizer::Create(model));
-  const ShapeControlMaps& c = model->controls;
+  const ScapeModel& model = synthesizer.model();
+  const ShapeControlMaps& c = model.controls;
   const int nc = static_cast<int>(c.names.size());
   const auto is = [&](int i, const char* name) { return c.names[i] == name; };
   std::mt19937_64 rng(a.seed + 101);
@@ -149,15 +148,15 @@ absl::StatusOr<json> BenchControls(const BenchRegisterArgs& a,
   double length_err[2] = {0, 0}, girth_err[2] = {0, 0}, weight_err[2] = {0, 0};
   double iterations[2] = {0, 0};
   for (int r = 0; r < requests; ++r) {
-    Eigen::VectorXd betas(model->NumBetas());
+    Eigen::VectorXd betas(model.NumBetas());
     for (int b = 0; b < betas.size(); ++b) betas[b] = std::clamp(normal(rng), -2.0, 2.0);
-    SCAPE_ASSIGN_OR_RETURN(const BodyMeasurements truth, MeasureBody(*synth, betas));
+    SCAPE_ASSIGN_OR_RETURN(const BodyMeasurements truth, MeasureBody(synthesizer, betas));
     const Eigen::VectorXd want = ControlValues(truth);
     for (int kind = 0; kind < 2; ++kind) {
       ControlRequest request;
       request.kind = kind == 0 ? ControlMapKind::kPartRestricted : ControlMapKind::kUnrestricted;
       for (int i = 0; i < nc; ++i) request.values[c.names[i]] = want[i];
-      SCAPE_ASSIGN_OR_RETURN(const ControlledBody body, ShapeFromControls(*synth, request));
+      SCAPE_ASSIGN_OR_RETURN(const ControlledBody body, ShapeFromControls(synthesizer, request));
       iterations[kind] += static_cast<double>(body.iterations) / requests;
       for (int i = 0; i < nc; ++i) {
         const double e = std::abs(body.measured[i] - want[i]);
@@ -173,7 +172,7 @@ absl::StatusOr<json> BenchControls(const BenchRegisterArgs& a,
       static_cast<int>(std::find(c.names.begin(), c.names.end(), "leg_length") - c.names.begin());
   Eigen::VectorXd z0 = Eigen::VectorXd::Zero(nc), z1 = z0;
   z1[leg] = 0.03 / c.stddev[leg];
-  const Skeleton& skel = model->skeleton;
+  const Skeleton& skel = model.skeleton;
   std::vector<int> untouched;
   for (const char* p : {"head", "chest", "l_upper_arm", "r_upper_arm", "l_forearm", "r_forearm",
                         "l_hand", "r_hand"})
@@ -188,28 +187,28 @@ absl::StatusOr<json> BenchControls(const BenchRegisterArgs& a,
     BodyParams pa = MapControls(c, z0, k), pb = MapControls(c, z1, k);
     pa.body_pose = pb.body_pose = Eigen::VectorXd::Zero(skel.NumPoseDofs());
     BodyMesh mb;
-    SCAPE_RETURN_IF_ERROR(synth->Synthesize(pa, &base));
-    SCAPE_RETURN_IF_ERROR(synth->Synthesize(pb, &mb));
-    const TriMesh ta{base.vertices, model->template_mesh.faces};
+    SCAPE_RETURN_IF_ERROR(synthesizer.Synthesize(pa, &base));
+    SCAPE_RETURN_IF_ERROR(synthesizer.Synthesize(pb, &mb));
+    const TriMesh ta{base.vertices, model.template_mesh.faces};
     std::vector<double> part_change(skel.NumJoints());
     for (int j = 0; j < skel.NumJoints(); ++j)
-      part_change[j] = PartShapeChange(ta, mb.vertices, model->face_part, j);
+      part_change[j] = PartShapeChange(ta, mb.vertices, model.face_part, j);
     for (int j : untouched) leak[kind] = std::max(leak[kind], part_change[j]);
     legs[kind] =
         std::max(part_change[skel.FindJoint("l_thigh")], part_change[skel.FindJoint("l_shin")]);
     if (kind == 0) {
       shown.push_back(ta);
-      heat.push_back(std::vector<double>(model->NumFaces(), 0.0));
+      heat.push_back(std::vector<double>(model.NumFaces(), 0.0));
     }
-    shown.push_back(TriMesh{mb.vertices, model->template_mesh.faces});
-    std::vector<double> h(model->NumFaces());
-    for (int f = 0; f < model->NumFaces(); ++f) h[f] = part_change[model->face_part[f]] / 0.005;
+    shown.push_back(TriMesh{mb.vertices, model.template_mesh.faces});
+    std::vector<double> h(model.NumFaces());
+    for (int f = 0; f < model.NumFaces(); ++f) h[f] = part_change[model.face_part[f]] / 0.005;
     heat.push_back(std::move(h));
   }
   PreviewOptions po;
   po.face_heat = heat;
   SCAPE_RETURN_IF_ERROR(WriteMeshPreview(a.out + "/controls.png", shown, {}, po));
-  return json{{"control_model_components", model->NumBetas()},
+  return json{{"control_model_components", model.NumBetas()},
               {"control_requests", requests},
               {"control_length_error_mm", 1000 * length_err[0]},
               {"control_girth_error_mm", 1000 * girth_err[0]},
@@ -239,10 +238,10 @@ absl::StatusOr<json> BenchControls(const BenchRegisterArgs& a,
 absl::StatusOr<json> BenchHoles(const BenchRegisterArgs& a, const MakeHumanGenerator& gen,
                                 const SurfacePoints& binding, const Faces& scan_faces,
                                 const std::vector<int>& marker_vertices,
-                                const std::shared_ptr<const ScapeModel>& model, int subjects) {
+                                const Synthesizer& synthesizer, int subjects) {
   const auto t0 = Clock::now();
-  SCAPE_ASSIGN_OR_RETURN(const auto synth, Synthesizer::Create(model));
-  const Faces& faces = model->template_mesh.faces;
+  const ScapeModel& model = synthesizer.model();
+  const Faces& faces = model.template_mesh.faces;
   std::mt19937_64 rng(a.seed + 202);
   NonrigidOptions options;
   options.threads = a.threads;
@@ -289,8 +288,8 @@ absl::StatusOr<json> BenchHoles(const BenchRegisterArgs& a, const MakeHumanGener
     for (int v : marker_vertices)
       if (!in_hole(truth.row(v).transpose())) markers.push_back({v, truth.row(v).transpose()});
     SCAPE_ASSIGN_OR_RETURN(const NonrigidResult reg,
-                           RegisterNonrigid(model->template_mesh, index, markers, options));
-    SCAPE_ASSIGN_OR_RETURN(const HoleFillResult fill, FillHoles(*synth, reg));
+                           RegisterNonrigid(model.template_mesh, index, markers, options));
+    SCAPE_ASSIGN_OR_RETURN(const HoleFillResult fill, FillHoles(synthesizer, reg));
     // A filled vertex's error: its distance to the true surface (the fill's shape; how far it slid
     // along the surface is the correspondence's error, measured above).
     SCAPE_ASSIGN_OR_RETURN(const SurfaceIndex truth_index,
@@ -559,10 +558,12 @@ int RunBenchRegister(const BenchRegisterArgs& a) {
   const int model_subjects = a.quick ? 24 : 60;
   auto bench_model = LearnBenchModel(a, model_subjects);
   if (!bench_model.ok()) return Fail(bench_model.status());
-  auto controls = BenchControls(a, *bench_model, a.quick ? 8 : 24);
+  auto bench_synth = Synthesizer::Create(*bench_model);
+  if (!bench_synth.ok()) return Fail(bench_synth.status());
+  auto controls = BenchControls(a, **bench_synth, a.quick ? 8 : 24);
   if (!controls.ok()) return Fail(controls.status());
-  auto holes =
-      BenchHoles(a, *gen, binding, remeshed->faces, marker_vertices, *bench_model, a.quick ? 3 : 8);
+  auto holes = BenchHoles(a, *gen, binding, remeshed->faces, marker_vertices, **bench_synth,
+                          a.quick ? 3 : 8);
   if (!holes.ok()) return Fail(holes.status());
 
   json out = {{"benchmark", "register"},

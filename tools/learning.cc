@@ -5,14 +5,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
-#include <memory>
 
 #include <spdlog/spdlog.h>
 
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
-#include "core/body/synthesizer.h"
 #include "core/util/status_macros.h"
 #include "proto/model_io.h"
 
@@ -65,9 +63,7 @@ json ControlsJson(const ScapeModel& model) {
   json out = json::object();
   const auto& specs = ShapeControlSpecs();
   for (size_t i = 0; i < c.names.size(); ++i) {
-    const auto spec = std::find_if(specs.begin(), specs.end(),
-                                   [&](const ShapeControlSpec& s) { return c.names[i] == s.name; });
-    out[c.names[i]] = {{"unit", spec == specs.end() ? "" : spec->unit},
+    out[c.names[i]] = {{"unit", specs[i].unit},  // the names are the specs' (Validate)
                        {"mean", c.mean[i]},
                        {"stddev", c.stddev[i]}};
   }
@@ -76,10 +72,7 @@ json ControlsJson(const ScapeModel& model) {
 
 absl::StatusOr<json> LearnControlsInto(ScapeModel* model, const ShapeControlOptions& options) {
   const auto t0 = std::chrono::steady_clock::now();
-  model->controls = ShapeControlMaps();
-  SCAPE_ASSIGN_OR_RETURN(const auto synth,
-                         Synthesizer::Create(std::make_shared<const ScapeModel>(*model)));
-  SCAPE_ASSIGN_OR_RETURN(model->controls, LearnShapeControls(*synth, options));
+  SCAPE_ASSIGN_OR_RETURN(model->controls, LearnShapeControls(*model, options));
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   spdlog::info("learn: shape controls from {} sampled bodies ({:.1f} s)", options.samples, seconds);

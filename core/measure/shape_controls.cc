@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <memory>
 #include <random>
 
 #include <Eigen/Dense>
@@ -201,6 +202,14 @@ absl::StatusOr<ShapeControlMaps> LearnShapeControls(const Synthesizer& synthesiz
   return out;
 }
 
+absl::StatusOr<ShapeControlMaps> LearnShapeControls(const ScapeModel& model,
+                                                    const ShapeControlOptions& options) {
+  auto bare = std::make_shared<ScapeModel>(model);
+  bare->controls = ShapeControlMaps();
+  SCAPE_ASSIGN_OR_RETURN(const auto synthesizer, Synthesizer::Create(std::move(bare)));
+  return LearnShapeControls(*synthesizer, options);
+}
+
 BodyParams MapControls(const ShapeControlMaps& maps, const Eigen::VectorXd& z,
                        ControlMapKind kind) {
   BodyParams shape;
@@ -248,15 +257,13 @@ absl::Status StandardizeRequest(const ShapeControlMaps& maps,
   *z = Eigen::VectorXd::Zero(nc);
   given->assign(nc, false);
   for (const auto& [name, value] : values) {
-    const auto it = std::find(maps.names.begin(), maps.names.end(), name);
-    if (it == maps.names.end())
-      return Invalid(absl::StrCat("'", name, "' is not a control (", Names(), ")"));
-    const int c = static_cast<int>(it - maps.names.begin());
+    // A model's maps use the specs' names in order (ScapeModel::Validate).
+    const int c = ControlIndex(name);
+    if (c < 0) return Invalid(absl::StrCat("'", name, "' is not a control (", Names(), ")"));
     if (!std::isfinite(value)) return Invalid(absl::StrCat(name, ": not finite"));
     const double zc = (value - maps.mean[c]) / maps.stddev[c];
     if (std::abs(zc) > 4) {
-      const int spec = ControlIndex(name);
-      return Invalid(absl::StrCat(name, " = ", value, " ", ShapeControlSpecs()[spec].unit,
+      return Invalid(absl::StrCat(name, " = ", value, " ", ShapeControlSpecs()[c].unit,
                                   " is outside what the model can make: its bodies' ", name, " is ",
                                   maps.mean[c], " ± ", maps.stddev[c], " (at most 4 ",
                                   "standard deviations away)"));
@@ -304,8 +311,6 @@ absl::StatusOr<ControlledBody> ShapeFromControls(const Synthesizer& synthesizer,
   const Eigen::VectorXd z_req = Complete(maps, z, out.given);
   out.requested = maps.mean + maps.stddev.cwiseProduct(z_req);
   const int nc = static_cast<int>(maps.names.size());
-  const int weight = static_cast<int>(std::find(maps.names.begin(), maps.names.end(), "weight") -
-                                      maps.names.begin());
   Eigen::VectorXd z_in = z_req;
   double best = std::numeric_limits<double>::infinity();
   for (int it = 0; it < request.max_iterations; ++it) {
@@ -323,7 +328,7 @@ absl::StatusOr<ControlledBody> ShapeFromControls(const Synthesizer& synthesizer,
     double worst = 0;
     for (int c = 0; c < nc; ++c) {
       if (!out.given[c]) continue;
-      const double tol = c == weight ? request.weight_tolerance : request.length_tolerance;
+      const double tol = c == kWeight ? request.weight_tolerance : request.length_tolerance;
       worst = std::max(worst, std::abs(measured[c] - out.requested[c]) / tol);
     }
     if (worst < best) {

@@ -77,6 +77,9 @@ struct ShapeControlOptions {
 // Learns the maps for the synthesizer's model (which must have the human skeleton and +Z up).
 absl::StatusOr<ShapeControlMaps> LearnShapeControls(const Synthesizer& synthesizer,
                                                     const ShapeControlOptions& options = {});
+// The same for a model, through a synthesizer made for it (the model's own controls ignored).
+absl::StatusOr<ShapeControlMaps> LearnShapeControls(const ScapeModel& model,
+                                                    const ShapeControlOptions& options = {});
 
 enum class ControlMapKind {
   kPartRestricted,  // Eq. 12: each part driven by its own controls (part_betas)

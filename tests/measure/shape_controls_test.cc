@@ -6,9 +6,8 @@
 #include <gtest/gtest.h>
 
 #include "core/body/synthesizer.h"
-#include "core/databases/procedural_body.h"
-#include "core/learn/scape_learner.h"
 #include "core/measure/measurements.h"
+#include "tests/testing/small_model.h"
 
 namespace scape {
 namespace {
@@ -19,23 +18,12 @@ using ::testing::HasSubstr;
 class ShapeControlsTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    ProceduralBodyOptions po;
-    po.target_vertices = 3000;
-    po.cell_size = 0.012;
-    po.pose_count = 12;
-    po.shape_subjects = 40;
-    auto db = MakeProceduralDatabase(po);
-    ASSERT_TRUE(db.ok()) << db.status();
-    LearnOptions lo;
-    lo.components = 8;
-    auto learned = LearnScapeModel(*db, lo);
+    auto learned = testing::SmallProceduralModel(12, 40, 8);
     ASSERT_TRUE(learned.ok()) << learned.status();
     auto model = std::make_shared<ScapeModel>(std::move(*learned));
-    auto synth = Synthesizer::Create(model);
-    ASSERT_TRUE(synth.ok()) << synth.status();
     ShapeControlOptions co;
     co.samples = 120;
-    auto controls = LearnShapeControls(**synth, co);
+    auto controls = LearnShapeControls(*model, co);
     ASSERT_TRUE(controls.ok()) << controls.status();
     model->controls = std::move(*controls);
     ASSERT_TRUE(model->Validate().ok()) << model->Validate();

@@ -5,10 +5,9 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "core/databases/procedural_body.h"
-#include "core/learn/scape_learner.h"
 #include "core/register/scan_registration.h"
 #include "core/register/surface_index.h"
+#include "tests/testing/small_model.h"
 
 namespace scape {
 namespace {
@@ -20,16 +19,7 @@ using ::testing::HasSubstr;
 // template's shape; the model's patches, from the shape the seen triangles say, come nearer the
 // truth, and the coefficients found are the body's.
 TEST(FillHoles, TheModelsPatchesBeatTheTemplatesFill) {
-  ProceduralBodyOptions po;
-  po.target_vertices = 3000;
-  po.cell_size = 0.012;
-  po.pose_count = 12;
-  po.shape_subjects = 30;
-  auto db = MakeProceduralDatabase(po);
-  ASSERT_TRUE(db.ok()) << db.status();
-  LearnOptions lo;
-  lo.components = 6;
-  auto learned = LearnScapeModel(*db, lo);
+  auto learned = testing::SmallProceduralModel(12, 30, 6);
   ASSERT_TRUE(learned.ok()) << learned.status();
   const auto model = std::make_shared<const ScapeModel>(std::move(*learned));
   const auto synth = Synthesizer::Create(model).value();

@@ -9,11 +9,10 @@
 #include <Eigen/LU>
 
 #include "core/body/human_skeleton.h"
-#include "core/databases/procedural_body.h"
 #include "core/geometry/mesh_io.h"
 #include "core/geometry/primitives.h"
 #include "core/geometry/remesh.h"
-#include "core/learn/scape_learner.h"
+#include "tests/testing/small_model.h"
 #include "tests/testing/test_util.h"
 
 namespace scape {
@@ -40,16 +39,7 @@ TEST(ScanRotationTest, TakesTheUpAxisOntoZRightHanded) {
 class ScanRegistrationTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    ProceduralBodyOptions po;
-    po.target_vertices = 3000;
-    po.cell_size = 0.012;
-    po.pose_count = 40;
-    po.shape_subjects = 40;
-    auto db = MakeProceduralDatabase(po);
-    ASSERT_TRUE(db.ok()) << db.status();
-    LearnOptions lo;
-    lo.components = 6;
-    auto learned = LearnScapeModel(*db, lo);
+    auto learned = testing::SmallProceduralModel(40, 40, 6);
     ASSERT_TRUE(learned.ok()) << learned.status();
     model_ = new std::shared_ptr<const ScapeModel>(
         std::make_shared<const ScapeModel>(std::move(*learned)));

@@ -22,6 +22,7 @@
 #include "core/learn/scape_learner.h"
 #include "core/measure/shape_controls.h"
 #include "tests/server/daemon_fixture.h"
+#include "tests/testing/small_model.h"
 
 // Last: <resolv.h>, which httplib includes, defines `_res`, a name Eigen's headers use.
 #include <httplib.h>
@@ -882,27 +883,14 @@ TEST_F(AuthTest, MutualTlsRejectsClientsWithoutACertificate) {
 // Render shapes its body from measurements, a fit keeps the measurements it is told; bad names are
 // named, and a model without controls says so.
 TEST(ShapeControlsServiceTest, ControlsThroughTheService) {
-  ProceduralBodyOptions po;
-  po.target_vertices = 3000;
-  po.cell_size = 0.012;
-  po.pose_count = 12;
-  po.shape_subjects = 30;
-  auto db = MakeProceduralDatabase(po);
-  ASSERT_TRUE(db.ok()) << db.status();
-  LearnOptions lo;
-  lo.components = 6;
-  auto learned = LearnScapeModel(*db, lo);
+  auto learned = SmallProceduralModel(12, 30, 6);
   ASSERT_TRUE(learned.ok()) << learned.status();
   auto model = std::make_shared<ScapeModel>(std::move(*learned));
-  {
-    auto synth = Synthesizer::Create(model);
-    ASSERT_TRUE(synth.ok());
-    ShapeControlOptions co;
-    co.samples = 96;
-    auto controls = LearnShapeControls(**synth, co);
-    ASSERT_TRUE(controls.ok()) << controls.status();
-    model->controls = std::move(*controls);
-  }
+  ShapeControlOptions co;
+  co.samples = 96;
+  auto controls = LearnShapeControls(*model, co);
+  ASSERT_TRUE(controls.ok()) << controls.status();
+  model->controls = std::move(*controls);
   auto daemon = server::Daemon::Start(TestConfig(), model);
   ASSERT_TRUE(daemon.ok()) << daemon.status();
   auto stub = Stub((*daemon)->port());
