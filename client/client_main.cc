@@ -22,8 +22,7 @@
 // reachable or deadline, 5 unauthenticated, 6 at capacity, 7 failed precondition, 8 cancelled, 1
 // other).
 
-#include <unistd.h>
-
+#include <atomic>
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -44,6 +43,7 @@
 #include "client/scape_client.h"
 #include "core/measure/shape_controls.h"
 #include "core/util/file_io.h"
+#include "core/util/progress.h"
 #include "proto/service_convert.h"
 
 namespace scape::client {
@@ -156,43 +156,12 @@ int Fail(const absl::Status& status) {
   return ExitCode(status);
 }
 
-// The progress bar on stderr when it is a terminal.
-class Progress {
- public:
-  explicit Progress(int64_t total, bool enabled)
-      : total_(total), enabled_(enabled && isatty(2)), start_(SteadyClock::now()) {}
-  void Update(int64_t sent, int64_t done) {
-    sent_ = sent;
-    done_ = done;
-    Draw();
-  }
-  // A line above the bar.
-  void Line(const std::string& text) {
-    if (enabled_) std::fprintf(stderr, "\r\033[K");
-    std::fprintf(stderr, "%s\n", text.c_str());
-    Draw();
-  }
-  void End() {
-    if (enabled_) std::fprintf(stderr, "\r\033[K");
-  }
-
- private:
-  void Draw() {
-    if (!enabled_) return;
-    const int width = 30;
-    const int filled = total_ > 0 ? static_cast<int>(width * done_ / total_) : 0;
-    const double t = std::chrono::duration<double>(SteadyClock::now() - start_).count();
-    const double fps = t > 0 ? done_ / t : 0;
-    std::fprintf(stderr, "\r[%s%s] %lld/%lld frames (%lld sent), %.2f frames/s",
-                 std::string(filled, '#').c_str(), std::string(width - filled, '-').c_str(),
-                 static_cast<long long>(done_), static_cast<long long>(total_),
-                 static_cast<long long>(sent_), fps);
-    std::fflush(stderr);
-  }
-  int64_t total_, sent_ = 0, done_ = 0;
-  bool enabled_;
-  SteadyClock::time_point start_;
-};
+// The progress line on stderr when it is a terminal and `enabled` (no --no-progress).
+ProgressDisplay::Options ProgressOptions(bool enabled) {
+  ProgressDisplay::Options o;
+  o.enabled = enabled;
+  return o;
+}
 
 absl::StatusOr<std::unique_ptr<ResultWriter>> MakeWriter(ScapeClient& client,
                                                          const OutputFlags& out,
@@ -262,7 +231,7 @@ int RunStream(ScapeClient& client, const InputFlags& in, const FitFlags& fit,
   v1::FitOptions options = std::move(*requested);
   out.out.Request(&options, !out.no_evaluate && seq->ground_truth.has_value());
   const int64_t n = static_cast<int64_t>(seq->frames.size());
-  Progress progress(n, progress_bar);
+  ProgressDisplay progress("stream", "frames", n, ProgressOptions(progress_bar));
   absl::Status write_error;
   const auto t0 = SteadyClock::now();
   const FrameSource source = [&](int64_t i) -> absl::StatusOr<v1::Frame> {
@@ -270,12 +239,13 @@ int RunStream(ScapeClient& client, const InputFlags& in, const FitFlags& fit,
     if (!f.ok()) return Local(f.status());
     return f;
   };
-  int64_t done = 0;
+  std::atomic<int64_t> done{0}, evaluations{0};
   const auto on_result = [&](const v1::FrameResult& r) {
     absl::Status s = (*writer)->Add(r);
     if (!s.ok() && write_error.ok()) write_error = s;
+    evaluations += r.evaluations();
     progress.Line((*writer)->Describe(r));
-    if (take.chunks > 1) progress.Update(n, ++done);
+    progress.Update(++done, evaluations);
   };
   if (take.chunks > 1) {
     auto took = client.FitTake(rig, options, v1::BodyParams(), n, source, on_result, take);
@@ -297,7 +267,8 @@ int RunStream(ScapeClient& client, const InputFlags& in, const FitFlags& fit,
   }
   auto stats = client.StreamSequence(
       rig, options, v1::BodyParams(), n, source, on_result,
-      [&](int64_t sent, int64_t done) { progress.Update(sent, done); }, shape_frames);
+      [&](int64_t sent, int64_t) { progress.SetLabel(absl::StrCat("stream (", sent, " sent)")); },
+      shape_frames);
   progress.End();
   if (!stats.ok()) return Fail(stats.status());
   if (!write_error.ok()) return Fail(write_error);
@@ -375,7 +346,7 @@ int RunJobWatch(ScapeClient& client, const std::string& id, const InputFlags& in
     writer = std::move(*w);
   }
   absl::Status write_error;
-  Progress progress(0, false);
+  ProgressDisplay progress("job", "frames", 0, ProgressOptions(false));  // its lines only
   auto job = client.WatchJob(id, want_results, [&](const v1::JobUpdate& u) {
     for (const v1::FrameResult& r : u.new_results()) {
       absl::Status st = writer->Add(r);

@@ -23,6 +23,8 @@
 #   python3-kubernetes python3-yaml openssl
 #                       the offline check of docker/k8s against the Kubernetes API's schema, and
 #                       the certificates of its TLS daemon
+#   nodejs npm          the Khronos glTF-Validator (npm's gltf-validator, pinned in
+#                       tools/gltf_validator/package-lock.json) that checks motion.glb in the tests
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -48,7 +50,10 @@ PACKAGES=(
   chromium
   libcpp-httplib-dev curl python3-prometheus-client
   python3-kubernetes python3-yaml openssl
+  nodejs
 )
+# npm comes with some builds of nodejs (NodeSource's) and as its own package with Debian's.
+command -v npm > /dev/null || PACKAGES+=(npm)
 
 missing=()
 for p in "${PACKAGES[@]}"; do
@@ -72,6 +77,15 @@ cmake -S . -B "$BUILD_DIR" -DCMAKE_BUILD_TYPE=Release ${SCAPE_CMAKE_ARGS:-} > "$
   || { cat "$BUILD_DIR.configure.log" >&2; fail "cmake configure (log: $BUILD_DIR.configure.log)"; }
 cmake --build "$BUILD_DIR" -j2 || fail "build"
 echo "setup.sh: built into $BUILD_DIR/"
+
+# The glTF validator the tests run, as its lock file pins it; without the registry its test skips.
+validator=tools/gltf_validator
+if [ ! -f "$validator/node_modules/.package-lock.json" ] \
+    || [ "$validator/package-lock.json" -nt "$validator/node_modules/.package-lock.json" ]; then
+  (cd "$validator" && npm ci --no-audit --no-fund --loglevel=error > /dev/null) \
+    || echo "setup.sh: warning: could not install the glTF validator from the npm registry" \
+            "(its test will skip)" >&2
+fi
 
 if [ "$run_main_job" -eq 1 ]; then
   scripts/main_job.sh || fail "main job"

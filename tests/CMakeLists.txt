@@ -29,6 +29,7 @@ function(scape_script_test)
 endfunction()
 
 scape_test(NAME util_test LABEL unit SRCS util/fork_join_team_test.cc util/json_test.cc
+  util/progress_test.cc
   LINK scape_util)
 scape_test(NAME geometry_test LABEL unit
   SRCS geometry/mesh_io_test.cc geometry/mesh_ops_test.cc geometry/implicit_mesh_test.cc
@@ -87,6 +88,12 @@ scape_script_test(NAME bench_register_cli LABEL data
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/bench_register_cli_test.sh $<TARGET_FILE:scape>
           ${PROJECT_SOURCE_DIR}/../shared)
 set_tests_properties(bench_register_cli PROPERTIES SKIP_RETURN_CODE 77)
+scape_script_test(NAME progress_cli LABEL integration
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/progress_cli_test.sh $<TARGET_FILE:scape>)
+scape_script_test(NAME gltf_validator LABEL integration
+  COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/gltf_validator_test.sh $<TARGET_FILE:scape>
+          ${PROJECT_SOURCE_DIR})
+set_tests_properties(gltf_validator PROPERTIES SKIP_RETURN_CODE 77)
 scape_script_test(NAME fit_cli LABEL slow
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/tools/fit_cli_test.sh $<TARGET_FILE:scape>)
 add_subdirectory(server)

@@ -21,6 +21,7 @@
 // Prints a summary and writes DIR/bench_analyze.json.
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -43,6 +44,7 @@
 #include "core/measure/measurements.h"
 #include "core/util/log.h"
 #include "core/util/parallel_for.h"
+#include "core/util/progress.h"
 #include "tools/analysis_report.h"
 #include "tools/command.h"
 
@@ -75,12 +77,15 @@ double AlignedMeanDistance(const Vertices& a, const Vertices& b) {
   return (AlignedOnto(a, b) - b).rowwise().norm().mean();
 }
 
-// Runs f(i) for i in [0, n) on two threads; the first error wins.
-absl::Status ParallelForStatus(int n, const std::function<absl::Status(int)>& f) {
+// Runs f(i) for i in [0, n) on two threads, counting them on `progress`; the first error wins.
+absl::Status ParallelForStatus(int n, const std::function<absl::Status(int)>& f,
+                               ProgressDisplay& progress) {
   std::mutex mu;
   absl::Status first;
+  std::atomic<int64_t> done{0};
   ParallelFor(n, 2, [&](int i) {
     absl::Status s = f(i);
+    progress.Update(++done);
     if (s.ok()) return;
     std::lock_guard<std::mutex> lock(mu);
     if (first.ok()) first = s;
@@ -224,26 +229,31 @@ int RunBenchAnalyze(const BenchAnalyzeArgs& a) {
   std::vector<std::vector<Vertices>> posed(plan.varying_subjects);
   std::vector<Vertices> standard_posture(plan.standard_subjects);
   const Clock::time_point t_gen = Clock::now();
-  absl::Status gs = ParallelForStatus(subjects, [&](int s) -> absl::Status {
-    std::mt19937_64 rng(a.seed * 1000003 + s);
-    absl::StatusOr<MakeHumanBody> body = gen->MakeBody(gen->SampleSubject(rng));
-    if (!body.ok()) return body.status();
-    bodies[s] = *body;
-    if (s < plan.varying_subjects)
-      for (int p = 0; p < plan.postures; ++p) {
-        absl::StatusOr<Vertices> v = gen->PoseBody(*body, gen->SamplePose(rng));
-        if (!v.ok()) return v.status();
-        posed[s].push_back(*std::move(v));
-      }
-    if (s < plan.standard_subjects) {
-      absl::StatusOr<MakeHumanPose> pose = gen->PoseFromParams(SmallArmVariation(skeleton, rng));
-      if (!pose.ok()) return pose.status();
-      absl::StatusOr<Vertices> v = gen->PoseBody(*body, *pose);
-      if (!v.ok()) return v.status();
-      standard_posture[s] = *std::move(v);
-    }
-    return absl::OkStatus();
-  });
+  ProgressDisplay progress("bench analyze: subjects", "subjects", subjects);
+  absl::Status gs = ParallelForStatus(
+      subjects,
+      [&](int s) -> absl::Status {
+        std::mt19937_64 rng(a.seed * 1000003 + s);
+        absl::StatusOr<MakeHumanBody> body = gen->MakeBody(gen->SampleSubject(rng));
+        if (!body.ok()) return body.status();
+        bodies[s] = *body;
+        if (s < plan.varying_subjects)
+          for (int p = 0; p < plan.postures; ++p) {
+            absl::StatusOr<Vertices> v = gen->PoseBody(*body, gen->SamplePose(rng));
+            if (!v.ok()) return v.status();
+            posed[s].push_back(*std::move(v));
+          }
+        if (s < plan.standard_subjects) {
+          absl::StatusOr<MakeHumanPose> pose =
+              gen->PoseFromParams(SmallArmVariation(skeleton, rng));
+          if (!pose.ok()) return pose.status();
+          absl::StatusOr<Vertices> v = gen->PoseBody(*body, *pose);
+          if (!v.ok()) return v.status();
+          standard_posture[s] = *std::move(v);
+        }
+        return absl::OkStatus();
+      },
+      progress);
   if (!gs.ok()) return Fail(gs);
   CoreLog().info("bench analyze: {} subjects generated in {:.1f} s", subjects, Seconds(t_gen));
   Database varying = templ, standard = templ;
@@ -281,7 +291,9 @@ int RunBenchAnalyze(const BenchAnalyzeArgs& a) {
   // Repose (§4.1), one pair at a time so that the time is one reconstruction's.
   std::vector<double> repose(plan.repose_pairs), repose_posture(plan.repose_pairs),
       repose_part(plan.repose_pairs), repose_seconds(plan.repose_pairs);
+  progress.Begin("bench analyze: repose", "pairs", plan.repose_pairs);
   for (int pr = 0; pr < plan.repose_pairs; ++pr) {
+    progress.Update(pr);
     const int x = (2 * pr) % plan.varying_subjects, t = (2 * pr + 1) % plan.varying_subjects;
     const Vertices& x_posed = posed[x][0];
     const Clock::time_point t0 = Clock::now();
@@ -325,9 +337,11 @@ int RunBenchAnalyze(const BenchAnalyzeArgs& a) {
   ao.specificity_samples = plan.specificity_samples;
   ao.seed = a.seed;
   const Clock::time_point t_analysis = Clock::now();
+  progress.Begin("bench analyze: varying-posture database", "", 0);
   auto av = AnalyzeDatabase(varying, "varying_posture", ao, a.out + "/varying");
   if (!av.ok()) return Fail(av.status());
   const double analysis_seconds = Seconds(t_analysis);
+  progress.Begin("bench analyze: standard-posture database", "", 0);
   auto as = AnalyzeDatabase(standard, "standard_posture", ao, a.out + "/standard");
   if (!as.ok()) return Fail(as.status());
   const int m = static_cast<int>(varying.meshes.size());
@@ -336,43 +350,51 @@ int RunBenchAnalyze(const BenchAnalyzeArgs& a) {
   constexpr int kK = 10;
   const int k = std::min(kK, av->local.NumComponents());
   std::vector<double> g_local(plan.generalization_meshes), s_local(plan.specificity_shapes);
-  absl::Status qs = ParallelForStatus(plan.generalization_meshes, [&](int t) -> absl::Status {
-    const int i = t * m / plan.generalization_meshes;
-    Eigen::MatrixXd others(m - 1, av->features.local.cols());
-    for (int r = 0, o = 0; r < m; ++r)
-      if (r != i) others.row(o++) = av->features.local.row(r);
-    absl::StatusOr<ShapeSpace> space = LearnShapeSpace(others, k);
-    if (!space.ok()) return space.status();
-    const Eigen::VectorXd x = space->Project(av->features.local.row(i).transpose(), k);
-    ReconstructOptions o = ro;
-    o.scale = FeatureScale(x);
-    absl::StatusOr<ReconstructResult> r =
-        Reconstruct(av->topology, FeatureOffsets(x), varying.meshes[i].vertices, o);
-    if (!r.ok()) return r.status();
-    g_local[t] = AlignedMeanDistance(r->vertices, varying.meshes[i].vertices);
-    return absl::OkStatus();
-  });
+  progress.Begin("bench analyze: generalization", "meshes", plan.generalization_meshes);
+  absl::Status qs = ParallelForStatus(
+      plan.generalization_meshes,
+      [&](int t) -> absl::Status {
+        const int i = t * m / plan.generalization_meshes;
+        Eigen::MatrixXd others(m - 1, av->features.local.cols());
+        for (int r = 0, o = 0; r < m; ++r)
+          if (r != i) others.row(o++) = av->features.local.row(r);
+        absl::StatusOr<ShapeSpace> space = LearnShapeSpace(others, k);
+        if (!space.ok()) return space.status();
+        const Eigen::VectorXd x = space->Project(av->features.local.row(i).transpose(), k);
+        ReconstructOptions o = ro;
+        o.scale = FeatureScale(x);
+        absl::StatusOr<ReconstructResult> r =
+            Reconstruct(av->topology, FeatureOffsets(x), varying.meshes[i].vertices, o);
+        if (!r.ok()) return r.status();
+        g_local[t] = AlignedMeanDistance(r->vertices, varying.meshes[i].vertices);
+        return absl::OkStatus();
+      },
+      progress);
   if (!qs.ok()) return Fail(qs);
-  qs = ParallelForStatus(plan.specificity_shapes, [&](int t) -> absl::Status {
-    std::mt19937_64 rng(a.seed * 7919 + t);
-    std::uniform_real_distribution<double> u(-std::sqrt(3.0), std::sqrt(3.0));
-    Eigen::VectorXd w(k);
-    for (int c = 0; c < k; ++c) w[c] = u(rng);
-    const Eigen::VectorXd x = av->local.FromWeights(w);
-    int nearest = 0;
-    double best = std::numeric_limits<double>::infinity();
-    for (int r = 0; r < m; ++r) {
-      const double d = RootMeanSquareDistance(x, av->features.local.row(r).transpose());
-      if (d < best) best = d, nearest = r;
-    }
-    ReconstructOptions o = ro;
-    o.scale = std::max(FeatureScale(x), 0.0);
-    absl::StatusOr<ReconstructResult> r =
-        Reconstruct(av->topology, FeatureOffsets(x), varying.meshes[nearest].vertices, o);
-    if (!r.ok()) return r.status();
-    s_local[t] = AlignedMeanDistance(r->vertices, varying.meshes[nearest].vertices);
-    return absl::OkStatus();
-  });
+  progress.Begin("bench analyze: specificity", "shapes", plan.specificity_shapes);
+  qs = ParallelForStatus(
+      plan.specificity_shapes,
+      [&](int t) -> absl::Status {
+        std::mt19937_64 rng(a.seed * 7919 + t);
+        std::uniform_real_distribution<double> u(-std::sqrt(3.0), std::sqrt(3.0));
+        Eigen::VectorXd w(k);
+        for (int c = 0; c < k; ++c) w[c] = u(rng);
+        const Eigen::VectorXd x = av->local.FromWeights(w);
+        int nearest = 0;
+        double best = std::numeric_limits<double>::infinity();
+        for (int r = 0; r < m; ++r) {
+          const double d = RootMeanSquareDistance(x, av->features.local.row(r).transpose());
+          if (d < best) best = d, nearest = r;
+        }
+        ReconstructOptions o = ro;
+        o.scale = std::max(FeatureScale(x), 0.0);
+        absl::StatusOr<ReconstructResult> r =
+            Reconstruct(av->topology, FeatureOffsets(x), varying.meshes[nearest].vertices, o);
+        if (!r.ok()) return r.status();
+        s_local[t] = AlignedMeanDistance(r->vertices, varying.meshes[nearest].vertices);
+        return absl::OkStatus();
+      },
+      progress);
   if (!qs.ok()) return Fail(qs);
   const auto mean_mm = [](const std::vector<double>& v) {
     double s = 0;
@@ -388,7 +410,9 @@ int RunBenchAnalyze(const BenchAnalyzeArgs& a) {
   // and the waist on its own.
   double dressed_sum = 0, dressed_direct_sum = 0, waist_sum = 0, waist_direct_sum = 0;
   int dressed_count = 0, waist_count = 0;
+  progress.Begin("bench analyze: dressed subjects", "subjects", plan.dressed_subjects);
   for (int d = 0; d < plan.dressed_subjects; ++d) {
+    progress.Update(d);
     std::mt19937_64 rng(a.seed * 104729 + 1000 + d);
     absl::StatusOr<MakeHumanBody> body = gen->MakeBody(gen->SampleSubject(rng));
     if (!body.ok()) return Fail(body.status());

@@ -20,6 +20,7 @@
 #include "core/databases/procedural_body.h"
 #include "core/fit/hypothesis_evaluator.h"
 #include "core/raster/cpu_rasterizer.h"
+#include "core/util/progress.h"
 #include "core/util/status_macros.h"
 #include "proto/model_io.h"
 #include "tools/command.h"
@@ -84,9 +85,12 @@ absl::StatusOr<json> BenchEval(const std::string& model_path, int views, int wid
   };
   const Config configs[] = {{"full", 0}, {"low_detail", 0}, {"low_detail", 1}, {"low_detail", 2}};
   json results = json::array();
+  ProgressDisplay progress("bench eval", "runs", 2 * static_cast<int64_t>(std::size(configs)));
+  int64_t runs = 0;
   for (const Config& c : configs) {
     const EvaluationLevel level{c.level, std::string(c.mesh) == "low_detail"};
     for (int nthreads : {1, threads}) {
+      progress.Update(runs++);
       std::vector<EvaluationTiming> timing(nthreads);
       std::vector<absl::Status> status(nthreads);
       const auto t0 = std::chrono::steady_clock::now();

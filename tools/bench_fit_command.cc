@@ -18,6 +18,7 @@
 #include "absl/strings/str_join.h"
 #include "core/capture/capture.h"
 #include "core/capture/fit_output.h"
+#include "core/util/progress.h"
 #include "core/util/status_macros.h"
 #include "proto/model_io.h"
 #include "tools/command.h"
@@ -91,6 +92,7 @@ absl::StatusOr<json> RunBenchFit(const BenchFitArgs& a) {
     return absl::InvalidArgumentError(
         "bench fit: nothing to run: --model is \"\" and the MakeHuman source is skipped");
   json results = json::array();
+  ProgressDisplay progress("bench fit", "", 0);
   const std::string noise = "--dilate 1 --jitter 1.5 --blobs 2 --holes 2";
   for (const Source& s : sources) {
     SCAPE_ASSIGN_OR_RETURN(ScapeModel m, LoadModel(s.model));
@@ -127,6 +129,7 @@ absl::StatusOr<json> RunBenchFit(const BenchFitArgs& a) {
                                      " --ring 4 --width 320 --height 240 --overwrite --out ", dir);
       if (noisy) absl::StrAppend(&cmd, " ", noise);
       spdlog::info("bench fit: rendering {}", dir);
+      progress.Begin(absl::StrCat("bench fit: rendering ", s.name), "", 0);
       SCAPE_RETURN_IF_ERROR(SynthCapture(cmd));
       SCAPE_ASSIGN_OR_RETURN(const Capture cap, ReadCapture(dir, true));
       // A row from a summary of `scape fit`'s kind, printed as it comes.
@@ -180,7 +183,11 @@ absl::StatusOr<json> RunBenchFit(const BenchFitArgs& a) {
       for (const Condition& c : conditions) {
         // Each subject is its own sequence: fit them separately.
         Fitted all;
+        progress.Begin(
+            absl::StrCat("bench fit: ", s.name, " ", noisy ? "noisy " : "clean ", c.name),
+            "subjects", a.subjects);
         for (int subject = 0; subject < a.subjects; ++subject) {
+          progress.Update(subject);
           Capture part = cap;
           part.frames.assign(cap.frames.begin() + subject * a.frames,
                              cap.frames.begin() + (subject + 1) * a.frames);

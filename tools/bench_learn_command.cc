@@ -19,6 +19,7 @@
 
 #include "absl/strings/str_format.h"
 #include "core/learn/scape_learner.h"
+#include "core/util/progress.h"
 #include "tools/command.h"
 #include "tools/database_source.h"
 #include "tools/learning.h"
@@ -54,7 +55,9 @@ int RunBenchLearn(const BenchLearnArgs& a) {
   json results = json::array();
   std::error_code ec;
   std::filesystem::create_directories(a.out_dir, ec);
+  ProgressDisplay progress("bench learn", "", 0);
   for (const std::string& source : {std::string("procedural"), std::string("makehuman")}) {
+    progress.SetLabel("bench learn: " + source);
     DatabaseSource src = a.source;
     src.source = source;
     if (source == "makehuman" && !std::filesystem::exists(src.makehuman + "/3dobjs/base.obj")) {

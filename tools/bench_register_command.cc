@@ -47,6 +47,7 @@
 #include "core/register/scan_registration.h"
 #include "core/register/surface_index.h"
 #include "core/util/log.h"
+#include "core/util/progress.h"
 #include "core/util/status_macros.h"
 #include "tools/command.h"
 #include "tools/database_source.h"
@@ -117,7 +118,11 @@ absl::StatusOr<std::shared_ptr<const ScapeModel>> LearnBenchModel(const BenchReg
   SCAPE_ASSIGN_OR_RETURN(const Database db, source.Load());
   LearnOptions lo;
   lo.holdout_every = 0;
-  SCAPE_ASSIGN_OR_RETURN(ScapeModel learned, LearnScapeModel(db, lo));
+  ProgressDisplay progress("learn", "", 0);
+  SCAPE_ASSIGN_OR_RETURN(ScapeModel learned,
+                         LearnScapeModel(db, lo, nullptr, [&](const std::string& step, double f) {
+                           progress.UpdateFraction("learn: " + step, f);
+                         }));
   auto model = std::make_shared<ScapeModel>(std::move(learned));
   SCAPE_ASSIGN_OR_RETURN(model->controls, LearnShapeControls(*model));
   spdlog::info(
@@ -147,7 +152,9 @@ absl::StatusOr<json> BenchControls(const BenchRegisterArgs& a, const Synthesizer
   json per_kind = json::object();
   double length_err[2] = {0, 0}, girth_err[2] = {0, 0}, weight_err[2] = {0, 0};
   double iterations[2] = {0, 0};
+  ProgressDisplay progress("controls", "requests", requests);
   for (int r = 0; r < requests; ++r) {
+    progress.Update(r);
     Eigen::VectorXd betas(model.NumBetas());
     for (int b = 0; b < betas.size(); ++b) betas[b] = std::clamp(normal(rng), -2.0, 2.0);
     SCAPE_ASSIGN_OR_RETURN(const BodyMeasurements truth, MeasureBody(synthesizer, betas));
@@ -247,7 +254,9 @@ absl::StatusOr<json> BenchHoles(const BenchRegisterArgs& a, const MakeHumanGener
   options.threads = a.threads;
   std::vector<double> e_model, e_template, c_model, c_template;
   double removed = 0;
+  ProgressDisplay progress("holes", "subjects", subjects);
   for (int i = 0; i < subjects; ++i) {
+    progress.Update(i);
     SCAPE_ASSIGN_OR_RETURN(const MakeHumanBody body, gen.MakeBody(gen.SampleSubject(rng)));
     const Vertices& truth = body.vertices;
     const double lo = truth.col(2).minCoeff(), hi = truth.col(2).maxCoeff();
@@ -383,7 +392,10 @@ int RunBenchRegister(const BenchRegisterArgs& a) {
   std::vector<MakeHumanPose> target_poses;
   std::vector<Vertices> posed_truths;  // the targets' bodies in MakeHuman's topology
   std::vector<SurfaceIndex> target_index;  // per target
+  ProgressDisplay progress("bench register: targets", "targets",
+                           plan.subjects * plan.postures_per_subject);
   for (int s = 0; s < plan.subjects; ++s) {
+    progress.Update(s * plan.postures_per_subject);
     auto body = gen->MakeBody(gen->SampleSubject(rng));
     if (!body.ok()) return Fail(body.status());
     for (int p = 0; p < plan.postures_per_subject; ++p) {
@@ -428,6 +440,9 @@ int RunBenchRegister(const BenchRegisterArgs& a) {
   for (size_t k = 0; k < co.registration.stages.size(); ++k)
     co.registration.stages[k].iterations = k == 0 ? a.marker_iterations : a.data_iterations;
   co.portion = a.portion;
+  co.progress = [&](const std::string& step, double f) {
+    progress.UpdateFraction("bench register: " + step, f);
+  };
   auto cr = RegisterWithConsensus(sources, target_set, marker_vertices, target_markers, co);
   if (!cr.ok()) return Fail(cr.status());
   const int nt = static_cast<int>(target_set.scans.size());
@@ -477,7 +492,9 @@ int RunBenchRegister(const BenchRegisterArgs& a) {
   // resolution leave when the source is perfect.
   constexpr int kFloorTargets = 3;
   std::vector<Eigen::VectorXd> e_floor;
+  progress.Begin("bench register: floor", "targets", std::min(nt, kFloorTargets));
   for (int t = 0; t < std::min(nt, kFloorTargets); ++t) {
+    progress.Update(t);
     const SurfaceIndex& index = target_index[t];
     std::vector<RegistrationMarker> m;
     for (size_t l = 0; l < marker_vertices.size(); ++l)
@@ -541,6 +558,7 @@ int RunBenchRegister(const BenchRegisterArgs& a) {
   if (absl::Status s = picture(worst, "worst_pair.png"); !s.ok()) return Fail(s);
 
   NonrigidOptions options = co.registration;
+  progress.Begin("bench register: speed", "", 0);
   // Speed: the template onto one subject remeshed to about 50,000 vertices.
   std::mt19937_64 speed_rng(a.seed + 7);
   auto body = gen->MakeBody(gen->SampleSubject(speed_rng));
@@ -555,6 +573,7 @@ int RunBenchRegister(const BenchRegisterArgs& a) {
       RegisterNonrigid(TriMesh{templ.vertices, faces}, *dense_index, speed_markers, options);
   if (!speed.ok()) return Fail(speed.status());
 
+  progress.Begin("bench register", "", 0);
   const int model_subjects = a.quick ? 24 : 60;
   auto bench_model = LearnBenchModel(a, model_subjects);
   if (!bench_model.ok()) return Fail(bench_model.status());

@@ -19,6 +19,7 @@
 #include "core/silhouette/silhouette.h"
 #include "core/util/file_io.h"
 #include "core/util/fork_join_team.h"
+#include "core/util/progress.h"
 #include "core/util/status_macros.h"
 #include "render/renderer_factory.h"
 #include "tools/command.h"
@@ -103,10 +104,15 @@ absl::StatusOr<Fitted> FitCapture(std::shared_ptr<const ScapeModel> model, const
           absl::StrCat("--start ", search.start, ": ", start.status().message()));
     SCAPE_RETURN_IF_ERROR(fitter->SetStart(*start));
   }
+  ProgressDisplay progress("fit", "frames", static_cast<int64_t>(cap.frames.size()));
+  int64_t frames_done = 0, evaluations_done = 0;
   for (const CaptureFrame& frame : cap.frames) {
     if (search.cold_every_frame) fitter->Reset();
     FitControl control;
     control.time_budget_s = search.time_budget_s;
+    control.progress = [&](const FitProgress& p) {
+      progress.Update(frames_done, evaluations_done + p.evaluations);
+    };
     auto fit = fitter->FitFrame(frame.frame, search.fps > 0 ? frame.frame / search.fps : 0,
                                 frame.masks, control);
     if (!fit.ok())
@@ -131,6 +137,8 @@ absl::StatusOr<Fitted> FitCapture(std::shared_ptr<const ScapeModel> model, const
           views.push_back({cap.rig.cameras[c].name, rendered[c], frame.masks[c]});
     }
     SCAPE_RETURN_IF_ERROR(writer->Add(*fit, &mesh, views, acc));
+    evaluations_done += fit->evaluations;
+    progress.Update(++frames_done, evaluations_done);
   }
   // The motion on the sequence's skeleton: rest joints of its shape.
   BodyMesh rest_body;

@@ -1,16 +1,14 @@
 #include "tools/learning.h"
 
-#include <unistd.h>
-
 #include <algorithm>
 #include <chrono>
-#include <cstdio>
 
 #include <spdlog/spdlog.h>
 
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
+#include "core/util/progress.h"
 #include "core/util/status_macros.h"
 #include "proto/model_io.h"
 
@@ -97,20 +95,13 @@ absl::StatusOr<json> RunLearn(const DatabaseSource& source, const LearnOptions& 
   spdlog::info("learn: database '{}' ready: {} vertices, {} pose and {} shape meshes ({:.1f} s)",
                db->name, db->template_mesh.NumVertices(), db->MeshesOf(DatabaseSet::kPose).size(),
                db->MeshesOf(DatabaseSet::kShape).size(), load_seconds);
-  std::string last_step;
-  int last_percent = -1;
-  const bool tty = isatty(fileno(stderr));
+  // The long stages on the terminal's progress line, and a log line as each ends.
+  ProgressDisplay display("learn", "", 0);
+  std::string last_done;
   const auto progress = [&](const std::string& step, double f) {
-    const int percent = static_cast<int>(100 * f);
-    if (step == last_step && percent / 10 == last_percent / 10 && percent != 100) return;
-    last_step = step;
-    last_percent = percent;
-    if (tty) {
-      std::fprintf(stderr, "\r  %s: %3d%%%s", step.c_str(), percent, percent == 100 ? "\n" : "");
-      std::fflush(stderr);
-    } else if (percent == 100) {
-      std::fprintf(stderr, "  %s: done\n", step.c_str());
-    }
+    display.UpdateFraction("learn: " + step, f);
+    if (f >= 1 && step != last_done) spdlog::info("learn: {} done", step);
+    if (f >= 1) last_done = step;
   };
   LearnReport report;
   auto model = LearnScapeModel(*db, options, &report, progress);

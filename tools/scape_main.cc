@@ -10,7 +10,8 @@
 //   scape fit | evaluate | register         fits of a capture folder, their accuracy, the floor
 //   scape capture import ...                a capture folder from a calibration and masks
 //   scape analyze --database DB --out DIR   posture-invariant shape analysis of a database
-// Results go to stdout (JSON), the log to stderr.
+// Results go to stdout (JSON), the log to stderr; long work (fit, learn, bench) shows a progress
+// line on stderr when it is a terminal (--no-progress: none).
 #include <memory>
 #include <string>
 #include <vector>
@@ -19,20 +20,24 @@
 #include <spdlog/spdlog.h>
 #include <CLI/CLI.hpp>
 
+#include "core/util/progress.h"
 #include "tools/command.h"
 
 namespace scape::tools {
 namespace {
 
 int Main(int argc, char** argv) {
-  // The log on stderr, so that stdout holds only the JSON a command prints.
+  // The log on stderr, so that stdout holds only the JSON a command prints; its lines go above
+  // the progress line.
   spdlog::set_default_logger(std::make_shared<spdlog::logger>(
-      "", std::make_shared<spdlog::sinks::stderr_color_sink_mt>()));
+      "", ProgressAwareSink(std::make_shared<spdlog::sinks::stderr_color_sink_mt>())));
   CLI::App app{"scape: learn SCAPE body models, synthesize bodies and captures, fit and evaluate"};
   app.require_subcommand(1);
   std::string log_level = "info";
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error")
       ->capture_default_str();
+  bool no_progress = false;
+  app.add_flag("--no-progress", no_progress, "no progress line on the terminal");
 
   std::vector<Command> commands;
   commands.push_back(AddTubeModelCommand(app));
@@ -58,6 +63,7 @@ int Main(int argc, char** argv) {
 
   CLI11_PARSE(app, argc, argv);
   spdlog::set_level(spdlog::level::from_str(log_level));
+  EnableProgress(!no_progress);
   for (const Command& c : commands)
     if (c.Chosen()) return c.run();
   return 0;

@@ -190,6 +190,18 @@ absl::StatusOr<FrameFitResult> SequenceFitter::FitFrame(int frame, double timest
   ctx.masks = &masks;
   ctx.base = control;
   ctx.base.frame = frame;
+  if (control.progress) {
+    // The frame's searches each count their evaluations from 0: the caller hears the frame's so
+    // far (a count below the last report's is a new search's).
+    auto finished = std::make_shared<int64_t>(0), last = std::make_shared<int64_t>(0);
+    ctx.base.progress = [finished, last, report = control.progress](const FitProgress& p) {
+      if (p.evaluations < *last) *finished += *last;
+      *last = p.evaluations;
+      FitProgress frame_so_far = p;
+      frame_so_far.evaluations = *finished + p.evaluations;
+      report(frame_so_far);
+    };
+  }
   if (ctx.base.team == nullptr) ctx.base.team = team_.get();
   ctx.budget = TimeBudget(have_previous_ ? options_.track : options_.cold, control);
   ctx.shape_settled = shape_.size() > 0 && (shape_held_ || frames_fitted_ >= options_.shape_frames);

@@ -181,8 +181,9 @@ class SequenceFitter {
   // Fits the next frame: `masks` one per camera of the rig (CV_8UC1 of the camera's size, 255 =
   // foreground; an empty Mat is a dropped view). `control.time_budget_s` and the frame's
   // search.time_budget_s (the tighter) bound the whole frame: its search, polish, jumps and shape
-  // fit share it. Errors: bad masks (naming the camera), fewer than one observed view with a
-  // foreground, cancellation before any body was evaluated.
+  // fit share it; `control.progress` hears the evaluations of the whole frame so far. Errors: bad
+  // masks (naming the camera), fewer than one observed view with a foreground, cancellation
+  // before any body was evaluated.
   absl::StatusOr<FrameFitResult> FitFrame(int frame, double timestamp_s,
                                           const std::vector<cv::Mat>& masks,
                                           const FitControl& control = {});

@@ -164,6 +164,7 @@ absl::StatusOr<ConsensusResult> RegisterWithConsensus(const ScanSet& sources,
       }
     });
     out.pairwise.push_back(std::move(c));
+    if (options.progress) options.progress("pairwise registrations", (t + 1.0) / nt);
   }
   out.pairwise_seconds = SecondsSince(t_pairwise);
   const auto t_joint = std::chrono::steady_clock::now();
@@ -267,7 +268,8 @@ absl::StatusOr<ConsensusResult> RegisterWithConsensus(const ScanSet& sources,
         weight[p][i] = d[i] <= threshold ? out.omega(i, out.used[p]) : 0.0;
     }
   };
-  for (const RegistrationStage& stage : stages)
+  for (size_t k = 0; k < stages.size(); ++k) {
+    const RegistrationStage& stage = stages[k];
     for (int it = 0; it < stage.iterations; ++it) {
       if (stage.alpha > 0) update();
       double move = 0;
@@ -275,8 +277,12 @@ absl::StatusOr<ConsensusResult> RegisterWithConsensus(const ScanSet& sources,
         SCAPE_ASSIGN_OR_RETURN(const double m, deformers[p].Step(stage, closest[p], weight[p]));
         move = std::max(move, m);
       }
+      if (options.progress)
+        options.progress("joint fit", (k + (it + 1.0) / stage.iterations) / stages.size());
       if (move < options.registration.tolerance_m) break;
     }
+  }
+  if (options.progress) options.progress("joint fit", 1.0);
   update();
   for (LaplacianDeformer& d : deformers) out.deformed.push_back(d.vertices());
   out.joint_seconds = SecondsSince(t_joint);

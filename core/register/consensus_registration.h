@@ -23,6 +23,8 @@
 //      fit checks no normals and no rims (the pairwise stage does).
 // `portion` keeps the best pairs (by κ distance) in the joint fit (the seed's Fig. 7); the
 // correspondence then holds for every target.
+#include <functional>
+#include <string>
 #include <vector>
 
 #include <Eigen/Core>
@@ -52,6 +54,9 @@ struct ConsensusOptions {
   double portion = 1.0;          // best fraction of pairs in the joint fit, (0, 1]
   double sigma_m = 0;            // Eq. 7's σ, metres; 0: the targets' mean edge length
   int neighbours = 8;            // target vertices searched per super-vertex query, [1, 32]
+  // Hears of the two long steps ("pairwise registrations", "joint fit") and the fraction of each
+  // done, in [0, 1], from the calling thread (may be empty).
+  std::function<void(const std::string& step, double fraction)> progress;
   absl::Status Validate() const;
 };
 

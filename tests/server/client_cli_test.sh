@@ -43,6 +43,14 @@ for f in meshes/000000.ply meshes/000002.ply motion.bvh overlays/000001/cam00.pn
   [[ -s $tmp/s/$f ]] || fail "stream: no $f"
 done
 grep -q '"mpjpe_mm"' "$tmp/s.json" || fail "stream: no accuracy against the ground truth"
+# On a terminal (util-linux's `script`): the progress line with the frames, the evaluations per
+# second and the time left, the per-frame lines above it.
+script -q -e -c "$(printf '%q ' "${c[@]}" stream --capture "$tmp/cap" "${search[@]}") > /dev/null" \
+  "$tmp/tty.txt" > /dev/null || fail "stream on a terminal: $(cat "$tmp/tty.txt")"
+tr '\r' '\n' < "$tmp/tty.txt" > "$tmp/tty.lines"
+grep -q '^stream.*\[#*-*\] 1/3 frames  [0-9]* evaluations/s  [0-9]*:[0-9][0-9] left' "$tmp/tty.lines" \
+  || fail "stream: no progress line: $(head -c 2000 "$tmp/tty.lines")"
+grep -q '^stream.*\[#*\] 3/3 frames' "$tmp/tty.lines" || fail "stream: no complete progress line"
 # The same JSON lines as `scape fit`: `scape evaluate` reads them.
 "$scape" evaluate --capture "$tmp/cap" --fits "$tmp/s/frames.jsonl" --model "$tmp/tube.scape" \
   > /dev/null || fail "scape evaluate cannot read the client's frames.jsonl"
