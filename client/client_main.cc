@@ -11,7 +11,9 @@
 //          of `scape fit` (frames.jsonl, meshes/, motion.bvh, overlays/, summary.json)
 //   stream (same) [--chunks K --overlap N]   through StreamFit, with a progress bar and a line per
 //                                            frame on stderr; a take split into K chunks fitted at
-//                                            once on the daemons given
+//                                            once on the daemons given; with --chunk I --out DIR
+//                                            only chunk I, into DIR/chunk.jsonl
+//   stitch [--capture DIR] --out DIR CHUNK.jsonl...   the take from its chunks' files
 //   job submit (same inputs and options) [--meshes --bvh --overlays]   prints the job (JSON)
 //   job watch ID [--out DIR ... --capture DIR]   progress until it ends; results → DIR
 //   job get ID [--results] [--out DIR ...] | job cancel ID | job list [--state S] [--limit N]
@@ -29,7 +31,10 @@
 #include <iostream>
 #include <map>
 #include <memory>
+#include <sstream>
 #include <string>
+#include <tuple>
+#include <vector>
 
 #include <google/protobuf/util/json_util.h>
 #include <CLI/CLI.hpp>
@@ -44,6 +49,7 @@
 #include "core/measure/shape_controls.h"
 #include "core/util/file_io.h"
 #include "core/util/progress.h"
+#include "core/util/status_macros.h"
 #include "proto/service_convert.h"
 
 namespace scape::client {
@@ -214,6 +220,126 @@ nlohmann::json ShapeJson(const v1::SequenceShape& shape) {
           {"seconds", shape.seconds()}};
 }
 
+absl::StatusOr<std::optional<LocalSequence>> OptionalSequence(const InputFlags& in) {
+  if (in.input.capture.empty() && in.input.frames.empty()) return std::optional<LocalSequence>();
+  auto seq = LoadSequence(in.input);
+  if (!seq.ok()) return seq.status();
+  return std::optional<LocalSequence>(std::move(*seq));
+}
+
+// The first line of a chunk file: which chunk of which take, and its frames.
+json ChunkHeader(const ChunkResults& c) {
+  return {{"chunk", c.chunk}, {"chunks", c.chunks}, {"first", c.first}, {"end", c.end}};
+}
+
+// One chunk of a take (TakeOptions::only_chunk), e.g. one pod of a Kubernetes Indexed Job: its
+// results (overlap frames included) to OUT/chunk.jsonl, a header line and then one FrameResult
+// (protobuf JSON) a line, written whole or not at all; `scape-client stitch` makes the take of
+// them.
+int RunChunk(ScapeClient& client, const v1::Rig& rig, const v1::FitOptions& options, int64_t n,
+             const FrameSource& source, const TakeOptions& take, const OutputFlags& out,
+             ProgressDisplay& progress) {
+  if (out.out.out.empty())
+    return Fail(absl::InvalidArgumentError("--chunk: needs --out (where chunk.jsonl goes)"));
+  ChunkResults chunk;
+  std::atomic<int64_t> evaluations{0};
+  auto took = client.FitTake(
+      rig, options, v1::BodyParams(), n, source,
+      [&](const v1::FrameResult& r) {
+        chunk.results.push_back(r);
+        evaluations += r.evaluations();
+        progress.Update(static_cast<int64_t>(chunk.results.size()), evaluations);
+      },
+      take);
+  progress.End();
+  if (!took.ok()) return Fail(took.status());
+  chunk.chunk = take.only_chunk;
+  chunk.chunks = took->chunks;
+  std::tie(chunk.first, chunk.end) = took->ranges[take.only_chunk];
+  std::string text = ChunkHeader(chunk).dump() + "\n";
+  google::protobuf::util::JsonPrintOptions o;
+  o.preserve_proto_field_names = true;
+  for (const v1::FrameResult& r : chunk.results) {
+    std::string line;
+    if (!google::protobuf::util::MessageToJsonString(r, &line, o).ok())
+      return Fail(absl::InternalError("a result could not be written as JSON"));
+    text += line + "\n";
+  }
+  std::error_code ec;
+  fs::create_directories(out.out.out, ec);
+  const std::string path = (fs::path(out.out.out) / "chunk.jsonl").string();
+  if (absl::Status s = WriteFileAtomically(path, text); !s.ok()) return Fail(s);
+  json summary = ChunkHeader(chunk);
+  summary["frames"] = chunk.results.size();
+  summary["servers"] = took->servers[take.only_chunk];
+  summary["resumes"] = took->resumes;
+  summary["file"] = path;
+  std::cout << summary.dump(2) << "\n";
+  int failed = 0;
+  for (const v1::FrameResult& r : chunk.results) failed += r.has_error();
+  return failed > 0 ? 1 : 0;
+}
+
+// A chunk file RunChunk wrote; errors name the file and its line.
+absl::StatusOr<ChunkResults> ReadChunk(const std::string& path) {
+  SCAPE_ASSIGN_OR_RETURN(const std::string text, ReadFileBytes(path));
+  std::istringstream lines(text);
+  std::string line;
+  ChunkResults c;
+  if (!std::getline(lines, line))
+    return absl::InvalidArgumentError(absl::StrCat(path, ": empty (not a chunk file)"));
+  try {
+    const json h = json::parse(line);
+    c.chunk = h.at("chunk").get<int>();
+    c.chunks = h.at("chunks").get<int>();
+    c.first = h.at("first").get<int64_t>();
+    c.end = h.at("end").get<int64_t>();
+  } catch (const json::exception& e) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(path, ": line 1: not a chunk header (chunk, chunks, first, end): ", e.what()));
+  }
+  for (int number = 2; std::getline(lines, line); ++number) {
+    if (line.empty()) continue;
+    v1::FrameResult r;
+    if (const auto s = google::protobuf::util::JsonStringToMessage(line, &r); !s.ok())
+      return absl::InvalidArgumentError(
+          absl::StrCat(path, ": line ", number, ": not a FrameResult: ", std::string(s.message())));
+    c.results.push_back(std::move(r));
+  }
+  return c;
+}
+
+// The take from its chunks' files, written as `stream --chunks` writes it.
+int RunStitch(ScapeClient& client, const std::vector<std::string>& files, const InputFlags& in,
+              const OutputFlags& out) {
+  auto seq = OptionalSequence(in);
+  if (!seq.ok()) return Fail(Local(seq.status()));
+  std::vector<ChunkResults> chunks;
+  for (const std::string& f : files) {
+    auto c = ReadChunk(f);
+    if (!c.ok()) return Fail(Local(c.status()));
+    chunks.push_back(std::move(*c));
+  }
+  // The take's frames are checked before anything is written.
+  auto checked = StitchTake(chunks, [](const v1::FrameResult&) {});
+  if (!checked.ok()) return Fail(Local(checked.status()));
+  auto writer = MakeWriter(client, out, *seq ? &**seq : nullptr);
+  if (!writer.ok()) return Fail(writer.status());
+  absl::Status write_error;
+  auto stats = StitchTake(std::move(chunks), [&](const v1::FrameResult& r) {
+    if (absl::Status s = (*writer)->Add(r); !s.ok() && write_error.ok()) write_error = s;
+  });
+  if (!stats.ok()) return Fail(Local(stats.status()));
+  if (!write_error.ok()) return Fail(write_error);
+  auto summary = (*writer)->Finish({{"capture", in.input.capture}, {"out", out.out.out}});
+  if (!summary.ok()) return Fail(summary.status());
+  (*summary)["chunks"] = stats->ranges;
+  (*summary)["overlap_max_joint_angle_rad"] = stats->overlap_max_angle_rad;
+  (*summary)["overlap_max_joint_distance_m"] = stats->overlap_max_joint_m;
+  std::cout << summary->dump(2) << "\n";
+  return (*writer)->failed() > 0 ? 1 : 0;
+}
+
 int RunStream(ScapeClient& client, const InputFlags& in, const FitFlags& fit,
               const OutputFlags& out, bool progress_bar, int shape_frames,
               const TakeOptions& take) {
@@ -247,6 +373,7 @@ int RunStream(ScapeClient& client, const InputFlags& in, const FitFlags& fit,
     progress.Line((*writer)->Describe(r));
     progress.Update(++done, evaluations);
   };
+  if (take.only_chunk >= 0) return RunChunk(client, rig, options, n, source, take, out, progress);
   if (take.chunks > 1) {
     auto took = client.FitTake(rig, options, v1::BodyParams(), n, source, on_result, take);
     progress.End();
@@ -324,13 +451,6 @@ int JobExit(const v1::Job& job) {
     default:
       return 0;
   }
-}
-
-absl::StatusOr<std::optional<LocalSequence>> OptionalSequence(const InputFlags& in) {
-  if (in.input.capture.empty() && in.input.frames.empty()) return std::optional<LocalSequence>();
-  auto seq = LoadSequence(in.input);
-  if (!seq.ok()) return seq.status();
-  return std::optional<LocalSequence>(std::move(*seq));
 }
 
 int RunJobWatch(ScapeClient& client, const std::string& id, const InputFlags& in,
@@ -520,6 +640,18 @@ int Main(int argc, char** argv) {
                    "frames each chunk fits again before its own first (compared in the summary)")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
+  stream->add_option("--chunk", take.only_chunk,
+                     "fit only this chunk of the --chunks (from 0; e.g. a Kubernetes Indexed Job's "
+                     "$JOB_COMPLETION_INDEX): its results to OUT/chunk.jsonl, for stitch");
+
+  CLI::App* stitch = app.add_subcommand(
+      "stitch", "the take from its chunks' files (stream --chunk), written as stream --chunks");
+  std::vector<std::string> chunk_files;
+  InputFlags stitch_in;
+  OutputFlags stitch_out;
+  stitch->add_option("chunks", chunk_files, "OUT/chunk.jsonl of every chunk")->required();
+  stitch_in.Add(stitch, false);
+  stitch_out.Add(stitch);
 
   CLI::App* job = app.add_subcommand("job", "batch jobs");
   job->require_subcommand(1);
@@ -578,7 +710,7 @@ int Main(int argc, char** argv) {
     const int code = app.exit(e);
     return code == 0 ? 0 : 2;
   }
-  for (OutputFlags* o : {&fit_out, &stream_out, &watch_out, &get_out}) o->Resolve();
+  for (OutputFlags* o : {&fit_out, &stream_out, &watch_out, &get_out, &stitch_out}) o->Resolve();
   options.servers = servers.empty() ? std::vector<std::string>{"127.0.0.1:50051"} : servers;
   if (!token_file.empty()) {
     auto text = ReadFileBytes(token_file);
@@ -615,6 +747,7 @@ int Main(int argc, char** argv) {
   if (*fit) return RunFit(c, fit_in, fit_opts, fit_out);
   if (*stream)
     return RunStream(c, stream_in, stream_opts, stream_out, !no_progress, shape_frames, take);
+  if (*stitch) return RunStitch(c, chunk_files, stitch_in, stitch_out);
   if (*submit) return RunJobSubmit(c, submit_in, submit_opts, label, submit_out);
   if (*watch) return RunJobWatch(c, job_id, watch_in, watch_out);
   if (*get) return RunJobGet(c, job_id, results, get_in, get_out);

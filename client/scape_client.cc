@@ -419,6 +419,70 @@ absl::StatusOr<StreamStats> ScapeClient::StreamFrom(
   }
 }
 
+namespace {
+
+// The largest joint-angle difference (radians) and joint distance (metres) between two results of
+// one frame, into `angle` and `joint`.
+void Disagreement(const v1::FrameResult& a, const v1::FrameResult& b, double* angle,
+                  double* joint) {
+  const auto& pa = a.params().body_pose();
+  const auto& pb = b.params().body_pose();
+  for (int j = 0; j < std::min(pa.size(), pb.size()); ++j)
+    *angle = std::max(*angle, std::abs(pa[j] - pb[j]));
+  for (int j = 0; j < std::min(a.joints_size(), b.joints_size()); ++j) {
+    const v1::NamedPoint &p = a.joints(j), &q = b.joints(j);
+    *joint = std::max(
+        *joint, std::sqrt((p.x() - q.x()) * (p.x() - q.x()) + (p.y() - q.y()) * (p.y() - q.y()) +
+                          (p.z() - q.z()) * (p.z() - q.z())));
+  }
+}
+
+}  // namespace
+
+absl::StatusOr<TakeStats> StitchTake(std::vector<ChunkResults> chunks,
+                                     const std::function<void(const v1::FrameResult&)>& on_result) {
+  if (chunks.empty()) return absl::InvalidArgumentError("stitch: no chunks");
+  std::sort(chunks.begin(), chunks.end(),
+            [](const ChunkResults& a, const ChunkResults& b) { return a.chunk < b.chunk; });
+  const int n = chunks[0].chunks;
+  if (n != static_cast<int>(chunks.size()))
+    return absl::InvalidArgumentError(
+        absl::StrCat("stitch: the take has ", n, " chunks, ", chunks.size(), " were given"));
+  TakeStats stats;
+  stats.chunks = n;
+  for (int k = 0; k < n; ++k) {
+    const ChunkResults& c = chunks[k];
+    if (c.chunks != n)
+      return absl::InvalidArgumentError(absl::StrCat("stitch: chunk ", c.chunk, " is of a take of ",
+                                                     c.chunks, " chunks, not ", n));
+    if (k > 0 && c.chunk == chunks[k - 1].chunk)
+      return absl::InvalidArgumentError(absl::StrCat("stitch: chunk ", c.chunk, " is given twice"));
+    if (c.chunk != k) return absl::InvalidArgumentError(absl::StrCat("stitch: no chunk ", k));
+    const int64_t previous_end = k > 0 ? chunks[k - 1].end : 0;
+    if (c.end - c.first != static_cast<int64_t>(c.results.size()) || c.first > previous_end ||
+        c.end <= previous_end || (k == 0 && c.first != 0))
+      return absl::InvalidArgumentError(absl::StrCat(
+          "stitch: chunk ", k, " holds ", c.results.size(), " results for frames ", c.first, "..",
+          c.end - 1, ", which do not follow chunk ", k - 1, "'s (to ", previous_end - 1, ")"));
+    stats.ranges.push_back({c.first, c.end});
+  }
+  for (int k = 0; k < n; ++k) {
+    const ChunkResults& c = chunks[k];
+    const int64_t own_first = k > 0 ? chunks[k - 1].end : 0;
+    for (int64_t p = own_first; p < c.end; ++p) on_result(c.results[p - c.first]);
+    if (k == 0) continue;
+    double angle = 0, joint = 0;
+    const ChunkResults& before = chunks[k - 1];
+    for (int64_t p = c.first; p < own_first; ++p)
+      Disagreement(before.results[p - before.first], c.results[p - c.first], &angle, &joint);
+    stats.overlap_max_angle_rad.push_back(angle);
+    stats.overlap_max_joint_m.push_back(joint);
+  }
+  stats.frames = chunks.back().end;
+  stats.servers.resize(n);
+  return stats;
+}
+
 absl::StatusOr<TakeStats> ScapeClient::FitTake(
     const v1::Rig& rig, const v1::FitOptions& options, const v1::BodyParams& start, int64_t count,
     const FrameSource& frames, const std::function<void(const v1::FrameResult&)>& on_result,
@@ -427,6 +491,9 @@ absl::StatusOr<TakeStats> ScapeClient::FitTake(
   if (take.overlap < 0) return absl::InvalidArgumentError("--overlap: must be >= 0");
   if (take.shape_frames < 0) return absl::InvalidArgumentError("take shape frames: must be >= 0");
   if (count < 1) return absl::InvalidArgumentError("the take has no frames");
+  if (take.only_chunk < -1 || take.only_chunk >= take.chunks)
+    return absl::InvalidArgumentError(
+        absl::StrCat("--chunk: must be in [0, ", take.chunks, "), got ", take.only_chunk));
   const int64_t shape_frames =
       take.shape_frames > 0 ? take.shape_frames
                             : (options.has_shape_frames() ? options.shape_frames()
@@ -447,6 +514,11 @@ absl::StatusOr<TakeStats> ScapeClient::FitTake(
         {std::max<int64_t>(0, own[k].first - (k > 0 ? take.overlap : 0)), own[k].second});
   }
   stats.servers.resize(chunks);
+  const int64_t one = take.only_chunk;  // the chunk fitted alone, or −1
+  if (one >= chunks)
+    return absl::InvalidArgumentError(
+        absl::StrCat("--chunk ", one, ": a take of ", count, " frames makes only ", chunks,
+                     " chunks of more than ", shape_frames, " shape frames each"));
 
   std::mutex mu;
   std::condition_variable cv;
@@ -492,7 +564,6 @@ absl::StatusOr<TakeStats> ScapeClient::FitTake(
           std::lock_guard<std::mutex> lock(mu);
           // One result per frame, in order: its position is the count so far.
           const int64_t p = first + received++;
-          results[k][p] = r;
           if (!r.has_error()) ++fitted;
           if (k == 0 && !shared && fitted >= shape_frames && r.sequence_shape_size() > 0) {
             shared.emplace();
@@ -500,6 +571,8 @@ absl::StatusOr<TakeStats> ScapeClient::FitTake(
             shared->set_frames_fitted(fitted);
             cv.notify_all();
           }
+          if (one >= 0) return on_result(r);
+          results[k][p] = r;
           flush();
         },
         {}, 0);
@@ -515,10 +588,44 @@ absl::StatusOr<TakeStats> ScapeClient::FitTake(
       cv.notify_all();
     }
   };
+  if (one > 0) {
+    // The take's shape as the first chunk makes it: its shape frames from the take's start.
+    int64_t fitted = 0;
+    auto s = StreamFrom(
+        rig, options, start, nullptr, std::min(shape_frames, own[0].second), frames,
+        [&](const v1::FrameResult& r) {
+          if (!r.has_error()) ++fitted;
+          if (!shared && fitted >= shape_frames && r.sequence_shape_size() > 0) {
+            shared.emplace();
+            *shared->mutable_shape() = r.sequence_shape();
+            shared->set_frames_fitted(fitted);
+          }
+        },
+        {}, 0);
+    if (!s.ok())
+      return absl::Status(s.status().code(),
+                          absl::StrCat("the take's shape (frames 0..", shape_frames - 1,
+                                       "): ", s.status().message()));
+    if (!shared)
+      return absl::FailedPreconditionError(absl::StrCat(
+          "the take's shape: only ", fitted, " of its first ", shape_frames,
+          " frames fitted; fit chunk 0 (it carries on past them) or the take in one run"));
+  }
   std::vector<std::thread> threads;
-  for (int64_t k = 1; k < chunks; ++k) threads.emplace_back(run, k);
-  run(0);
+  if (one >= 0) {
+    run(one);
+  } else {
+    for (int64_t k = 1; k < chunks; ++k) threads.emplace_back(run, k);
+    run(0);
+  }
   for (std::thread& t : threads) t.join();
+  if (one >= 0) {
+    if (!status[one].ok())
+      return absl::Status(status[one].code(),
+                          absl::StrCat("chunk ", one, " (frames ", stats.ranges[one].first, "..",
+                                       stats.ranges[one].second - 1, "): ", status[one].message()));
+    return stats;
+  }
   for (int64_t k = 0; k < chunks; ++k)
     if (!status[k].ok())
       return absl::Status(status[k].code(),
@@ -533,16 +640,7 @@ absl::StatusOr<TakeStats> ScapeClient::FitTake(
     for (int64_t f = stats.ranges[k].first; f < own[k].first; ++f) {
       const auto a = results[k - 1].find(f), b = results[k].find(f);
       if (a == results[k - 1].end() || b == results[k].end()) continue;
-      const auto& pa = a->second.params().body_pose();
-      const auto& pb = b->second.params().body_pose();
-      for (int j = 0; j < std::min(pa.size(), pb.size()); ++j)
-        angle = std::max(angle, std::abs(pa[j] - pb[j]));
-      for (int j = 0; j < std::min(a->second.joints_size(), b->second.joints_size()); ++j) {
-        const v1::NamedPoint &p = a->second.joints(j), &q = b->second.joints(j);
-        joint = std::max(
-            joint, std::sqrt((p.x() - q.x()) * (p.x() - q.x()) + (p.y() - q.y()) * (p.y() - q.y()) +
-                             (p.z() - q.z()) * (p.z() - q.z())));
-      }
+      Disagreement(a->second, b->second, &angle, &joint);
     }
     stats.overlap_max_angle_rad.push_back(angle);
     stats.overlap_max_joint_m.push_back(joint);

@@ -86,6 +86,19 @@ struct TakeOptions {
   // Frames whose fits make the take's shape before the other chunks start (the first chunk's
   // first ones), >= 1; 0 = the daemon's default shape frames.
   int shape_frames = 0;
+  // Fit this chunk alone, in [0, chunks) (−1: every chunk): one pod of a Kubernetes Indexed Job
+  // each, StitchTake making the take of their results. A chunk after the first makes the take's
+  // shape itself from the first chunk's shape frames, as the first chunk does: the search is
+  // deterministic for its seed, so every pod holds the same shape.
+  int only_chunk = -1;
+};
+
+// One chunk's results, as FitTake with TakeOptions::only_chunk gives them.
+struct ChunkResults {
+  int chunk = 0;                         // its index, in [0, chunks)
+  int chunks = 0;                        // of the take
+  int64_t first = 0, end = 0;            // its frames [first, end) of the take, overlap included
+  std::vector<v1::FrameResult> results;  // one per frame of [first, end), in order
 };
 
 // What FitTake did.
@@ -100,6 +113,13 @@ struct TakeStats {
   // largest joint-angle difference (radians) and joint distance (metres) between their results.
   std::vector<double> overlap_max_angle_rad, overlap_max_joint_m;
 };
+
+// The take made of all its chunks' results (each chunk once, in any order): `on_result` gets one
+// result per frame, in take order, from the chunk that owns it (chunk k owns the frames after
+// chunk k−1's end), and the stats the overlap agreement (servers and resumes empty).
+// InvalidArgument naming the chunk that is missing, repeated, of another take or inconsistent.
+absl::StatusOr<TakeStats> StitchTake(std::vector<ChunkResults> chunks,
+                                     const std::function<void(const v1::FrameResult&)>& on_result);
 
 // Produces frame i (0-based) of a sequence for StreamSequence (e.g. reading its PNGs from disk).
 using FrameSource = std::function<absl::StatusOr<v1::Frame>(int64_t i)>;
@@ -133,7 +153,9 @@ class ScapeClient {
   // frame cold, `overlap` frames before its own. Each chunk's stream moves on like
   // StreamSequence's when its daemon dies. `on_result` gets one result per frame, in frame
   // order: each chunk's own frames (the overlap frames from the chunk before). With chunks = 1
-  // it is StreamSequence. `frames` is called from the chunks' threads at once.
+  // it is StreamSequence. `frames` is called from the chunks' threads at once. With
+  // take.only_chunk = k, only chunk k (its overlap frames included) goes to `on_result`, in
+  // order; its frames are stats.ranges[k].
   absl::StatusOr<TakeStats> FitTake(const v1::Rig& rig, const v1::FitOptions& options,
                                     const v1::BodyParams& start, int64_t count,
                                     const FrameSource& frames,

@@ -11,6 +11,9 @@
 - docker/Dockerfile: the README's set-up command builds it; the runtime stage is non-root, checks
   its health through scape-client and its default arguments start a real scaped.
 - docker/compose.yaml: three replicas and a client job that waits for them to be healthy.
+- docker/k8s/take-job.yaml: an Indexed Job of one pod per chunk of a take and a stitch Job, their
+  counts and paths consistent; their own command lines run against the ConfigMap's daemon (paths
+  and address made local) and give the take that one `stream --chunks` run gives.
 
   manifests_test.py REPO SCAPED SCAPE SCAPE_CLIENT
 """
@@ -105,6 +108,8 @@ for r in kustomization["resources"]:
     check(os.path.exists(os.path.join(K8S, r)), f"kustomization: no {r}")
 check("secrets.example.yaml" not in kustomization["resources"],
       "kustomization must not install the example secrets")
+check("take-job.yaml" not in kustomization["resources"],
+      "kustomization must not start a take's jobs (they are applied per take)")
 
 
 def finish_if_failed():
@@ -193,6 +198,35 @@ check(probe_command == probes["livenessProbe"]["exec"]["command"], "liveness ask
 probe_args = dict(zip(probe_command[1:-1:2], probe_command[2:-1:2]))
 check(probe_args["--server"] == f"127.0.0.1:{ports['grpc']}", "the probe asks another port")
 secret_file(probe_args["--tls-ca"], "the probe's --tls-ca")
+
+# --- The take's Indexed Job and its stitch ------------------------------------------------------
+
+take, stitch = objects[("Job", "scape-take")], objects[("Job", "scape-take-stitch")]
+take_spec = take["spec"]
+take_pod, stitch_pod = take_spec["template"]["spec"], stitch["spec"]["template"]["spec"]
+take_line = " ".join(take_pod["containers"][0]["command"][2:] + take_pod["containers"][0]["args"])
+stitch_line = " ".join(stitch_pod["containers"][0]["args"])
+check(take_spec.get("completionMode") == "Indexed", "the take's Job must be Indexed")
+chunks_flag = re.search(r"--chunks (\d+)", take_line)
+check(chunks_flag is not None and take_spec["completions"] == take_spec["parallelism"]
+      == int(chunks_flag.group(1)), "completions, parallelism and --chunks must agree")
+check('--chunk "$JOB_COMPLETION_INDEX"' in take_line and
+      '--out "/data/chunks/$JOB_COMPLETION_INDEX"' in take_line,
+      "each pod must fit the chunk of its index into its own folder")
+n_chunks = take_spec["completions"]
+for k in range(n_chunks):
+    check(stitch_line.count(f"/data/chunks/{k}/chunk.jsonl") == 2,
+          f"the stitch Job must wait for and read chunk {k}")
+for what, job_pod, line in (("take", take_pod, take_line), ("stitch", stitch_pod, stitch_line)):
+    check(f"--server {svc['metadata']['name']}:{svc['spec']['ports'][0]['port']}" in line,
+          f"the {what} Job must reach the replicas through the headless Service")
+    check(job_pod["securityContext"].get("runAsUser") == security["runAsUser"],
+          f"the {what} Job must run as the image's user")
+    job_volumes = {v["name"]: v for v in job_pod["volumes"]}
+    for name in ("token", "tls"):
+        check(job_volumes[name]["secret"]["secretName"] == volumes[name]["secret"]["secretName"],
+              f"the {what} Job must mount the daemon's {name} Secret")
+    check(job_pod["containers"][0]["image"] == container["image"], f"the {what} Job's image")
 
 # --- The Dockerfile and the compose file ---------------------------------------------------------
 
@@ -298,6 +332,38 @@ if port:
     out = run(CLIENT, "--server", f"127.0.0.1:{port}", "--tls-ca", os.path.join(tmp, "ca.crt"),
               "--tls-server-name", probe_args["--tls-server-name"], "--retries", "0", "info")
     check(out.returncode == 5, f"a call without the token: exit {out.returncode} {out.stderr}")
+    # The take's Jobs as written, against this daemon: every pod's command (its index in
+    # JOB_COMPLETION_INDEX), then the stitch's; /data, the Secrets' files and the Service made local.
+    data = os.path.join(tmp, "data")
+    out = run(SCAPE, "synth", "--model", model, "--motion", "random", "--frames", "18",
+              "--width", "80", "--height", "60", "--camera-height", "1.0", "--target-height",
+              "0.5", "--fov", "50", "--out", os.path.join(data, "take"))
+    check(out.returncode == 0, f"scape synth of the take: {out.stderr}")
+
+    def local(line):
+        for old, new in (("/usr/local/bin/scape-client", CLIENT), ("/data", data),
+                         ("/etc/scaped/tls/ca.crt", os.path.join(tmp, "ca.crt")),
+                         ("/etc/scaped/token/token", os.path.join(tmp, "token")),
+                         (f"{svc['metadata']['name']}:{svc['spec']['ports'][0]['port']}",
+                          f"127.0.0.1:{port}")):
+            line = line.replace(old, new)
+        return line
+
+    for k in range(n_chunks):
+        out = subprocess.run(["/bin/sh", "-c", local(take_line)],
+                             env={**os.environ, "JOB_COMPLETION_INDEX": str(k)},
+                             capture_output=True, text=True, timeout=600)
+        check(out.returncode == 0, f"the take's pod {k}: exit {out.returncode} {out.stderr[-2000:]}")
+    out = subprocess.run(["/bin/sh", "-c", local(stitch_line)], capture_output=True, text=True,
+                         timeout=120)
+    check(out.returncode == 0, f"the stitch Job: exit {out.returncode} {out.stderr[-2000:]}")
+    if out.returncode == 0:
+        summary = json.loads(out.stdout)
+        fitted = [json.loads(l)["frame"] for l in open(os.path.join(data, "fit", "frames.jsonl"))]
+        check(fitted == list(range(18)), f"the stitched take's frames: {fitted}")
+        check(len(summary["chunks"]) == n_chunks and
+              len(summary["overlap_max_joint_distance_m"]) == n_chunks - 1,
+              f"the stitched take's chunks: {summary['chunks']}")
     stop(proc, "the ConfigMap's daemon")
 
 # The image's default arguments.

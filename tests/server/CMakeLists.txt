@@ -16,3 +16,5 @@ scape_test(NAME server_unit_test LABEL unit
   SRCS strand_executor_test.cc fit_slots_test.cc stream_fit_flow_test.cc job_manager_test.cc
        log_format_test.cc
   LINK scape_server scape_databases)
+# The client's stitching of a take from its chunks' results, without daemons.
+scape_test(NAME client_unit_test LABEL unit SRCS stitch_take_test.cc LINK scape_client)

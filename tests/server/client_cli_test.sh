@@ -71,6 +71,39 @@ assert len(summary["overlap_max_joint_distance_m"]) == 1
 assert summary["accuracy"]["mpjpe_mm"] < 50, summary["accuracy"]
 PY
 expect_code 2 "${c[@]}" stream --capture "$tmp/take" --chunks 2 --posture-invariant-shape 3 --no-progress
+# The same take as two separate runs, one chunk each (a Kubernetes Indexed Job's pods), stitched:
+# the same frames as the run that fitted both chunks at once (the search is deterministic).
+for k in 1 0; do
+  "${c[@]}" stream --capture "$tmp/take" --out "$tmp/chunk$k" "${search[@]}" --chunks 2 --overlap 2 \
+    --chunk $k --no-progress > "$tmp/chunk$k.json" 2> /dev/null || fail "stream --chunk $k"
+done
+grep -q '"end": 10' "$tmp/chunk1.json" || fail "stream --chunk 1: $(cat "$tmp/chunk1.json")"
+"${c[@]}" stitch --capture "$tmp/take" --out "$tmp/st" --no-meshes "$tmp/chunk1/chunk.jsonl" \
+  "$tmp/chunk0/chunk.jsonl" > "$tmp/st.json" 2> /dev/null || fail "stitch: $(cat "$tmp/st.json")"
+/usr/bin/python3 - "$tmp/t" "$tmp/st" "$tmp/st.json" <<'PY' || fail "stitch differs from --chunks"
+import json, sys
+def frames(d):
+    out = []
+    for line in open(d + "/frames.jsonl"):
+        f = json.loads(line)
+        f.pop("seconds")
+        out.append(f)
+    return out
+a, b = frames(sys.argv[1]), frames(sys.argv[2])
+assert [f["frame"] for f in b] == list(range(10)), [f["frame"] for f in b]
+assert a == b, "the stitched take's frames differ from the run of both chunks at once"
+summary = json.load(open(sys.argv[3]))
+assert summary["chunks"] == [[0, 5], [3, 10]], summary["chunks"]
+assert len(summary["overlap_max_joint_distance_m"]) == 1, summary
+PY
+# A chunk missing, or given twice, is named; nothing is written.
+expect_code 2 "${c[@]}" stitch --out "$tmp/st2" "$tmp/chunk1/chunk.jsonl"
+grep -q "no chunk 0\|the take has 2 chunks, 1 were given" "$tmp/err" || fail "stitch of one chunk: $(cat "$tmp/err")"
+expect_code 2 "${c[@]}" stitch --out "$tmp/st2" "$tmp/chunk0/chunk.jsonl" "$tmp/chunk0/chunk.jsonl"
+grep -q "chunk 0 is given twice" "$tmp/err" || fail "stitch of a chunk twice: $(cat "$tmp/err")"
+[[ ! -e $tmp/st2 ]] || fail "a refused stitch wrote $tmp/st2"
+expect_code 2 "${c[@]}" stream --capture "$tmp/take" --chunks 2 --chunk 2 --out "$tmp/c2" --no-progress
+expect_code 2 "${c[@]}" stream --capture "$tmp/take" --chunks 2 --chunk 0 --no-progress
 
 "${c[@]}" fit --capture "$tmp/cap" --out "$tmp/f" "${search[@]}" --no-meshes > /dev/null 2>&1
 [[ $(wc -l < "$tmp/f/frames.jsonl") -eq 3 ]] || fail "fit: frames.jsonl"
