@@ -320,17 +320,14 @@ int RunStitch(ScapeClient& client, const std::vector<std::string>& files, const 
     if (!c.ok()) return Fail(Local(c.status()));
     chunks.push_back(std::move(*c));
   }
-  // The take's frames are checked before anything is written.
-  auto checked = StitchTake(chunks, [](const v1::FrameResult&) {});
-  if (!checked.ok()) return Fail(Local(checked.status()));
+  // The take is checked whole before anything is written.
+  std::vector<v1::FrameResult> take;
+  auto stats = StitchTake(std::move(chunks), [&](const v1::FrameResult& r) { take.push_back(r); });
+  if (!stats.ok()) return Fail(Local(stats.status()));
   auto writer = MakeWriter(client, out, *seq ? &**seq : nullptr);
   if (!writer.ok()) return Fail(writer.status());
-  absl::Status write_error;
-  auto stats = StitchTake(std::move(chunks), [&](const v1::FrameResult& r) {
-    if (absl::Status s = (*writer)->Add(r); !s.ok() && write_error.ok()) write_error = s;
-  });
-  if (!stats.ok()) return Fail(Local(stats.status()));
-  if (!write_error.ok()) return Fail(write_error);
+  for (const v1::FrameResult& r : take)
+    if (absl::Status s = (*writer)->Add(r); !s.ok()) return Fail(s);
   auto summary = (*writer)->Finish({{"capture", in.input.capture}, {"out", out.out.out}});
   if (!summary.ok()) return Fail(summary.status());
   (*summary)["chunks"] = stats->ranges;

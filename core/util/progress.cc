@@ -133,7 +133,6 @@ void ProgressDisplay::Update(int64_t done, int64_t evaluations) {
   state_.done = done;
   state_.fraction = -1;
   state_.evaluations = evaluations;
-  state_.elapsed_s = Seconds(Clock::now() - start_);
   reported_ = true;
   DrawLocked(state_.total > 0 && done >= state_.total);
 }

@@ -4,6 +4,7 @@
 # codes scripts rely on; the daemon's Prometheus endpoint read by curl and parsed by the
 # Prometheus client library's parser, and its JSON log lines with each frame's session and frame.
 set -euo pipefail
+source "$(dirname "$0")/../testing/tube_capture.sh"
 scape=${1:?usage: client_cli_test.sh SCAPE SCAPED SCAPE_CLIENT}
 scaped=${2:?}
 client=${3:?}
@@ -21,9 +22,8 @@ expect_code() {  # expect_code CODE command...
   [[ $got -eq $want ]] || fail "exit $got (want $want): $* ($(cat "$tmp/err"))"
 }
 
-"$scape" tube-model --out "$tmp/tube.scape" --rings 30 --segments 20 --parts 3 --betas 3 > /dev/null
-"$scape" synth --model "$tmp/tube.scape" --motion random --frames 3 --width 80 --height 60 \
-  --camera-height 1.0 --target-height 0.5 --fov 50 --out "$tmp/cap" > /dev/null
+tube_model "$scape" "$tmp"
+tube_capture "$scape" "$tmp" cap 3
 mport=$(/usr/bin/python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])')
 "$scaped" --model "$tmp/tube.scape" --listen-address 127.0.0.1:0 --port-file "$tmp/port" \
   --worker-threads 1 --log-format json --metrics-address "127.0.0.1:$mport" 2> "$tmp/log" &
@@ -57,8 +57,7 @@ grep -q '^stream.*\[#*\] 3/3 frames' "$tmp/tty.lines" || fail "stream: no comple
 
 # A take in two chunks (the second from the first's shape, 2 frames of overlap): one result per
 # frame, in order, and the overlap compared in the summary.
-"$scape" synth --model "$tmp/tube.scape" --motion random --frames 10 --width 80 --height 60 \
-  --camera-height 1.0 --target-height 0.5 --fov 50 --out "$tmp/take" > /dev/null
+tube_capture "$scape" "$tmp" take 10
 "${c[@]}" stream --capture "$tmp/take" --out "$tmp/t" "${search[@]}" --chunks 2 --overlap 2 \
   --no-progress --no-meshes > "$tmp/t.json" 2> /dev/null || fail "stream --chunks"
 /usr/bin/python3 - "$tmp/t.json" "$tmp/t/frames.jsonl" <<'PY' || fail "stream --chunks: $(cat "$tmp/t.json")"

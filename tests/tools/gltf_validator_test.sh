@@ -4,6 +4,7 @@
 # warning, one animation of morph targets over the model's vertices and faces; and the validator
 # does catch a broken file. Skips (exit 77) with a message when node or the validator is absent.
 set -euo pipefail
+source "$(dirname "$0")/../testing/tube_capture.sh"
 scape=${1:?usage: gltf_validator_test.sh PATH_TO_SCAPE SOURCE_DIR}
 src=${2:?}
 validate="$src/tools/gltf_validator/validate.js"
@@ -15,9 +16,8 @@ dir=$(mktemp -d)
 trap 'rm -rf "$dir"' EXIT
 fail() { echo "gltf_validator_test: FAIL: $*" >&2; exit 1; }
 
-"$scape" tube-model --out "$dir/tube.scape" --rings 30 --segments 20 --parts 3 --betas 3 > /dev/null
-"$scape" synth --model "$dir/tube.scape" --motion random --frames 3 --width 80 --height 60 \
-  --camera-height 1.0 --target-height 0.5 --fov 50 --out "$dir/cap" > /dev/null
+tube_model "$scape" "$dir"
+tube_capture "$scape" "$dir" cap 3
 "$scape" --log-level warn fit --model "$dir/tube.scape" --capture "$dir/cap" --out "$dir/fit" \
   --particles 30 --layers 4 --track-particles 20 --track-layers 2 > /dev/null
 "$scape" info --model "$dir/tube.scape" > "$dir/info.json"

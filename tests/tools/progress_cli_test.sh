@@ -3,15 +3,15 @@
 # util-linux's `script`) with the frames done, the evaluations per second and the time left;
 # nothing of it when stderr is a pipe or a file, or with --no-progress; stdout's JSON unchanged.
 set -euo pipefail
+source "$(dirname "$0")/../testing/tube_capture.sh"
 scape=${1:?usage: progress_cli_test.sh PATH_TO_SCAPE}
 command -v script > /dev/null || { echo "progress_cli_test: no 'script' (util-linux) to make a terminal"; exit 1; }
 dir=$(mktemp -d)
 trap 'rm -rf "$dir"' EXIT
 fail() { echo "progress_cli_test: FAIL: $*" >&2; exit 1; }
 
-"$scape" tube-model --out "$dir/tube.scape" --rings 30 --segments 20 --parts 3 --betas 3 > /dev/null
-"$scape" synth --model "$dir/tube.scape" --motion random --frames 3 --width 80 --height 60 \
-  --camera-height 1.0 --target-height 0.5 --fov 50 --out "$dir/cap" > /dev/null
+tube_model "$scape" "$dir"
+tube_capture "$scape" "$dir" cap 3
 fit=("$scape" fit --model "$dir/tube.scape" --capture "$dir/cap" --particles 30 --layers 4
      --track-particles 20 --track-layers 2 --threads 1)
 
